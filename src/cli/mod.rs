@@ -1,0 +1,30 @@
+//! Command-line interface: argument parsing and dispatch. Nothing imports it.
+//!
+//! Each subcommand lives in its own file with its `clap` arguments and its
+//! `run` function; this file only lists them.
+
+mod stability;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Beam-riding diagnostics for laser-propelled vehicles (Scharring, Eckel, Röser).
+#[derive(Debug, Parser)]
+#[command(name = "fitcoupling", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
+    Stability(stability::Args),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Stability(a) => stability::run(a),
+    }
+}

@@ -1,0 +1,410 @@
+//! The `fitcoupling-coefficients/1` file: the hand-off between fit, stability
+//! and simulation.
+//!
+//! This module holds the data types and their checks; reading and writing is in
+//! [`crate::io::json`]. Each field (c_m_s, c_L_x, …) is a [`Field`] with
+//! `params` (required), and optionally `stderr`, `covariance` and `fit`.
+//! Parameter values are SI (b_theta per radian, b_s/b_x per metre, σ in rad or
+//! m); a σ of `null` means undamped.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::coupling::{AxialField, CouplingModel, PlaneField, PlaneModel, XyField, XyModel};
+
+/// The format tag this version reads and writes.
+pub const FORMAT: &str = "fitcoupling-coefficients/1";
+
+/// Parameter names of an Eq. (18) plane field.
+pub const PLANE_PARAMS: [&str; 6] = ["b_theta", "b_s", "b_k", "sigma_theta", "sigma_s", "sigma_k"];
+/// Parameter names of an Eq. (21) x/y field.
+pub const XY_PARAMS: [&str; 8] =
+    ["b_theta_x", "b_x", "b_theta_y", "b_y", "sigma_theta_x", "sigma_x", "sigma_theta_y", "sigma_y"];
+/// Parameter names of the axial c_m_z field.
+pub const AXIAL_PARAMS: [&str; 3] = ["c0", "sigma_theta", "sigma_r"];
+
+/// The whole coefficient file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoefficientFile {
+    pub format: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub craft: Option<CraftSection>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub laser: Option<LaserSection>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plane: Option<PlaneSection>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xy: Option<XySection>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axial: Option<AxialSection>,
+}
+
+/// Mass properties, SI.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CraftSection {
+    pub mass_kg: f64,
+    pub inertia_transverse_kg_m2: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_axial_kg_m2: Option<f64>,
+}
+
+/// Laser pulse energy and repetition rate, SI.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaserSection {
+    #[serde(rename = "pulse_energy_J")]
+    pub pulse_energy_j: f64,
+    #[serde(rename = "rep_rate_Hz")]
+    pub rep_rate_hz: f64,
+}
+
+impl LaserSection {
+    /// Mean laser power P = E_L·f, W.
+    pub fn power_w(&self) -> f64 {
+        self.pulse_energy_j * self.rep_rate_hz
+    }
+}
+
+/// Eq. (18) fields.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct PlaneSection {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_m_s: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_L_s: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_m_k: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_L_k: Option<Field>,
+}
+
+/// Eq. (21) fields.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct XySection {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_m_x: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_L_x: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_m_y: Option<Field>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_L_y: Option<Field>,
+}
+
+/// The axial field.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxialSection {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c_m_z: Option<Field>,
+}
+
+/// One fitted (or typed-in) field.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Field {
+    /// Parameter values; `null` is allowed only for widths (undamped).
+    pub params: BTreeMap<String, Option<f64>>,
+    /// 1σ standard errors, same names as `params`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stderr: Option<BTreeMap<String, Option<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<Covariance>,
+    /// Fit statistics (n_points, chi2, termination, …), as written by `fit`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<serde_json::Value>,
+}
+
+/// A covariance matrix with the names of its rows/columns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Covariance {
+    pub params: Vec<String>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+impl Covariance {
+    /// Cov(a, b) by name, when both are present.
+    pub fn get(&self, a: &str, b: &str) -> Option<f64> {
+        let i = self.params.iter().position(|p| p == a)?;
+        let j = self.params.iter().position(|p| p == b)?;
+        self.matrix.get(i)?.get(j).copied()
+    }
+}
+
+/// A semantic error in a coefficient file, with the JSON path it concerns.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CoeffsError {
+    #[error("{path}: wrong format tag {found:?}, expected {expected:?}")]
+    Format { path: String, found: String, expected: &'static str },
+    #[error("{path}: required but missing{why}")]
+    Missing { path: String, why: String },
+    #[error("{path}: unknown parameter; expected one of {expected}")]
+    UnknownParam { path: String, expected: String },
+    #[error("{path}: expected {expected}, found {found}")]
+    Invalid { path: String, expected: String, found: String },
+}
+
+fn invalid(path: String, expected: &str, found: impl std::fmt::Display) -> CoeffsError {
+    CoeffsError::Invalid { path, expected: expected.into(), found: found.to_string() }
+}
+
+impl Field {
+    /// Build a field from plain parameter values.
+    pub fn from_params<'a>(params: impl IntoIterator<Item = (&'a str, Option<f64>)>) -> Self {
+        Field { params: params.into_iter().map(|(k, v)| (k.to_string(), v)).collect(), ..Default::default() }
+    }
+
+    /// Check parameter names against `allowed`, widths (`sigma_*`) positive or
+    /// null, others finite and non-null; `path` is the field's JSON path.
+    pub fn validate(&self, path: &str, allowed: &[&str]) -> Result<(), CoeffsError> {
+        let expected = allowed.join(", ");
+        for (name, value) in &self.params {
+            let p = format!("{path}.params.{name}");
+            if !allowed.contains(&name.as_str()) {
+                return Err(CoeffsError::UnknownParam { path: p, expected });
+            }
+            let is_width = name.starts_with("sigma_");
+            match value {
+                None if is_width => {}
+                None => return Err(invalid(p, "a finite number", "null")),
+                Some(v) if !v.is_finite() => return Err(invalid(p, "a finite number", v)),
+                Some(v) if is_width && *v <= 0.0 => {
+                    return Err(invalid(p, "a positive width or null (undamped)", v));
+                }
+                Some(_) => {}
+            }
+        }
+        if let Some(se) = &self.stderr {
+            for (name, value) in se {
+                let p = format!("{path}.stderr.{name}");
+                if !allowed.contains(&name.as_str()) {
+                    return Err(CoeffsError::UnknownParam { path: p, expected });
+                }
+                if let Some(v) = value
+                    && !(v.is_finite() && *v >= 0.0)
+                {
+                    return Err(invalid(p, "a finite non-negative number or null", v));
+                }
+            }
+        }
+        if let Some(cov) = &self.covariance {
+            let n = cov.params.len();
+            for name in &cov.params {
+                if !allowed.contains(&name.as_str()) {
+                    return Err(CoeffsError::UnknownParam { path: format!("{path}.covariance.params"), expected });
+                }
+            }
+            if cov.matrix.len() != n {
+                return Err(invalid(format!("{path}.covariance.matrix"), &format!("{n} rows"), cov.matrix.len()));
+            }
+            for (i, row) in cov.matrix.iter().enumerate() {
+                if row.len() != n {
+                    return Err(invalid(format!("{path}.covariance.matrix[{i}]"), &format!("{n} columns"), row.len()));
+                }
+                for (j, v) in row.iter().enumerate() {
+                    if !v.is_finite() {
+                        return Err(invalid(format!("{path}.covariance.matrix[{i}][{j}]"), "a finite number", v));
+                    }
+                }
+                if row[i] < 0.0 {
+                    return Err(invalid(
+                        format!("{path}.covariance.matrix[{i}][{i}]"),
+                        "a non-negative variance",
+                        row[i],
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A `b_*` coefficient (missing means 0, i.e. no dependence).
+    pub fn b(&self, name: &str) -> f64 {
+        self.params.get(name).copied().flatten().unwrap_or(0.0)
+    }
+
+    /// A width (missing or null means undamped).
+    pub fn sigma(&self, name: &str) -> Option<f64> {
+        self.params.get(name).copied().flatten()
+    }
+
+    /// A parameter that must be present and finite.
+    pub fn require(&self, path: &str, name: &str) -> Result<f64, CoeffsError> {
+        match self.params.get(name) {
+            Some(Some(v)) => Ok(*v),
+            _ => Err(CoeffsError::Missing { path: format!("{path}.params.{name}"), why: String::new() }),
+        }
+    }
+
+    /// Standard error of a parameter, if given.
+    pub fn stderr_of(&self, name: &str) -> Option<f64> {
+        self.stderr.as_ref()?.get(name).copied().flatten()
+    }
+
+    /// The Eq. (18) field these params describe.
+    pub fn plane_field(&self) -> PlaneField {
+        PlaneField {
+            b_theta: self.b("b_theta"),
+            b_s: self.b("b_s"),
+            b_k: self.b("b_k"),
+            sigma_theta: self.sigma("sigma_theta"),
+            sigma_s: self.sigma("sigma_s"),
+            sigma_k: self.sigma("sigma_k"),
+        }
+    }
+
+    /// The Eq. (21) field these params describe.
+    pub fn xy_field(&self) -> XyField {
+        XyField {
+            b_theta_x: self.b("b_theta_x"),
+            b_x: self.b("b_x"),
+            b_theta_y: self.b("b_theta_y"),
+            b_y: self.b("b_y"),
+            sigma_theta_x: self.sigma("sigma_theta_x"),
+            sigma_x: self.sigma("sigma_x"),
+            sigma_theta_y: self.sigma("sigma_theta_y"),
+            sigma_y: self.sigma("sigma_y"),
+        }
+    }
+
+    /// The axial field these params describe.
+    pub fn axial_field(&self) -> AxialField {
+        AxialField { c0: self.b("c0"), sigma_theta: self.sigma("sigma_theta"), sigma_r: self.sigma("sigma_r") }
+    }
+
+    /// The field of an Eq. (18) model, as written to a file (no errors).
+    pub fn from_plane(f: &PlaneField) -> Self {
+        Field::from_params([
+            ("b_theta", Some(f.b_theta)),
+            ("b_s", Some(f.b_s)),
+            ("b_k", Some(f.b_k)),
+            ("sigma_theta", f.sigma_theta),
+            ("sigma_s", f.sigma_s),
+            ("sigma_k", f.sigma_k),
+        ])
+    }
+
+    /// The field of an Eq. (21) model, as written to a file (no errors).
+    pub fn from_xy(f: &XyField) -> Self {
+        Field::from_params([
+            ("b_theta_x", Some(f.b_theta_x)),
+            ("b_x", Some(f.b_x)),
+            ("b_theta_y", Some(f.b_theta_y)),
+            ("b_y", Some(f.b_y)),
+            ("sigma_theta_x", f.sigma_theta_x),
+            ("sigma_x", f.sigma_x),
+            ("sigma_theta_y", f.sigma_theta_y),
+            ("sigma_y", f.sigma_y),
+        ])
+    }
+
+    /// The axial field, as written to a file (no errors).
+    pub fn from_axial(f: &AxialField) -> Self {
+        Field::from_params([("c0", Some(f.c0)), ("sigma_theta", f.sigma_theta), ("sigma_r", f.sigma_r)])
+    }
+}
+
+fn check_positive(path: &str, v: f64) -> Result<(), CoeffsError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(invalid(path.into(), "a finite positive number", v)) }
+}
+
+impl CoefficientFile {
+    /// An empty file with the current format tag.
+    pub fn new() -> Self {
+        CoefficientFile { format: FORMAT.into(), craft: None, laser: None, plane: None, xy: None, axial: None }
+    }
+
+    /// Check the format tag, the physical sections and every field's params.
+    pub fn validate(&self) -> Result<(), CoeffsError> {
+        if self.format != FORMAT {
+            return Err(CoeffsError::Format { path: "$.format".into(), found: self.format.clone(), expected: FORMAT });
+        }
+        if let Some(c) = &self.craft {
+            check_positive("$.craft.mass_kg", c.mass_kg)?;
+            check_positive("$.craft.inertia_transverse_kg_m2", c.inertia_transverse_kg_m2)?;
+            if let Some(ja) = c.inertia_axial_kg_m2 {
+                check_positive("$.craft.inertia_axial_kg_m2", ja)?;
+            }
+        }
+        if let Some(l) = &self.laser {
+            check_positive("$.laser.pulse_energy_J", l.pulse_energy_j)?;
+            check_positive("$.laser.rep_rate_Hz", l.rep_rate_hz)?;
+        }
+        if let Some(p) = &self.plane {
+            for (name, f) in [("c_m_s", &p.c_m_s), ("c_L_s", &p.c_L_s), ("c_m_k", &p.c_m_k), ("c_L_k", &p.c_L_k)] {
+                if let Some(f) = f {
+                    f.validate(&format!("$.plane.{name}"), &PLANE_PARAMS)?;
+                }
+            }
+        }
+        if let Some(p) = &self.xy {
+            for (name, f) in [("c_m_x", &p.c_m_x), ("c_L_x", &p.c_L_x), ("c_m_y", &p.c_m_y), ("c_L_y", &p.c_L_y)] {
+                if let Some(f) = f {
+                    f.validate(&format!("$.xy.{name}"), &XY_PARAMS)?;
+                }
+            }
+        }
+        if let Some(Some(f)) = self.axial.as_ref().map(|a| &a.c_m_z) {
+            f.validate("$.axial.c_m_z", &AXIAL_PARAMS)?;
+        }
+        Ok(())
+    }
+
+    /// The craft section, or an error saying which command needed it.
+    pub fn require_craft(&self, why: &str) -> Result<&CraftSection, CoeffsError> {
+        self.craft.as_ref().ok_or_else(|| CoeffsError::Missing { path: "$.craft".into(), why: format!(" ({why})") })
+    }
+
+    /// The laser section, or an error saying which command needed it.
+    pub fn require_laser(&self, why: &str) -> Result<&LaserSection, CoeffsError> {
+        self.laser.as_ref().ok_or_else(|| CoeffsError::Missing { path: "$.laser".into(), why: format!(" ({why})") })
+    }
+
+    /// A plane field by name (`c_m_s`, `c_L_s`, `c_m_k`, `c_L_k`), or an error.
+    pub fn require_plane_field(&self, name: &str, why: &str) -> Result<&Field, CoeffsError> {
+        let p = self.plane.as_ref();
+        let f = match name {
+            "c_m_s" => p.and_then(|p| p.c_m_s.as_ref()),
+            "c_L_s" => p.and_then(|p| p.c_L_s.as_ref()),
+            "c_m_k" => p.and_then(|p| p.c_m_k.as_ref()),
+            "c_L_k" => p.and_then(|p| p.c_L_k.as_ref()),
+            _ => None,
+        };
+        f.ok_or_else(|| CoeffsError::Missing { path: format!("$.plane.{name}"), why: format!(" ({why})") })
+    }
+
+    /// The coupling fields a simulator evaluates; absent fields are zero.
+    pub fn coupling_model(&self) -> CouplingModel {
+        let pf = |f: &Option<Field>| f.as_ref().map(Field::plane_field).unwrap_or_default();
+        let xf = |f: &Option<Field>| f.as_ref().map(Field::xy_field).unwrap_or_default();
+        CouplingModel {
+            plane: self.plane.as_ref().map(|p| PlaneModel {
+                c_m_s: pf(&p.c_m_s),
+                c_L_s: pf(&p.c_L_s),
+                c_m_k: pf(&p.c_m_k),
+                c_L_k: pf(&p.c_L_k),
+            }),
+            xy: self.xy.as_ref().map(|p| XyModel {
+                c_m_x: xf(&p.c_m_x),
+                c_L_x: xf(&p.c_L_x),
+                c_m_y: xf(&p.c_m_y),
+                c_L_y: xf(&p.c_L_y),
+            }),
+            axial: self.axial.as_ref().and_then(|a| a.c_m_z.as_ref()).map(Field::axial_field),
+        }
+    }
+}
+
+impl Default for CoefficientFile {
+    fn default() -> Self {
+        Self::new()
+    }
+}

@@ -1,0 +1,169 @@
+//! Nonlinear least squares (the MINPACK Levenberg–Marquardt of the
+//! `levenberg-marquardt` crate) and the paper's coupling models.
+//!
+//! * [`Problem`]: residuals and analytic Jacobian of a weighted fit;
+//! * [`lm::fit`]: the engine, returning a [`FitReport`] with covariance,
+//!   t-intervals, χ², AIC/BIC and an honest [`Termination`];
+//! * [`models`]: Eq. (18), Eq. (21) and the axial model as problems, with
+//!   variable-projection start values ([`varpro`]).
+
+pub mod lm;
+pub mod models;
+pub mod varpro;
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// A weighted least-squares problem: minimise Σ (w_i · r_i(p))².
+///
+/// `residuals` and `jacobian` are the *unweighted* model-minus-data
+/// r_i(p) = f(x_i; p) − y_i and ∂r_i/∂p_j; the engine applies `weights`.
+pub trait Problem {
+    /// Parameter names, in the order of the parameter vector.
+    fn param_names(&self) -> Vec<String>;
+    /// Number of data points (residuals).
+    fn n_points(&self) -> usize;
+    /// r_i(p) = f(x_i; p) − y_i, written into `out` (length `n_points`).
+    fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>);
+    /// ∂r_i/∂p_j, written into `out` (`n_points` × `n_params`).
+    fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>);
+    /// Per-point weights w_i = 1/σ_i; `None` means unweighted.
+    fn weights(&self) -> Option<&DVector<f64>> {
+        None
+    }
+}
+
+/// How the covariance is scaled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SigmaMode {
+    /// Scale by the reduced χ² (scipy `absolute_sigma=False`, lmfit default).
+    ScaleByReducedChi2,
+    /// Take the weights as absolute 1/σ_i (scipy `absolute_sigma=True`).
+    Absolute,
+}
+
+/// Options of a fit; build with [`FitOptions::default`] and the `with_*` methods.
+#[derive(Debug, Clone)]
+pub struct FitOptions {
+    pub sigma_mode: SigmaMode,
+    /// Relative reduction of the sum of squares that counts as converged.
+    pub ftol: f64,
+    /// Relative change of the parameters that counts as converged.
+    pub xtol: f64,
+    /// Cosine between residuals and Jacobian columns that counts as converged.
+    pub gtol: f64,
+    /// Cap on function evaluations per LM run (`None`: MINPACK's 100·(n+1)).
+    pub max_evaluations: Option<usize>,
+    /// Restarts allowed when a run stops at a point that fails the checks.
+    pub max_restarts: usize,
+    /// Level of the Student-t intervals (e.g. 0.95).
+    pub confidence_level: f64,
+    /// Also compute profile-likelihood intervals at `confidence_level`.
+    pub profile_intervals: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            sigma_mode: SigmaMode::ScaleByReducedChi2,
+            ftol: 1e-15,
+            xtol: 1e-15,
+            gtol: 1e-15,
+            max_evaluations: None,
+            max_restarts: 4,
+            confidence_level: 0.95,
+            profile_intervals: false,
+        }
+    }
+}
+
+impl FitOptions {
+    pub fn with_sigma_mode(mut self, m: SigmaMode) -> Self {
+        self.sigma_mode = m;
+        self
+    }
+    pub fn with_tolerances(mut self, ftol: f64, xtol: f64, gtol: f64) -> Self {
+        self.ftol = ftol;
+        self.xtol = xtol;
+        self.gtol = gtol;
+        self
+    }
+    pub fn with_max_evaluations(mut self, n: usize) -> Self {
+        self.max_evaluations = Some(n);
+        self
+    }
+    pub fn with_max_restarts(mut self, n: usize) -> Self {
+        self.max_restarts = n;
+        self
+    }
+    pub fn with_confidence_level(mut self, level: f64) -> Self {
+        self.confidence_level = level;
+        self
+    }
+    pub fn with_profile_intervals(mut self, on: bool) -> Self {
+        self.profile_intervals = on;
+        self
+    }
+}
+
+/// How a fit ended. Only `Converged` means the parameters can be trusted.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "kebab-case")]
+pub enum Termination {
+    /// Converged, and the gradient and rank checks passed.
+    Converged { reason: String, restarts: usize },
+    /// Converged, but the Jacobian is rank-deficient at the optimum.
+    RankDeficient { rank: usize, n_params: usize },
+    /// Stopped without meeting the convergence checks.
+    Failed { reason: String },
+}
+
+impl Termination {
+    pub fn is_converged(&self) -> bool {
+        matches!(self, Termination::Converged { .. })
+    }
+}
+
+/// Everything a fit found, in the order of [`Problem::param_names`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FitReport {
+    pub names: Vec<String>,
+    pub params: Vec<f64>,
+    /// 1σ standard errors; `None` where the covariance is undetermined.
+    pub stderr: Vec<Option<f64>>,
+    /// Parameter covariance (scaled according to `sigma_mode`).
+    pub covariance: Vec<Vec<f64>>,
+    pub correlation: Vec<Vec<f64>>,
+    /// Student-t intervals at `confidence_level`, n − p degrees of freedom.
+    pub confidence_level: f64,
+    pub t_interval: Vec<Option<(f64, f64)>>,
+    /// Profile-likelihood intervals, when requested.
+    pub profile_interval: Option<Vec<Option<(f64, f64)>>>,
+    pub n_points: usize,
+    pub dof: usize,
+    pub chi2: f64,
+    pub reduced_chi2: f64,
+    pub aic: f64,
+    pub bic: f64,
+    pub evaluations: usize,
+    /// Numerical rank of the weighted Jacobian at the optimum.
+    pub rank: usize,
+    /// Ratio of largest to smallest singular value of the weighted Jacobian.
+    pub condition_number: f64,
+    pub sigma_mode: SigmaMode,
+    pub termination: Termination,
+}
+
+/// Why a fit could not be attempted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    #[error("{what}: {n_points} usable points for {n_params} parameters; need more points than parameters")]
+    TooFewPoints { what: String, n_points: usize, n_params: usize },
+    #[error("{what}: start vector has {found} entries, expected {expected}")]
+    StartLength { what: String, found: usize, expected: usize },
+    #[error("{what}: non-finite {item} at index {index}")]
+    NonFinite { what: String, item: String, index: usize },
+    #[error("{what}: {message}")]
+    Invalid { what: String, message: String },
+}

@@ -1,0 +1,1 @@
+//! Variable-projection start values for the Lorentz models.

@@ -1,0 +1,44 @@
+//! Track data types: what the cameras saw, or what was triangulated.
+//!
+//! Readers (tidy CSV/Parquet, DLTdv/Argus, MCAP) live in [`crate::io`]; these
+//! are the plain data they produce.
+
+/// One 2D observation of a marker by a camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation2d {
+    pub flight: u32,
+    pub frame: i64,
+    pub t_s: f64,
+    /// Camera number, 1-based, matching the DLT file's column.
+    pub camera: u32,
+    pub marker: String,
+    pub u_px: f64,
+    pub v_px: f64,
+}
+
+/// One already-triangulated 3D marker position.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation3d {
+    pub flight: u32,
+    pub frame: i64,
+    pub t_s: f64,
+    pub marker: String,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub z_m: f64,
+}
+
+/// A set of tracks, either 2D (needs a DLT calibration) or 3D.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Tracks {
+    Image(Vec<Observation2d>),
+    Lab(Vec<Observation3d>),
+}
+
+/// One laser pulse from a laser log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaserPulse {
+    pub flight: u32,
+    pub t_s: f64,
+    pub energy_j: f64,
+}

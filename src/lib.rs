@@ -1,0 +1,25 @@
+//! # fitcoupling
+//!
+//! Beam-riding diagnostics for beamed-energy (laser-propelled) vehicles,
+//! after Scharring, Eckel and Röser, *Beam-Riding Simulation and Diagnostics
+//! for Beamed-Energy Vehicles*.
+//!
+//! The pipeline: [`ingest`] (tracks → poses → per-pulse coupling
+//! coefficients) → [`fit`] (Levenberg–Marquardt on the Eq. (18)/(21) models)
+//! → [`stability`] (flight-dynamics matrix, δ, ε, κ, ω, T and a verdict) →
+//! [`sim`] (quasi-continuous and pulsed flight, and studies). File formats are
+//! in [`io`], figures in [`plot`]. Everything is SI; see `docs/conventions.md`.
+
+pub mod coeffs;
+pub mod coupling;
+pub mod craft;
+pub mod error;
+pub mod fit;
+pub mod geometry;
+pub mod ingest;
+pub mod io;
+pub mod plot;
+pub mod sim;
+pub mod stability;
+pub mod table;
+pub mod units;

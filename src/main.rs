@@ -1,0 +1,18 @@
+//! The `fitcoupling` command-line program: a thin layer over the library.
+
+mod cli;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    match cli::run(args) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("fitcoupling: error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Figures (SVG/PNG via plotters). Never computes physics.

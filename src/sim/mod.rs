@@ -1,0 +1,2 @@
+//! Flight simulation: quasi-continuous (Eq. (3)/(4)) and pulsed 3D flight, and
+//! the paper's studies built on them.
