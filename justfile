@@ -2,11 +2,11 @@
 
 # Run the main job on the shipped fixture.
 demo:
-    cargo run --locked --release -- stability fixtures/paper_eq19.json
+    cargo run --locked -- stability fixtures/paper_eq19.json
 
 # The test suite (what CI runs).
 test:
-    cargo test --locked --all-targets
+    cargo test --locked
 
 # Benchmarks (criterion).
 bench:
