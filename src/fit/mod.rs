@@ -9,6 +9,7 @@
 
 pub mod lm;
 pub mod models;
+pub mod profile;
 pub mod varpro;
 
 use nalgebra::{DMatrix, DVector};
@@ -57,6 +58,9 @@ pub struct FitOptions {
     pub max_evaluations: Option<usize>,
     /// Restarts allowed when a run stops at a point that fails the checks.
     pub max_restarts: usize,
+    /// Largest Gauss–Newton step, in standard errors, at an accepted end
+    /// point (the stationarity check of [`lm`]).
+    pub stationarity_tol: f64,
     /// Level of the Student-t intervals (e.g. 0.95).
     pub confidence_level: f64,
     /// Also compute profile-likelihood intervals at `confidence_level`.
@@ -71,7 +75,8 @@ impl Default for FitOptions {
             xtol: 1e-15,
             gtol: 1e-15,
             max_evaluations: None,
-            max_restarts: 4,
+            max_restarts: 8,
+            stationarity_tol: 1e-4,
             confidence_level: 0.95,
             profile_intervals: false,
         }
@@ -95,6 +100,10 @@ impl FitOptions {
     }
     pub fn with_max_restarts(mut self, n: usize) -> Self {
         self.max_restarts = n;
+        self
+    }
+    pub fn with_stationarity_tol(mut self, tol: f64) -> Self {
+        self.stationarity_tol = tol;
         self
     }
     pub fn with_confidence_level(mut self, level: f64) -> Self {
@@ -138,19 +147,28 @@ pub struct FitReport {
     /// Student-t intervals at `confidence_level`, n − p degrees of freedom.
     pub confidence_level: f64,
     pub t_interval: Vec<Option<(f64, f64)>>,
-    /// Profile-likelihood intervals, when requested.
-    pub profile_interval: Option<Vec<Option<(f64, f64)>>>,
+    /// Profile-likelihood intervals (lower, upper) at `confidence_level`, when
+    /// requested; a side is `None` where the profile does not cross the level
+    /// within the search range (see [`profile`]).
+    pub profile_interval: Option<Vec<(Option<f64>, Option<f64>)>>,
     pub n_points: usize,
     pub dof: usize,
     pub chi2: f64,
     pub reduced_chi2: f64,
     pub aic: f64,
     pub bic: f64,
+    /// Residual evaluations (all runs, restarts and checks included; not
+    /// the profile refits).
     pub evaluations: usize,
+    /// Jacobian evaluations, counted the same way.
+    pub jacobian_evaluations: usize,
     /// Numerical rank of the weighted Jacobian at the optimum.
     pub rank: usize,
     /// Ratio of largest to smallest singular value of the weighted Jacobian.
     pub condition_number: f64,
+    /// Length of the Gauss–Newton step from the reported point, in standard
+    /// errors (see [`lm`], "Termination checks").
+    pub stationarity: f64,
     pub sigma_mode: SigmaMode,
     pub termination: Termination,
 }
