@@ -5,6 +5,7 @@
 //! modified.
 
 pub mod json;
+pub mod pulses;
 pub mod table;
 
 use std::fs;

@@ -1,0 +1,170 @@
+//! The pulse table: one row per laser pulse, with the pose at the pulse and
+//! the per-pulse coupling coefficients (paper Eq. (17)), all SI.
+//!
+//! Column names are exact: geometry [`GEOMETRY_COLUMNS`], coefficients
+//! [`COEFFICIENT_COLUMNS`], optional 1σ uncertainties `<coefficient>_err`, and
+//! the optional [`OPTIONAL_COLUMNS`]. Reading CSV/Parquet is
+//! [`crate::io::pulses`]; this type knows nothing of files except the name it
+//! came from, which every error carries.
+
+use std::collections::BTreeMap;
+
+use crate::table::{ColumnData, Table};
+
+/// Pose columns: θ, φ (rad), plane-of-inclination offsets, x/y projections.
+pub const GEOMETRY_COLUMNS: [&str; 8] =
+    ["theta_rad", "phi_rad", "r_s_m", "r_k_m", "theta_x_rad", "theta_y_rad", "r_x_m", "r_y_m"];
+/// Coupling coefficients: c_m in N·s/J, c_L in N·m·s/J (docs/conventions.md).
+pub const COEFFICIENT_COLUMNS: [&str; 9] =
+    ["c_m_x", "c_m_y", "c_m_z", "c_m_s", "c_m_k", "c_L_x", "c_L_y", "c_L_s", "c_L_k"];
+/// Optional bookkeeping columns.
+pub const OPTIONAL_COLUMNS: [&str; 4] = ["flight", "pulse", "t_s", "energy_J"];
+/// Suffix of an uncertainty column.
+pub const ERR_SUFFIX: &str = "_err";
+
+/// Numeric columns of a pulse table, by name.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PulseTable {
+    source: String,
+    n_rows: usize,
+    columns: BTreeMap<String, Vec<f64>>,
+}
+
+/// A pulse table that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PulseTableError {
+    #[error("{source_name}: missing column {column:?} (needed by {needed_by})")]
+    MissingColumn { source_name: String, column: String, needed_by: String },
+    #[error("{source_name}: column {column:?}: expected numbers, found text")]
+    NotNumeric { source_name: String, column: String },
+    #[error("{source_name}: column {column:?} has {found} rows, expected {expected}")]
+    Length { source_name: String, column: String, expected: usize, found: usize },
+}
+
+/// True for the names the pulse table defines (geometry, coefficients, their
+/// `_err` columns and the optional columns).
+pub fn is_known_column(name: &str) -> bool {
+    let base = name.strip_suffix(ERR_SUFFIX).unwrap_or(name);
+    GEOMETRY_COLUMNS.contains(&name)
+        || COEFFICIENT_COLUMNS.contains(&name)
+        || COEFFICIENT_COLUMNS.contains(&base)
+        || OPTIONAL_COLUMNS.contains(&name)
+}
+
+impl PulseTable {
+    /// An empty table from `source` (a file name, for errors).
+    pub fn new(source: impl Into<String>) -> Self {
+        PulseTable { source: source.into(), n_rows: 0, columns: BTreeMap::new() }
+    }
+
+    /// The pulse-table columns of a generic table. Known columns must be
+    /// numeric (`flight` may be text and is then skipped); unknown columns
+    /// are ignored.
+    pub fn from_table(source: impl Into<String>, t: &Table) -> Result<Self, PulseTableError> {
+        let mut p = PulseTable::new(source);
+        p.n_rows = t.n_rows();
+        for (name, data) in t.columns() {
+            if !is_known_column(name) {
+                continue;
+            }
+            match data {
+                ColumnData::F64(v) => p = p.with_column(name, v.clone())?,
+                ColumnData::I64(v) => p = p.with_column(name, v.iter().map(|x| *x as f64).collect())?,
+                ColumnData::Str(_) if name == "flight" => {}
+                ColumnData::Str(_) => {
+                    return Err(PulseTableError::NotNumeric { source_name: p.source, column: name.to_string() });
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    /// Add (or replace) a column; its length must match the table's.
+    pub fn with_column(mut self, name: &str, v: Vec<f64>) -> Result<Self, PulseTableError> {
+        if self.columns.is_empty() {
+            self.n_rows = v.len();
+        } else if v.len() != self.n_rows {
+            return Err(PulseTableError::Length {
+                source_name: self.source,
+                column: name.to_string(),
+                expected: self.n_rows,
+                found: v.len(),
+            });
+        }
+        self.columns.insert(name.to_string(), v);
+        Ok(self)
+    }
+
+    /// Where the table came from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    pub fn n_rows(&self) -> usize {
+        self.n_rows
+    }
+
+    pub fn has(&self, name: &str) -> bool {
+        self.columns.contains_key(name)
+    }
+
+    /// Column names present.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.columns.keys().map(String::as_str)
+    }
+
+    /// A column, or an error naming the file, the column and who needed it.
+    pub fn column(&self, name: &str, needed_by: &str) -> Result<&[f64], PulseTableError> {
+        self.columns.get(name).map(Vec::as_slice).ok_or_else(|| PulseTableError::MissingColumn {
+            source_name: self.source.clone(),
+            column: name.to_string(),
+            needed_by: needed_by.to_string(),
+        })
+    }
+
+    /// A column if present.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.columns.get(name).map(Vec::as_slice)
+    }
+
+    /// Median of the finite positive `energy_J` values, if any (the laser
+    /// pulse energy of the coefficient file's `laser` section).
+    pub fn median_energy_j(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self.get("energy_J")?.iter().copied().filter(|e| e.is_finite() && *e > 0.0).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_columns_and_errors() {
+        assert!(is_known_column("c_L_s_err") && is_known_column("r_x_m") && !is_known_column("c_q"));
+        let t = Table::new()
+            .with_f64("theta_rad", vec![0.1, 0.2])
+            .unwrap()
+            .with_i64("pulse", vec![1, 2])
+            .unwrap()
+            .with_f64("other", vec![1.0, 2.0])
+            .unwrap()
+            .with_f64("energy_J", vec![100.0, 120.0])
+            .unwrap();
+        let p = PulseTable::from_table("p.csv", &t).unwrap();
+        assert_eq!(p.n_rows(), 2);
+        assert!(p.has("pulse") && !p.has("other"));
+        assert_eq!(p.median_energy_j(), Some(110.0));
+        let e = p.column("r_s_m", "plane model").unwrap_err().to_string();
+        assert!(e.contains("p.csv") && e.contains("r_s_m") && e.contains("plane model"), "{e}");
+        let mut t2 = Table::new();
+        t2.push("c_m_s", ColumnData::Str(vec!["a".into()])).unwrap();
+        let e = PulseTable::from_table("q.csv", &t2).unwrap_err().to_string();
+        assert!(e.contains("q.csv") && e.contains("c_m_s") && e.contains("numbers"), "{e}");
+    }
+}
