@@ -3,6 +3,7 @@
 //! Each subcommand lives in its own file with its `clap` arguments and its
 //! `run` function; this file only lists them.
 
+mod fit;
 mod stability;
 
 use std::process::ExitCode;
@@ -21,10 +22,13 @@ pub struct Cli {
 pub enum Command {
     /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
     Stability(stability::Args),
+    /// Fit the Eq. 18 / Eq. 21 / axial coupling models to a pulse table.
+    Fit(fit::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stability(a) => stability::run(a),
+        Command::Fit(a) => fit::run(a),
     }
 }
