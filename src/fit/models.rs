@@ -171,10 +171,12 @@ fn rms(v: &[f64]) -> f64 {
 pub struct LorentzProblem {
     kind: ModelKind,
     n: usize,
-    /// Scaled regressors ã_ik, n × K.
-    a: DMatrix<f64>,
-    /// Scaled squared width coordinates q_ij = (x_ij/s_j)², n × J.
-    q: DMatrix<f64>,
+    /// Number of regressors K and widths J.
+    k: usize,
+    jn: usize,
+    /// Row-major rows [ã_i0 … ã_i(K−1), q_i0 … q_i(J−1)]: scaled regressors
+    /// and scaled squared width coordinates q_ij = (x_ij/s_j)².
+    rows: Vec<f64>,
     /// Scaled data ỹ_i = y_i/s_y.
     y: DVector<f64>,
     /// s_y/σ_i, or `None`.
@@ -220,11 +222,11 @@ impl LorentzProblem {
         let y_scale = rms(&d.y);
         let lin_scale: Vec<f64> = d.regressors.iter().map(|c| rms(c)).collect();
         let width_scale: Vec<f64> = d.width_coords.iter().map(|c| rms(c)).collect();
-        let a = DMatrix::from_fn(n, k, |i, c| d.regressors[c][i] / lin_scale[c]);
-        let q = DMatrix::from_fn(n, j, |i, c| {
-            let x = d.width_coords[c][i] / width_scale[c];
-            x * x
-        });
+        let mut rows = Vec::with_capacity(n * (k + j));
+        for i in 0..n {
+            rows.extend((0..k).map(|c| d.regressors[c][i] / lin_scale[c]));
+            rows.extend((0..j).map(|c| (d.width_coords[c][i] / width_scale[c]).powi(2)));
+        }
         let y = DVector::from_fn(n, |i, _| d.y[i] / y_scale);
         let weights = match &d.y_err {
             None => None,
@@ -236,7 +238,19 @@ impl LorentzProblem {
                 Some(DVector::from_fn(n, |i, _| y_scale / e[i]))
             }
         };
-        Ok(LorentzProblem { kind, n, a, q, y, weights, lin_scale, width_scale, y_scale, fixed: vec![None; j] })
+        Ok(LorentzProblem {
+            kind,
+            n,
+            k,
+            jn: j,
+            rows,
+            y,
+            weights,
+            lin_scale,
+            width_scale,
+            y_scale,
+            fixed: vec![None; j],
+        })
     }
 
     /// The same problem with width `j` fixed at `w` (`None` frees it).
@@ -258,11 +272,11 @@ impl LorentzProblem {
     }
 
     pub fn n_linear(&self) -> usize {
-        self.a.ncols()
+        self.k
     }
 
     pub fn n_widths(&self) -> usize {
-        self.q.ncols()
+        self.jn
     }
 
     /// Fixed value of each width (`None`: free).
@@ -280,14 +294,16 @@ impl LorentzProblem {
         self.n_linear() + self.free_widths().len()
     }
 
-    /// Scaled regressors (n × K).
-    pub fn regressors(&self) -> &DMatrix<f64> {
-        &self.a
+    /// Row i: scaled regressors ã_i (K) and squared width coordinates q_i (J).
+    #[inline]
+    pub fn row(&self, i: usize) -> (&[f64], &[f64]) {
+        let st = self.k + self.jn;
+        self.rows[i * st..(i + 1) * st].split_at(self.k)
     }
 
-    /// Scaled squared width coordinates (n × J).
-    pub fn squared_coords(&self) -> &DMatrix<f64> {
-        &self.q
+    /// All rows, as (ã_i, q_i).
+    pub fn rows(&self) -> impl Iterator<Item = (&[f64], &[f64])> {
+        self.rows.chunks_exact(self.k + self.jn).map(|r| r.split_at(self.k))
     }
 
     /// Scaled data.
@@ -317,20 +333,14 @@ impl LorentzProblem {
     pub fn sigma_of(&self, j: usize, w: f64) -> Option<f64> {
         (w > 0.0).then(|| self.width_scale[j] / w.sqrt())
     }
+}
 
-    /// Model value at row i (scaled).
-    #[inline]
-    fn eval_row(&self, i: usize, beta: &[f64], w: &[f64]) -> (f64, f64) {
-        let mut den = 1.0;
-        for (j, wj) in w.iter().enumerate() {
-            den *= 1.0 + wj * self.q[(i, j)];
-        }
-        let mut num = 0.0;
-        for (k, bk) in beta.iter().enumerate() {
-            num += bk * self.a[(i, k)];
-        }
-        (num / den, den)
-    }
+/// Eq. (18)/(21) at one scaled row: (model value, Lorentz denominator).
+#[inline]
+fn eval_row(a: &[f64], q: &[f64], beta: &[f64], w: &[f64]) -> (f64, f64) {
+    let den: f64 = q.iter().zip(w).map(|(q, w)| 1.0 + w * q).product();
+    let num: f64 = a.iter().zip(beta).map(|(a, b)| a * b).sum();
+    (num / den, den)
 }
 
 impl Problem for LorentzProblem {
@@ -351,8 +361,8 @@ impl Problem for LorentzProblem {
         let k = self.n_linear();
         let beta = &p.as_slice()[..k];
         let w = self.widths_of(p.as_slice());
-        for i in 0..self.n {
-            out[i] = self.eval_row(i, beta, &w).0 - self.y[i];
+        for (((a, q), y), o) in self.rows().zip(self.y.iter()).zip(out.iter_mut()) {
+            *o = eval_row(a, q, beta, &w).0 - y;
         }
     }
 
@@ -362,14 +372,17 @@ impl Problem for LorentzProblem {
         let beta = &p.as_slice()[..k];
         let w = self.widths_of(p.as_slice());
         let free = self.free_widths();
-        for i in 0..self.n {
-            let (m, den) = self.eval_row(i, beta, &w);
-            for c in 0..k {
-                out[(i, c)] = self.a[(i, c)] / den;
+        let n = self.n;
+        let o = out.as_mut_slice();
+        for (i, (a, q)) in self.rows().enumerate() {
+            let (m, den) = eval_row(a, q, beta, &w);
+            let inv = 1.0 / den;
+            for (c, ac) in a.iter().enumerate() {
+                o[c * n + i] = ac * inv;
             }
             for (c, &j) in free.iter().enumerate() {
-                let qj = self.q[(i, j)];
-                out[(i, k + c)] = -m * qj / (1.0 + w[j] * qj);
+                let qj = q[j];
+                o[(k + c) * n + i] = -m * qj / (1.0 + w[j] * qj);
             }
         }
     }

@@ -47,19 +47,15 @@ pub struct Start {
 /// by SVD of the weighted design; returns (β, weighted RSS). Rank-deficient
 /// designs get the minimum-norm solution.
 pub fn linear_solve(p: &LorentzProblem, w: &[f64]) -> (Vec<f64>, f64) {
-    let (a, q, y) = (p.regressors(), p.squared_coords(), p.data());
-    let (n, k) = (a.nrows(), a.ncols());
-    let wt = p.weights();
+    let (n, k) = (p.n_points(), p.n_linear());
+    let (wt, y) = (p.weights(), p.data());
     let mut m = DMatrix::zeros(n, k);
     let mut rhs = DVector::zeros(n);
-    for i in 0..n {
-        let mut den = 1.0;
-        for (j, wj) in w.iter().enumerate() {
-            den *= 1.0 + wj * q[(i, j)];
-        }
+    for (i, (a, q)) in p.rows().enumerate() {
+        let den: f64 = q.iter().zip(w).map(|(q, w)| 1.0 + w * q).product();
         let s = wt.map_or(1.0, |v| v[i]);
-        for c in 0..k {
-            m[(i, c)] = s * a[(i, c)] / den;
+        for (c, ac) in a.iter().enumerate() {
+            m[(i, c)] = s * ac / den;
         }
         rhs[i] = s * y[i];
     }
@@ -70,67 +66,114 @@ pub fn linear_solve(p: &LorentzProblem, w: &[f64]) -> (Vec<f64>, f64) {
     (beta, r.norm_squared())
 }
 
+/// Projected RSS yᵀy − bᵀ(Aᵀy) of the K×K normal equations (packed lower
+/// triangle `ata`, row c at c(c+1)/2), by Cholesky; `None` when the matrix is
+/// not numerically positive definite (the caller falls back to an SVD).
+fn cholesky_rss(k: usize, ata: &[f64], aty: &[f64], yy: f64) -> Option<f64> {
+    let mut l = [0.0; 16];
+    let at = |c: usize, e: usize| ata[c * (c + 1) / 2 + e];
+    let dmax = (0..k).map(|c| at(c, c)).fold(0.0, f64::max);
+    for c in 0..k {
+        for e in 0..=c {
+            let mut v = at(c, e);
+            for f in 0..e {
+                v -= l[c * 4 + f] * l[e * 4 + f];
+            }
+            if c == e {
+                if !(v > 1e-12 * dmax) {
+                    return None;
+                }
+                l[c * 4 + c] = v.sqrt();
+            } else {
+                l[c * 4 + e] = v / l[e * 4 + e];
+            }
+        }
+    }
+    // RSS = yᵀy − ‖L⁻¹ Aᵀy‖².
+    let mut z = [0.0; 4];
+    let mut zz = 0.0;
+    for c in 0..k {
+        let mut v = aty[c];
+        for f in 0..c {
+            v -= l[c * 4 + f] * z[f];
+        }
+        z[c] = v / l[c * 4 + c];
+        zz += z[c] * z[c];
+    }
+    Some(yy - zz)
+}
+
 /// Scan the width grid (free widths only) for the smallest projected RSS.
 ///
-/// Each grid point solves the K×K normal equations of a row subsample (SVD
-/// pseudo-inverse, so a rank-deficient design does not fail); the winner is
-/// re-solved on all rows with [`linear_solve`].
+/// Each grid point solves the K×K normal equations of a row subsample
+/// (Cholesky; an SVD pseudo-inverse where the design is rank-deficient, so
+/// that constant inputs do not fail); the winner is re-solved on all rows
+/// with [`linear_solve`].
 pub fn grid_start(p: &LorentzProblem, grid: &WidthGrid) -> Start {
-    let (a, q, y) = (p.regressors(), p.squared_coords(), p.data());
-    let (n, k, jn) = (a.nrows(), a.ncols(), q.ncols());
+    let (n, k, jn) = (p.n_points(), p.n_linear(), p.n_widths());
+    let y = p.data();
     let free = p.free_widths();
     let fixed = p.fixed();
     let stride = n.div_ceil(grid.max_rows.max(1)).max(1);
     let rows: Vec<usize> = (0..n).step_by(stride).collect();
+    let nr = rows.len();
     let wt = p.weights();
-    // Per-row: weight², regressors, and the Lorentz factor of each fixed width.
-    let s2: Vec<f64> = rows.iter().map(|&i| wt.map_or(1.0, |v| v[i] * v[i])).collect();
-    let base: Vec<f64> =
-        rows.iter().map(|&i| (0..jn).filter_map(|j| fixed[j].map(|w| 1.0 + w * q[(i, j)])).product::<f64>()).collect();
-    let yy: f64 = rows.iter().zip(&s2).map(|(&i, s)| s * y[i] * y[i]).sum();
+    // Sampled rows: regressors times weight, data times weight, and the
+    // Lorentz factor of each fixed width folded into the regressors.
+    let mut ar = Vec::with_capacity(nr * k);
+    let mut yr = Vec::with_capacity(nr);
+    for &i in &rows {
+        let (a, q) = p.row(i);
+        let s = wt.map_or(1.0, |v| v[i]);
+        let base: f64 = (0..jn).filter_map(|j| fixed[j].map(|w| 1.0 + w * q[j])).product();
+        ar.extend(a.iter().map(|x| s * x / base));
+        yr.push(s * y[i]);
+    }
+    let yy: f64 = yr.iter().map(|v| v * v).sum();
     // 1/(1 + w·q) of each free width and grid value, per sampled row.
     let g = grid.values.len();
-    let inv: Vec<Vec<Vec<f64>>> = free
+    let rows_ref = &rows;
+    let inv: Vec<Vec<f64>> = free
         .iter()
-        .map(|&j| grid.values.iter().map(|w| rows.iter().map(|&i| 1.0 / (1.0 + w * q[(i, j)])).collect()).collect())
+        .flat_map(|&j| {
+            grid.values.iter().map(move |w| rows_ref.iter().map(|&i| 1.0 / (1.0 + w * p.row(i).1[j])).collect())
+        })
         .collect();
     let total = g.pow(free.len() as u32);
     let mut best: Option<(f64, Vec<usize>)> = None;
     let mut idx = vec![0usize; free.len()];
-    let mut ata = DMatrix::zeros(k, k);
-    let mut aty = DVector::zeros(k);
-    let mut d = vec![0.0; rows.len()];
+    let mut d = vec![1.0; nr];
+    let nt = k * (k + 1) / 2;
+    let mut ata = vec![0.0; nt];
+    let mut aty = vec![0.0; k];
     for _ in 0..total {
-        for (r, dr) in d.iter_mut().enumerate() {
-            let mut v = 1.0 / base[r];
-            for (f, gi) in idx.iter().enumerate() {
-                v *= inv[f][*gi][r];
+        d.iter_mut().for_each(|v| *v = 1.0);
+        for (f, gi) in idx.iter().enumerate() {
+            for (dv, iv) in d.iter_mut().zip(&inv[f * g + gi]) {
+                *dv *= iv;
             }
-            *dr = v;
         }
-        ata.fill(0.0);
-        aty.fill(0.0);
-        for (r, &i) in rows.iter().enumerate() {
-            let (dd, sw) = (d[r], s2[r]);
+        ata.iter_mut().for_each(|v| *v = 0.0);
+        aty.iter_mut().for_each(|v| *v = 0.0);
+        for ((a, yv), dd) in ar.chunks_exact(k).zip(&yr).zip(&d) {
+            let mut t = 0;
             for c in 0..k {
-                let ac = a[(i, c)] * dd;
-                aty[c] += sw * ac * y[i];
+                let ac = a[c] * dd;
+                aty[c] += ac * yv;
                 for e in 0..=c {
-                    ata[(c, e)] += sw * ac * a[(i, e)] * dd;
+                    ata[t] += ac * a[e] * dd;
+                    t += 1;
                 }
             }
         }
-        for c in 0..k {
-            for e in 0..c {
-                ata[(e, c)] = ata[(c, e)];
-            }
-        }
-        let svd = ata.clone().svd(true, true);
-        let tol = f64::EPSILON * 16.0 * svd.singular_values.max().max(f64::MIN_POSITIVE);
-        let rss = match svd.solve(&aty, tol) {
-            Ok(b) => yy - b.dot(&aty),
-            Err(_) => yy,
-        };
+        let rss = if k <= 4 { cholesky_rss(k, &ata, &aty, yy) } else { None }.unwrap_or_else(|| {
+            let m =
+                DMatrix::from_fn(k, k, |c, e| if e <= c { ata[c * (c + 1) / 2 + e] } else { ata[e * (e + 1) / 2 + c] });
+            let b = DVector::from_column_slice(&aty);
+            let svd = m.svd(true, true);
+            let tol = f64::EPSILON * 16.0 * svd.singular_values.max().max(f64::MIN_POSITIVE);
+            svd.solve(&b, tol).map_or(yy, |x| yy - x.dot(&b))
+        });
         if best.as_ref().is_none_or(|(r, _)| rss < *r) {
             best = Some((rss, idx.clone()));
         }
