@@ -7,9 +7,11 @@
 //! * [`models`]: Eq. (18), Eq. (21) and the axial model as problems, with
 //!   variable-projection start values ([`varpro`]).
 
+pub mod coupling_fit;
 pub mod lm;
 pub mod models;
 pub mod profile;
+pub mod pulse_table;
 pub mod varpro;
 
 use nalgebra::{DMatrix, DVector};
