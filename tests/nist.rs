@@ -309,3 +309,17 @@ fn nist_certified_values_from_both_starts() {
     println!("{table}");
     assert!(failures.is_empty(), "NIST failures:\n{}\n{table}", failures.join("\n"));
 }
+
+#[test]
+fn boxbod_start1_single_run_is_not_claimed_converged() {
+    // The crate alone stops at a wrong point from start 1 and calls it
+    // converged; the engine's checks must refuse it, and the restart fixes it.
+    let d = load("BoxBOD");
+    let prob = problem(&d);
+    let single = fit(&prob, &d.starts[0], &FitOptions::default().with_max_restarts(0)).unwrap();
+    assert!(!single.termination.is_converged(), "{:?} at {:?}", single.termination, single.params);
+    let rel = (single.chi2 - d.certified_rss) / d.certified_rss;
+    assert!(rel > 0.1, "the single run's χ² {} is not the certified one", single.chi2);
+    let full = fit(&prob, &d.starts[0], &FitOptions::default()).unwrap();
+    assert!(matches!(full.termination, fitcoupling::fit::Termination::Converged { restarts: 1.., .. }));
+}

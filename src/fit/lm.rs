@@ -65,7 +65,9 @@
 //!    start from geometric perturbations of the start, p0_j·(1 ± 0.1·m) with
 //!    alternating signs (m = 1, 2, …), again with MINPACK's step bound.
 //!
-//! If no run is accepted, the end point with the lowest χ² is reported as
+//! A run that ends on the evaluation limit is continued (rule 1) even when
+//! its end point passes the checks, unless no restart is left, so that the
+//! reported point is MINPACK's converged one. If no run is accepted, the end point with the lowest χ² is reported as
 //! [`Termination::RankDeficient`] (stationary but rank-deficient) or
 //! [`Termination::Failed`] (with the reason), never as converged.
 //!
@@ -359,6 +361,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
     let mut next_factor = DEFAULT_STEPBOUND;
     let mut perturbation = 0usize;
     let mut last_error = String::new();
+    let mut history: Vec<String> = Vec::new();
     for attempt in 0..=opts.max_restarts {
         let (x, reason) = run_lm(w, &start, factor, opts);
         let crate_says = describe(&reason);
@@ -374,14 +377,20 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
             Ok(a) => {
                 let stationary = a.is_stationary(opts);
                 let full_rank = a.rank == w.p;
-                if stationary && full_rank {
-                    let reason = format!(
+                let out_of_patience = reason == TerminationReason::LostPatience;
+                if stationary && full_rank && (!out_of_patience || attempt == opts.max_restarts) {
+                    let mut reason = format!(
                         "{crate_says}; stationary (Gauss–Newton step {:.2e} standard errors, {:.2e} relative), full rank",
                         a.stationarity, a.relative_step
                     );
+                    if !history.is_empty() {
+                        reason.push_str(&format!("; restarted after: {}", history.join(" | ")));
+                    }
                     return Ok(Solved { point: a, termination: Termination::Converged { reason, restarts: attempt } });
                 }
-                let why = if !full_rank {
+                let why = if stationary && full_rank {
+                    "evaluation limit reached at a stationary point: continued to polish".to_string()
+                } else if !full_rank {
                     format!("rank {} < {} at the end point (LM: {crate_says})", a.rank, w.p)
                 } else {
                     format!(
@@ -390,6 +399,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
                     )
                 };
                 continue_from_end = full_rank;
+                history.push(why.clone());
                 let better = match &best {
                     None => true,
                     Some((b, _)) => a.chi2 < b.chi2,
@@ -400,6 +410,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
             }
             Err(e) => {
                 last_error = format!("{e} (LM: {crate_says})");
+                history.push(last_error.clone());
                 continue_from_end = false;
             }
         }
@@ -417,7 +428,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
                 let m = perturbation as f64;
                 start = p0.clone();
                 for (jdx, v) in start.iter_mut().enumerate() {
-                    let sign = if (jdx + perturbation) % 2 == 0 { 1.0 } else { -1.0 };
+                    let sign = if (jdx + perturbation).is_multiple_of(2) { 1.0 } else { -1.0 };
                     *v *= 1.0 + sign * 0.1 * m;
                 }
                 factor = DEFAULT_STEPBOUND;
@@ -562,15 +573,17 @@ pub(crate) fn statistics<P: Problem>(
 }
 
 /// Largest relative error of the analytic Jacobian of `problem` at `at`
-/// against central differences.
+/// against numerical differentiation.
 ///
-/// Step h_j = ε^(1/3)·max(|p_j|, 1); the error of column j is
-/// max_i |J_ij − D_ij| / max_i max(|J_ij|, |D_ij|) (relative to the column's
-/// scale, so entries near zero do not blow up), and the function returns the
-/// maximum over the columns (0 for an all-zero column that matches). The
-/// truncation error of central differences is O(h²) ≈ 1e-10 relative, so a
-/// correct Jacobian gives ≲ 1e-7; a wrong one gives O(1). Returns +∞ if any
-/// residual or Jacobian entry is not finite, or `at` has the wrong length.
+/// The reference D is the Richardson-extrapolated central difference
+/// D = (4·D(h/2) − D(h))/3, with D(h)_ij = (r_i(p + h·e_j) − r_i(p − h·e_j))/(2h),
+/// step h_j = 1e-4·|p_j| (1e-4 if p_j = 0): truncation error O(h⁴). The
+/// error of column j is max_i |J_ij − D_ij| / max_i max(|J_ij|, |D_ij|)
+/// (relative to the column's scale, so entries near zero do not blow up);
+/// the function returns the maximum over the columns (0 for an all-zero
+/// column that matches). A correct Jacobian gives ≲ 1e-8; a wrong one
+/// O(1). Returns +∞ if any residual or Jacobian entry is not finite, or
+/// `at` has the wrong length.
 pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
     let p = problem.param_names().len();
     let n = problem.n_points();
@@ -583,11 +596,9 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
     if jac.iter().any(|v| !v.is_finite()) {
         return f64::INFINITY;
     }
-    let mut worst: f64 = 0.0;
     let mut rp = DVector::zeros(n);
     let mut rm = DVector::zeros(n);
-    for j in 0..p {
-        let h = f64::EPSILON.cbrt() * at[j].abs().max(1.0);
+    let mut central = |j: usize, h: f64| -> DVector<f64> {
         let mut xp = x.clone();
         let mut xm = x.clone();
         xp[j] += h;
@@ -595,10 +606,17 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
         let hh = xp[j] - xm[j];
         problem.residuals(&xp, &mut rp);
         problem.residuals(&xm, &mut rm);
+        (&rp - &rm) / hh
+    };
+    let mut worst: f64 = 0.0;
+    for j in 0..p {
+        let h = if at[j] == 0.0 { 1e-4 } else { 1e-4 * at[j].abs() };
+        let d1 = central(j, h);
+        let d2 = central(j, 0.5 * h);
         let mut err: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for i in 0..n {
-            let d = (rp[i] - rm[i]) / hh;
+            let d = (4.0 * d2[i] - d1[i]) / 3.0;
             if !d.is_finite() {
                 return f64::INFINITY;
             }
@@ -613,6 +631,7 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::fit::FitError;

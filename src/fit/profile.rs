@@ -202,3 +202,122 @@ fn one_side<P: Problem>(cost: ProfileCost<'_, P>, centre: f64, se: f64, dir: f64
     }
     None
 }
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+    use crate::fit::lm::fit;
+
+    /// y = Σ_k p_k·x^k (k < degree+1) or the saturating y = a·(1 − e^(−b·x)).
+    struct Model {
+        x: Vec<f64>,
+        y: Vec<f64>,
+        kind: usize,
+    }
+
+    impl Problem for Model {
+        fn param_names(&self) -> Vec<String> {
+            match self.kind {
+                1 => vec!["slope".into()],
+                2 => vec!["a".into(), "b".into()],
+                _ => vec!["a".into(), "b".into()],
+            }
+        }
+        fn n_points(&self) -> usize {
+            self.x.len()
+        }
+        fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
+            for (i, (&x, &y)) in self.x.iter().zip(&self.y).enumerate() {
+                out[i] = match self.kind {
+                    1 => p[0] * x,
+                    2 => p[0] + p[1] * x,
+                    _ => p[0] * (1.0 - (-p[1] * x).exp()),
+                } - y;
+            }
+        }
+        fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
+            for (i, &x) in self.x.iter().enumerate() {
+                match self.kind {
+                    1 => out[(i, 0)] = x,
+                    2 => {
+                        out[(i, 0)] = 1.0;
+                        out[(i, 1)] = x;
+                    }
+                    _ => {
+                        let e = (-p[1] * x).exp();
+                        out[(i, 0)] = 1.0 - e;
+                        out[(i, 1)] = p[0] * x * e;
+                    }
+                }
+            }
+        }
+    }
+
+    const NOISE: [f64; 8] = [0.31, -0.52, 0.12, 0.77, -0.24, -0.91, 0.45, 0.05];
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs()
+    }
+
+    #[test]
+    fn linear_profiles_equal_student_t_intervals() {
+        // F(1, ν) = t(ν)²: for a linear model the two intervals coincide.
+        let x: Vec<f64> = (0..8).map(|i| i as f64).collect();
+        for kind in [1, 2] {
+            let y = x.iter().zip(NOISE).map(|(x, e)| 0.5 + 2.0 * x + e).collect();
+            let m = Model { x: x.clone(), y, kind };
+            let opts = FitOptions::default().with_profile_intervals(true).with_confidence_level(0.9);
+            let r = fit(&m, &vec![1.0; kind], &opts).unwrap();
+            assert!(r.termination.is_converged());
+            let prof = r.profile_interval.as_ref().unwrap();
+            for i in 0..kind {
+                let (tl, th) = r.t_interval[i].unwrap();
+                let (pl, ph) = (prof[i].0.unwrap(), prof[i].1.unwrap());
+                let se = r.stderr[i].unwrap();
+                assert!((pl - tl).abs() < 1e-5 * se && (ph - th).abs() < 1e-5 * se, "{kind}/{i}: {pl} {tl} {ph} {th}");
+            }
+        }
+    }
+
+    #[test]
+    fn nonlinear_profile_crosses_the_level_and_reports_an_unbounded_side() {
+        // b = 5 nearly saturates before the first sample (10·e^(−5) = 0.067
+        // against a noise of 0.05·NOISE): the optimum b ≈ 5.3 is interior, but
+        // F(b → ∞) = (χ²(∞) − χ²_min)/χ²_min·6 ≈ 2.7 < F_0.95(1, 6) = 5.99, so
+        // the upper side never crosses.
+        let x: Vec<f64> = (1..=8).map(|i| i as f64).collect();
+        let y: Vec<f64> = x.iter().zip(NOISE).map(|(x, e)| 10.0 * (1.0 - (-5.0 * x).exp()) + 0.05 * e).collect();
+        let m = Model { x, y, kind: 3 };
+        let opts = FitOptions::default().with_profile_intervals(true);
+        let r = fit(&m, &[8.0, 4.0], &opts).unwrap();
+        assert!(r.termination.is_converged(), "{:?}", r.termination);
+        let prof = r.profile_interval.clone().unwrap();
+        // a is well determined: both sides cross, and P(v) = α there.
+        let f_dist = FisherSnedecor::new(1.0, r.dof as f64).unwrap();
+        for i in 0..2 {
+            let cost = ProfileCost {
+                problem: &m,
+                index: i,
+                best: r.params.clone(),
+                chi2_min: r.chi2,
+                dof: r.dof as f64,
+                level: 0.95,
+                f_dist,
+                opts: FitOptions::default(),
+                warm: RefCell::new(DVector::from_element(1, r.params[1 - i])),
+            };
+            for end in [prof[i].0, prof[i].1].into_iter().flatten() {
+                let g = cost.prob(end).unwrap();
+                assert!(g.abs() < 1e-6, "parameter {i}: P − α = {g} at {end}");
+            }
+        }
+        assert!(prof[0].0.is_some() && prof[0].1.is_some());
+        let b_lo = prof[1].0.expect("lower side of b crosses");
+        assert!(b_lo < r.params[1]);
+        assert_eq!(prof[1].1, None, "upper side of b is unbounded: {prof:?}");
+        // The profile is not the symmetric t-interval for the nonlinear b.
+        let (tl, _) = r.t_interval[1].unwrap();
+        assert!(rel(b_lo, tl) > 1e-3);
+    }
+}
