@@ -61,7 +61,7 @@
 //!    again from p0 with the initial step bound (MINPACK's `factor`) divided
 //!    by 100: 100 → 1 → 0.01 → 1e-4 …, so the trust region first explores
 //!    the neighbourhood of the start;
-//! 3. once the step-bound schedule has gone below 1e-6 the remaining restarts
+//! 3. once the step-bound schedule has passed 1e-6 the remaining restarts
 //!    start from geometric perturbations of the start, p0_j·(1 ± 0.1·m) with
 //!    alternating signs (m = 1, 2, …), again with MINPACK's step bound.
 //!
@@ -100,7 +100,7 @@ const DEFAULT_STEPBOUND: f64 = 100.0;
 /// Gauss–Newton steps below this relative size are at working precision.
 const PRECISION_STEP: f64 = 1e-10;
 /// Step-bound factors below this switch the restarts to perturbed starts.
-const MIN_STEPBOUND: f64 = 1e-6;
+const MIN_STEPBOUND: f64 = 0.5e-6;
 
 /// Evaluates the weighted residuals r_w = diag(w)·r(p) and counts the calls.
 pub(crate) struct Weighted<'a, P: Problem> {
@@ -139,8 +139,8 @@ impl<'a, P: Problem> Weighted<'a, P> {
         let mut j = DMatrix::zeros(self.n, self.p);
         self.problem.jacobian(x, &mut j);
         if let Some(w) = self.weights {
-            for (mut row, wi) in j.row_iter_mut().zip(w.iter()) {
-                row *= *wi;
+            for mut col in j.column_iter_mut() {
+                col.component_mul_assign(w);
             }
         }
         j
@@ -483,7 +483,9 @@ pub fn fit<P: Problem>(problem: &P, p0: &[f64], opts: &FitOptions) -> Result<Fit
         }
     };
     let mut report = statistics(problem, &solved.point, opts, solved.termination);
-    if opts.profile_intervals {
+    // Profiles around a point that is not a converged optimum would be
+    // meaningless: they are computed for converged fits only.
+    if opts.profile_intervals && report.termination.is_converged() {
         report.profile_interval = Some(super::profile::profile_intervals(problem, &report, opts));
     }
     report.evaluations = w.nfev.get();
@@ -873,5 +875,90 @@ mod tests {
         let e = check_jacobian(&Wrong(line(false)), &[1.0, 2.0]);
         assert!(e > 1e-3 && e < 0.1, "{e}");
         assert_eq!(check_jacobian(&l, &[1.0]), f64::INFINITY);
+    }
+
+    /// y = a·e^(−b·x): a nonlinear model for the coverage of the error bars.
+    struct Decay {
+        x: Vec<f64>,
+        y: Vec<f64>,
+        w: Option<DVector<f64>>,
+    }
+    impl Problem for Decay {
+        fn param_names(&self) -> Vec<String> {
+            vec!["a".into(), "b".into()]
+        }
+        fn n_points(&self) -> usize {
+            self.x.len()
+        }
+        fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
+            for i in 0..self.x.len() {
+                out[i] = p[0] * (-p[1] * self.x[i]).exp() - self.y[i];
+            }
+        }
+        fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
+            for i in 0..self.x.len() {
+                let e = (-p[1] * self.x[i]).exp();
+                out[(i, 0)] = e;
+                out[(i, 1)] = -p[0] * self.x[i] * e;
+            }
+        }
+        fn weights(&self) -> Option<&DVector<f64>> {
+            self.w.as_ref()
+        }
+    }
+
+    #[test]
+    fn error_bars_cover_the_truth_at_their_nominal_rate() {
+        use rand::{RngExt, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::StandardNormal;
+        let truth = [5.0, 0.7];
+        let sigma = 0.2;
+        let x: Vec<f64> = (0..20).map(|i| 0.2 * i as f64).collect();
+        let seeds = 1000;
+        // [1σ absolute, 95 % t (scaled), 1σ scaled] hits per parameter; profile 95 % on the first 200 seeds.
+        let mut hits = [[0usize; 2]; 3];
+        let mut profile_hits = [0usize; 2];
+        let profile_seeds = 200;
+        for seed in 0..seeds {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let y = x
+                .iter()
+                .map(|x| {
+                    let e: f64 = rng.sample(StandardNormal);
+                    truth[0] * (-truth[1] * x).exp() + sigma * e
+                })
+                .collect();
+            let mut d = Decay { x: x.clone(), y, w: Some(DVector::from_element(20, 1.0 / sigma)) };
+            let abs = fit(&d, &[1.0, 1.0], &FitOptions::default().with_sigma_mode(SigmaMode::Absolute)).unwrap();
+            d.w = None;
+            let opts = FitOptions::default().with_profile_intervals(seed < profile_seeds);
+            let scaled = fit(&d, &[1.0, 1.0], &opts).unwrap();
+            assert!(abs.termination.is_converged() && scaled.termination.is_converged());
+            for k in 0..2 {
+                hits[0][k] += usize::from((abs.params[k] - truth[k]).abs() <= abs.stderr[k].unwrap());
+                let (lo, hi) = scaled.t_interval[k].unwrap();
+                hits[1][k] += usize::from(lo <= truth[k] && truth[k] <= hi);
+                hits[2][k] += usize::from((scaled.params[k] - truth[k]).abs() <= scaled.stderr[k].unwrap());
+                if let Some(prof) = &scaled.profile_interval {
+                    let (lo, hi) = (prof[k].0.unwrap(), prof[k].1.unwrap());
+                    profile_hits[k] += usize::from(lo <= truth[k] && truth[k] <= hi);
+                }
+            }
+        }
+        // Expected rates: Φ(1) − Φ(−1) = 0.6827 with known σ; 0.95 for the
+        // t-interval; P(|T₁₈| ≤ 1) = 0.6695 with the reduced-χ² scaling.
+        // Binomial sd over 1000 seeds ≤ 1.5 %: windows are ≈ 2.7 sd.
+        let t18 = StudentsT::new(0.0, 1.0, 18.0).unwrap();
+        let p_t1 = t18.cdf(1.0) - t18.cdf(-1.0);
+        println!("coverage hits per parameter (of {seeds}): {hits:?}; profile (of {profile_seeds}): {profile_hits:?}");
+        for k in 0..2 {
+            let f = |h: usize| h as f64 / seeds as f64;
+            assert!((f(hits[0][k]) - 0.6827).abs() < 0.04, "1σ absolute coverage {k}: {}", f(hits[0][k]));
+            assert!((f(hits[1][k]) - 0.95).abs() < 0.02, "95 % t coverage {k}: {}", f(hits[1][k]));
+            assert!((f(hits[2][k]) - p_t1).abs() < 0.04, "1σ scaled coverage {k}: {}", f(hits[2][k]));
+            let fp = profile_hits[k] as f64 / profile_seeds as f64;
+            assert!((fp - 0.95).abs() < 0.04, "95 % profile coverage {k}: {fp}");
+        }
     }
 }

@@ -54,7 +54,8 @@ pub struct FitOptions {
     pub xtol: f64,
     /// Cosine between residuals and Jacobian columns that counts as converged.
     pub gtol: f64,
-    /// Cap on function evaluations per LM run (`None`: MINPACK's 100·(n+1)).
+    /// Cap on residual evaluations per LM run (`None`: MINPACK's 100·(p+1));
+    /// rounded up to a multiple of p + 1 (the crate's `patience`).
     pub max_evaluations: Option<usize>,
     /// Restarts allowed when a run stops at a point that fails the checks.
     pub max_restarts: usize,
@@ -148,8 +149,9 @@ pub struct FitReport {
     pub confidence_level: f64,
     pub t_interval: Vec<Option<(f64, f64)>>,
     /// Profile-likelihood intervals (lower, upper) at `confidence_level`, when
-    /// requested; a side is `None` where the profile does not cross the level
-    /// within the search range (see [`profile`]).
+    /// requested and the fit converged (`None` otherwise); a side is `None`
+    /// where the profile does not cross the level within the search range
+    /// (see [`profile`]).
     pub profile_interval: Option<Vec<(Option<f64>, Option<f64>)>>,
     pub n_points: usize,
     pub dof: usize,
