@@ -292,7 +292,9 @@ fn nist_certified_values_from_both_starts() {
             // Lanczos1: RSS ≈ 1e-25, its SDs are not reproducible in double
             // precision beyond ~3 digits (NIST README); parameters still are.
             let sd_threshold = if *name == "Lanczos1" { 2.0 } else { 4.0 };
-            let certified = lre_p >= 6.0 && lre_sd >= sd_threshold;
+            // The certified RSS is a by-product; it must match too (Lanczos1: ~3 digits).
+            let rss_threshold = if *name == "Lanczos1" { 2.0 } else { 6.0 };
+            let certified = lre_p >= 6.0 && lre_sd >= sd_threshold && lre_rss >= rss_threshold;
             if let Some((_, _, why)) = unsolved {
                 if converged {
                     failures.push(format!("{name} start {start_no}: listed unsolved ({why}) but claims convergence"));

@@ -961,4 +961,30 @@ mod tests {
             assert!((fp - 0.95).abs() < 0.04, "95 % profile coverage {k}: {fp}");
         }
     }
+
+    fn decay_data() -> Decay {
+        let x: Vec<f64> = (0..20).map(|i| 0.2 * i as f64).collect();
+        let y = x.iter().zip(NOISE.iter().cycle()).map(|(x, e)| 5.0 * (-0.7 * x).exp() + 0.05 * e).collect();
+        Decay { x, y, w: None }
+    }
+
+    #[test]
+    fn evaluation_limit_is_failed_without_restarts_and_continued_with_them() {
+        let d = decay_data();
+        let reference = fit(&d, &[1.0, 3.0], &FitOptions::default()).unwrap();
+        assert!(reference.termination.is_converged());
+        // Three evaluations cannot reach the optimum from (1, 3): never "converged".
+        let short = FitOptions::default().with_max_evaluations(3).with_max_restarts(0);
+        let r = fit(&d, &[1.0, 3.0], &short).unwrap();
+        assert!(matches!(r.termination, Termination::Failed { .. }), "{:?}", r.termination);
+        assert!(r.stationarity > 1e-4);
+        // Continuing from each end point (restart rule 1) gets there.
+        let continued = FitOptions::default().with_max_evaluations(3).with_max_restarts(60);
+        let r = fit(&d, &[1.0, 3.0], &continued).unwrap();
+        let Termination::Converged { restarts, .. } = r.termination else { panic!("{:?}", r.termination) };
+        assert!(restarts > 0);
+        for k in 0..2 {
+            assert!((r.params[k] - reference.params[k]).abs() < 1e-6 * reference.stderr[k].unwrap());
+        }
+    }
 }

@@ -19,8 +19,8 @@
 //! [`PROFILE_MAX_SE`] = 100 standard errors; the crossing inside the first
 //! bracket with P ≥ α is located with argmin's `BrentRoot` to 1e-7·se_i.
 //! A side whose profile never reaches α within the range (an unbounded
-//! side, e.g. a flat direction), or where the model stops being finite, is
-//! `None`. A parameter without a standard error (undetermined), or a fit
+//! side, e.g. a flat direction), where the model stops being finite, or
+//! where the root finder fails, is `None`. A parameter without a standard error (undetermined), or a fit
 //! with χ²_min = 0, gets `(None, None)`. A one-parameter problem has nothing
 //! to refit: χ²_1(v) = χ²(v).
 
