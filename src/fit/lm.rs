@@ -61,11 +61,13 @@
 //!    again from p0 with the initial step bound (MINPACK's `factor`) divided
 //!    by 100: 100 → 1 → 0.01 → 1e-4 …, so the trust region first explores
 //!    the neighbourhood of the start;
-//! 3. once the step-bound schedule has gone below 1e-6 the remaining restarts
+//! 3. once the step-bound schedule has passed 1e-6 the remaining restarts
 //!    start from geometric perturbations of the start, p0_j·(1 ± 0.1·m) with
 //!    alternating signs (m = 1, 2, …), again with MINPACK's step bound.
 //!
-//! If no run is accepted, the end point with the lowest χ² is reported as
+//! A run that ends on the evaluation limit is continued (rule 1) even when
+//! its end point passes the checks, unless no restart is left, so that the
+//! reported point is MINPACK's converged one. If no run is accepted, the end point with the lowest χ² is reported as
 //! [`Termination::RankDeficient`] (stationary but rank-deficient) or
 //! [`Termination::Failed`] (with the reason), never as converged.
 //!
@@ -98,7 +100,7 @@ const DEFAULT_STEPBOUND: f64 = 100.0;
 /// Gauss–Newton steps below this relative size are at working precision.
 const PRECISION_STEP: f64 = 1e-10;
 /// Step-bound factors below this switch the restarts to perturbed starts.
-const MIN_STEPBOUND: f64 = 1e-6;
+const MIN_STEPBOUND: f64 = 0.5e-6;
 
 /// Evaluates the weighted residuals r_w = diag(w)·r(p) and counts the calls.
 pub(crate) struct Weighted<'a, P: Problem> {
@@ -137,8 +139,8 @@ impl<'a, P: Problem> Weighted<'a, P> {
         let mut j = DMatrix::zeros(self.n, self.p);
         self.problem.jacobian(x, &mut j);
         if let Some(w) = self.weights {
-            for (mut row, wi) in j.row_iter_mut().zip(w.iter()) {
-                row *= *wi;
+            for mut col in j.column_iter_mut() {
+                col.component_mul_assign(w);
             }
         }
         j
@@ -359,6 +361,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
     let mut next_factor = DEFAULT_STEPBOUND;
     let mut perturbation = 0usize;
     let mut last_error = String::new();
+    let mut history: Vec<String> = Vec::new();
     for attempt in 0..=opts.max_restarts {
         let (x, reason) = run_lm(w, &start, factor, opts);
         let crate_says = describe(&reason);
@@ -374,14 +377,20 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
             Ok(a) => {
                 let stationary = a.is_stationary(opts);
                 let full_rank = a.rank == w.p;
-                if stationary && full_rank {
-                    let reason = format!(
+                let out_of_patience = reason == TerminationReason::LostPatience;
+                if stationary && full_rank && (!out_of_patience || attempt == opts.max_restarts) {
+                    let mut reason = format!(
                         "{crate_says}; stationary (Gauss–Newton step {:.2e} standard errors, {:.2e} relative), full rank",
                         a.stationarity, a.relative_step
                     );
+                    if !history.is_empty() {
+                        reason.push_str(&format!("; restarted after: {}", history.join(" | ")));
+                    }
                     return Ok(Solved { point: a, termination: Termination::Converged { reason, restarts: attempt } });
                 }
-                let why = if !full_rank {
+                let why = if stationary && full_rank {
+                    "evaluation limit reached at a stationary point: continued to polish".to_string()
+                } else if !full_rank {
                     format!("rank {} < {} at the end point (LM: {crate_says})", a.rank, w.p)
                 } else {
                     format!(
@@ -390,6 +399,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
                     )
                 };
                 continue_from_end = full_rank;
+                history.push(why.clone());
                 let better = match &best {
                     None => true,
                     Some((b, _)) => a.chi2 < b.chi2,
@@ -400,6 +410,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
             }
             Err(e) => {
                 last_error = format!("{e} (LM: {crate_says})");
+                history.push(last_error.clone());
                 continue_from_end = false;
             }
         }
@@ -417,7 +428,7 @@ pub(crate) fn solve<P: Problem>(w: &Weighted<'_, P>, p0: &DVector<f64>, opts: &F
                 let m = perturbation as f64;
                 start = p0.clone();
                 for (jdx, v) in start.iter_mut().enumerate() {
-                    let sign = if (jdx + perturbation) % 2 == 0 { 1.0 } else { -1.0 };
+                    let sign = if (jdx + perturbation).is_multiple_of(2) { 1.0 } else { -1.0 };
                     *v *= 1.0 + sign * 0.1 * m;
                 }
                 factor = DEFAULT_STEPBOUND;
@@ -472,7 +483,9 @@ pub fn fit<P: Problem>(problem: &P, p0: &[f64], opts: &FitOptions) -> Result<Fit
         }
     };
     let mut report = statistics(problem, &solved.point, opts, solved.termination);
-    if opts.profile_intervals {
+    // Profiles around a point that is not a converged optimum would be
+    // meaningless: they are computed for converged fits only.
+    if opts.profile_intervals && report.termination.is_converged() {
         report.profile_interval = Some(super::profile::profile_intervals(problem, &report, opts));
     }
     report.evaluations = w.nfev.get();
@@ -562,15 +575,17 @@ pub(crate) fn statistics<P: Problem>(
 }
 
 /// Largest relative error of the analytic Jacobian of `problem` at `at`
-/// against central differences.
+/// against numerical differentiation.
 ///
-/// Step h_j = ε^(1/3)·max(|p_j|, 1); the error of column j is
-/// max_i |J_ij − D_ij| / max_i max(|J_ij|, |D_ij|) (relative to the column's
-/// scale, so entries near zero do not blow up), and the function returns the
-/// maximum over the columns (0 for an all-zero column that matches). The
-/// truncation error of central differences is O(h²) ≈ 1e-10 relative, so a
-/// correct Jacobian gives ≲ 1e-7; a wrong one gives O(1). Returns +∞ if any
-/// residual or Jacobian entry is not finite, or `at` has the wrong length.
+/// The reference D is the Richardson-extrapolated central difference
+/// D = (4·D(h/2) − D(h))/3, with D(h)_ij = (r_i(p + h·e_j) − r_i(p − h·e_j))/(2h),
+/// step h_j = 1e-4·|p_j| (1e-4 if p_j = 0): truncation error O(h⁴). The
+/// error of column j is max_i |J_ij − D_ij| / max_i max(|J_ij|, |D_ij|)
+/// (relative to the column's scale, so entries near zero do not blow up);
+/// the function returns the maximum over the columns (0 for an all-zero
+/// column that matches). A correct Jacobian gives ≲ 1e-8; a wrong one
+/// O(1). Returns +∞ if any residual or Jacobian entry is not finite, or
+/// `at` has the wrong length.
 pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
     let p = problem.param_names().len();
     let n = problem.n_points();
@@ -583,11 +598,9 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
     if jac.iter().any(|v| !v.is_finite()) {
         return f64::INFINITY;
     }
-    let mut worst: f64 = 0.0;
     let mut rp = DVector::zeros(n);
     let mut rm = DVector::zeros(n);
-    for j in 0..p {
-        let h = f64::EPSILON.cbrt() * at[j].abs().max(1.0);
+    let mut central = |j: usize, h: f64| -> DVector<f64> {
         let mut xp = x.clone();
         let mut xm = x.clone();
         xp[j] += h;
@@ -595,10 +608,17 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
         let hh = xp[j] - xm[j];
         problem.residuals(&xp, &mut rp);
         problem.residuals(&xm, &mut rm);
+        (&rp - &rm) / hh
+    };
+    let mut worst: f64 = 0.0;
+    for j in 0..p {
+        let h = if at[j] == 0.0 { 1e-4 } else { 1e-4 * at[j].abs() };
+        let d1 = central(j, h);
+        let d2 = central(j, 0.5 * h);
         let mut err: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for i in 0..n {
-            let d = (rp[i] - rm[i]) / hh;
+            let d = (4.0 * d2[i] - d1[i]) / 3.0;
             if !d.is_finite() {
                 return f64::INFINITY;
             }
@@ -613,6 +633,7 @@ pub fn check_jacobian<P: Problem>(problem: &P, at: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::fit::FitError;
@@ -854,5 +875,116 @@ mod tests {
         let e = check_jacobian(&Wrong(line(false)), &[1.0, 2.0]);
         assert!(e > 1e-3 && e < 0.1, "{e}");
         assert_eq!(check_jacobian(&l, &[1.0]), f64::INFINITY);
+    }
+
+    /// y = a·e^(−b·x): a nonlinear model for the coverage of the error bars.
+    struct Decay {
+        x: Vec<f64>,
+        y: Vec<f64>,
+        w: Option<DVector<f64>>,
+    }
+    impl Problem for Decay {
+        fn param_names(&self) -> Vec<String> {
+            vec!["a".into(), "b".into()]
+        }
+        fn n_points(&self) -> usize {
+            self.x.len()
+        }
+        fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
+            for i in 0..self.x.len() {
+                out[i] = p[0] * (-p[1] * self.x[i]).exp() - self.y[i];
+            }
+        }
+        fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
+            for i in 0..self.x.len() {
+                let e = (-p[1] * self.x[i]).exp();
+                out[(i, 0)] = e;
+                out[(i, 1)] = -p[0] * self.x[i] * e;
+            }
+        }
+        fn weights(&self) -> Option<&DVector<f64>> {
+            self.w.as_ref()
+        }
+    }
+
+    #[test]
+    fn error_bars_cover_the_truth_at_their_nominal_rate() {
+        use rand::{RngExt, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::StandardNormal;
+        let truth = [5.0, 0.7];
+        let sigma = 0.2;
+        let x: Vec<f64> = (0..20).map(|i| 0.2 * i as f64).collect();
+        let seeds = 1000;
+        // [1σ absolute, 95 % t (scaled), 1σ scaled] hits per parameter; profile 95 % on the first 200 seeds.
+        let mut hits = [[0usize; 2]; 3];
+        let mut profile_hits = [0usize; 2];
+        let profile_seeds = 200;
+        for seed in 0..seeds {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let y = x
+                .iter()
+                .map(|x| {
+                    let e: f64 = rng.sample(StandardNormal);
+                    truth[0] * (-truth[1] * x).exp() + sigma * e
+                })
+                .collect();
+            let mut d = Decay { x: x.clone(), y, w: Some(DVector::from_element(20, 1.0 / sigma)) };
+            let abs = fit(&d, &[1.0, 1.0], &FitOptions::default().with_sigma_mode(SigmaMode::Absolute)).unwrap();
+            d.w = None;
+            let opts = FitOptions::default().with_profile_intervals(seed < profile_seeds);
+            let scaled = fit(&d, &[1.0, 1.0], &opts).unwrap();
+            assert!(abs.termination.is_converged() && scaled.termination.is_converged());
+            for k in 0..2 {
+                hits[0][k] += usize::from((abs.params[k] - truth[k]).abs() <= abs.stderr[k].unwrap());
+                let (lo, hi) = scaled.t_interval[k].unwrap();
+                hits[1][k] += usize::from(lo <= truth[k] && truth[k] <= hi);
+                hits[2][k] += usize::from((scaled.params[k] - truth[k]).abs() <= scaled.stderr[k].unwrap());
+                if let Some(prof) = &scaled.profile_interval {
+                    let (lo, hi) = (prof[k].0.unwrap(), prof[k].1.unwrap());
+                    profile_hits[k] += usize::from(lo <= truth[k] && truth[k] <= hi);
+                }
+            }
+        }
+        // Expected rates: Φ(1) − Φ(−1) = 0.6827 with known σ; 0.95 for the
+        // t-interval; P(|T₁₈| ≤ 1) = 0.6695 with the reduced-χ² scaling.
+        // Binomial sd over 1000 seeds ≤ 1.5 %: windows are ≈ 2.7 sd.
+        let t18 = StudentsT::new(0.0, 1.0, 18.0).unwrap();
+        let p_t1 = t18.cdf(1.0) - t18.cdf(-1.0);
+        println!("coverage hits per parameter (of {seeds}): {hits:?}; profile (of {profile_seeds}): {profile_hits:?}");
+        for k in 0..2 {
+            let f = |h: usize| h as f64 / seeds as f64;
+            assert!((f(hits[0][k]) - 0.6827).abs() < 0.04, "1σ absolute coverage {k}: {}", f(hits[0][k]));
+            assert!((f(hits[1][k]) - 0.95).abs() < 0.02, "95 % t coverage {k}: {}", f(hits[1][k]));
+            assert!((f(hits[2][k]) - p_t1).abs() < 0.04, "1σ scaled coverage {k}: {}", f(hits[2][k]));
+            let fp = profile_hits[k] as f64 / profile_seeds as f64;
+            assert!((fp - 0.95).abs() < 0.04, "95 % profile coverage {k}: {fp}");
+        }
+    }
+
+    fn decay_data() -> Decay {
+        let x: Vec<f64> = (0..20).map(|i| 0.2 * i as f64).collect();
+        let y = x.iter().zip(NOISE.iter().cycle()).map(|(x, e)| 5.0 * (-0.7 * x).exp() + 0.05 * e).collect();
+        Decay { x, y, w: None }
+    }
+
+    #[test]
+    fn evaluation_limit_is_failed_without_restarts_and_continued_with_them() {
+        let d = decay_data();
+        let reference = fit(&d, &[1.0, 3.0], &FitOptions::default()).unwrap();
+        assert!(reference.termination.is_converged());
+        // Three evaluations cannot reach the optimum from (1, 3): never "converged".
+        let short = FitOptions::default().with_max_evaluations(3).with_max_restarts(0);
+        let r = fit(&d, &[1.0, 3.0], &short).unwrap();
+        assert!(matches!(r.termination, Termination::Failed { .. }), "{:?}", r.termination);
+        assert!(r.stationarity > 1e-4);
+        // Continuing from each end point (restart rule 1) gets there.
+        let continued = FitOptions::default().with_max_evaluations(3).with_max_restarts(60);
+        let r = fit(&d, &[1.0, 3.0], &continued).unwrap();
+        let Termination::Converged { restarts, .. } = r.termination else { panic!("{:?}", r.termination) };
+        assert!(restarts > 0);
+        for k in 0..2 {
+            assert!((r.params[k] - reference.params[k]).abs() < 1e-6 * reference.stderr[k].unwrap());
+        }
     }
 }
