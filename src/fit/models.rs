@@ -431,6 +431,9 @@ mod tests {
         let err = (&ja - &jn).amax() / scale;
         assert!(err < 1e-7, "{:?}: analytic vs numeric Jacobian differ by {err:e}", p.kind());
         assert!(ja.amax() > 0.0);
+        // And the engine's own checker.
+        let e = crate::fit::lm::check_jacobian(p, x);
+        assert!(e < 1e-6, "{:?}: check_jacobian {e:e}", p.kind());
     }
 
     #[test]

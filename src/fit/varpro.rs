@@ -80,7 +80,7 @@ fn cholesky_rss(k: usize, ata: &[f64], aty: &[f64], yy: f64) -> Option<f64> {
                 v -= l[c * 4 + f] * l[e * 4 + f];
             }
             if c == e {
-                if !(v > 1e-12 * dmax) {
+                if v.is_nan() || v <= 1e-12 * dmax {
                     return None;
                 }
                 l[c * 4 + c] = v.sqrt();
@@ -160,8 +160,8 @@ pub fn grid_start(p: &LorentzProblem, grid: &WidthGrid) -> Start {
             for c in 0..k {
                 let ac = a[c] * dd;
                 aty[c] += ac * yv;
-                for e in 0..=c {
-                    ata[t] += ac * a[e] * dd;
+                for ae in &a[..=c] {
+                    ata[t] += ac * ae * dd;
                     t += 1;
                 }
             }
