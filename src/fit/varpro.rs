@@ -26,7 +26,7 @@ impl Default for WidthGrid {
     /// σ ∈ {∞, 4s, 2s, s, s/2}: undamped, then widths from four RMS to half
     /// an RMS of the data.
     fn default() -> Self {
-        WidthGrid { values: vec![0.0, 1.0 / 16.0, 0.25, 1.0, 4.0], max_rows: 400 }
+        WidthGrid { values: vec![0.0, 1.0 / 16.0, 0.25, 1.0, 4.0], max_rows: 160 }
     }
 }
 
