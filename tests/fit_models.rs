@@ -50,6 +50,7 @@ fn agrees_with_scipy_golden_values() {
         assert_eq!(r.stats.dof as u64, case["dof"].as_u64().unwrap());
         let absolute = case["absolute_sigma"].as_bool().unwrap();
         assert_eq!(r.stats.sigma_mode == fitcoupling::fit::SigmaMode::Absolute, absolute, "{name}");
+        let mut worst = (0.0f64, 0.0f64);
         for (p, v) in case["params"].as_object().unwrap() {
             let ours = r.param(p).unwrap();
             let value = ours.value.unwrap_or_else(|| panic!("{name}.{p}: undamped, scipy has {v}"));
@@ -58,7 +59,9 @@ fn agrees_with_scipy_golden_values() {
             let se = ours.stderr.unwrap();
             let gs = case["stderr"][p].as_f64().unwrap();
             assert!(rel(se, gs) < 1e-6, "{name}.{p} stderr: ours {se:e}, scipy {gs:e}, rel {:e}", rel(se, gs));
+            worst = (worst.0.max(rel(value, g)), worst.1.max(rel(se, gs)));
         }
+        eprintln!("{name}: largest relative difference to scipy: values {:.1e}, stderr {:.1e}", worst.0, worst.1);
         let chi2 = case["chi2"].as_f64().unwrap();
         assert!(rel(r.stats.chi2, chi2) < 1e-6, "{name} chi2: {} vs {chi2}", r.stats.chi2);
     }
@@ -496,4 +499,61 @@ fn cli_fit_refuses_bad_input() {
     let err = String::from_utf8(a.get_output().stderr.clone()).unwrap();
     assert!(err.contains("nothing to fit"), "{err}");
     assert!(!dir.path().join("o.json").exists());
+}
+
+/// `--profile`: profile-likelihood intervals beside the t-intervals. For the
+/// b's (nearly linear directions) they must bracket the value and be close
+/// to the t-interval; for the widths they follow σ = 1/√u and are asymmetric.
+#[test]
+fn profile_intervals_are_reported_in_si() {
+    let t = plane_table(77, 120, &PLANE_TRUTH, 1.5e-7);
+    let opts = CouplingFitOptions { profile: true, ..Default::default() };
+    let r = fit_field(&t, "c_m_s", &opts).unwrap().report;
+    for name in ["b_theta", "b_s", "b_k", "sigma_theta", "sigma_s"] {
+        let p = r.param(name).unwrap();
+        let v = p.value.unwrap();
+        let [plo, phi] = p.profile_interval.unwrap_or_else(|| panic!("{name}: no profile interval"));
+        let (plo, phi) = (plo.unwrap(), phi.unwrap());
+        assert!(plo < v && v < phi, "{name}: {plo} < {v} < {phi}");
+        let [tlo, thi] = p.interval.unwrap();
+        let (tlo, thi) = (tlo.unwrap(), thi.unwrap());
+        if name.starts_with("b_") {
+            // Within 30% of the t-interval's half-widths.
+            assert!(
+                rel(v - plo, v - tlo) < 0.3 && rel(phi - v, thi - v) < 0.3,
+                "{name}: [{plo}, {phi}] vs [{tlo}, {thi}]"
+            );
+        }
+    }
+}
+
+#[test]
+fn cli_fit_copies_craft_and_median_energy() {
+    let dir = tempfile::tempdir().unwrap();
+    let craft = dir.path().join("craft.json");
+    std::fs::write(
+        &craft,
+        r#"{"name": "parabolic", "mass_kg": 0.07, "inertia_transverse_kg_m2": 1e-4, "inertia_axial_kg_m2": 1.2e-4, "com_m": [0, 0, 0.01]}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("c.json");
+    let pulses = golden_dir().join("bench_plane_2000.csv");
+    cmd()
+        .args(["fit", pulses.to_str().unwrap(), "--model", "plane", "--rep-rate", "25", "--craft"])
+        .arg(&craft)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let file = read_coefficients(&out).unwrap();
+    let c = file.craft.unwrap();
+    assert_eq!((c.mass_kg, c.inertia_transverse_kg_m2, c.inertia_axial_kg_m2), (0.07, 1e-4, Some(1.2e-4)));
+    // Median of the energy_J column (110 J ± 3 J noise in the generator).
+    let e = file.laser.unwrap().pulse_energy_j;
+    assert!((e - 110.0).abs() < 0.5, "{e}");
+    let table = read_pulses(&pulses).unwrap();
+    // (serde_json's default float parsing may differ from the written value by an ulp.)
+    assert!(rel(e, table.median_energy_j().unwrap()) < 1e-14);
+    let plane = file.plane.unwrap();
+    assert!(plane.c_m_s.is_some() && plane.c_L_s.is_some() && plane.c_m_k.is_some() && plane.c_L_k.is_some());
 }
