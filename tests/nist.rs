@@ -292,7 +292,9 @@ fn nist_certified_values_from_both_starts() {
             // Lanczos1: RSS ≈ 1e-25, its SDs are not reproducible in double
             // precision beyond ~3 digits (NIST README); parameters still are.
             let sd_threshold = if *name == "Lanczos1" { 2.0 } else { 4.0 };
-            let certified = lre_p >= 6.0 && lre_sd >= sd_threshold;
+            // The certified RSS is a by-product; it must match too (Lanczos1: ~3 digits).
+            let rss_threshold = if *name == "Lanczos1" { 2.0 } else { 6.0 };
+            let certified = lre_p >= 6.0 && lre_sd >= sd_threshold && lre_rss >= rss_threshold;
             if let Some((_, _, why)) = unsolved {
                 if converged {
                     failures.push(format!("{name} start {start_no}: listed unsolved ({why}) but claims convergence"));
@@ -308,4 +310,18 @@ fn nist_certified_values_from_both_starts() {
     }
     println!("{table}");
     assert!(failures.is_empty(), "NIST failures:\n{}\n{table}", failures.join("\n"));
+}
+
+#[test]
+fn boxbod_start1_single_run_is_not_claimed_converged() {
+    // The crate alone stops at a wrong point from start 1 and calls it
+    // converged; the engine's checks must refuse it, and the restart fixes it.
+    let d = load("BoxBOD");
+    let prob = problem(&d);
+    let single = fit(&prob, &d.starts[0], &FitOptions::default().with_max_restarts(0)).unwrap();
+    assert!(!single.termination.is_converged(), "{:?} at {:?}", single.termination, single.params);
+    let rel = (single.chi2 - d.certified_rss) / d.certified_rss;
+    assert!(rel > 0.1, "the single run's χ² {} is not the certified one", single.chi2);
+    let full = fit(&prob, &d.starts[0], &FitOptions::default()).unwrap();
+    assert!(matches!(full.termination, fitcoupling::fit::Termination::Converged { restarts: 1.., .. }));
 }
