@@ -557,3 +557,40 @@ fn cli_fit_copies_craft_and_median_energy() {
     let plane = file.plane.unwrap();
     assert!(plane.c_m_s.is_some() && plane.c_L_s.is_some() && plane.c_m_k.is_some() && plane.c_L_k.is_some());
 }
+
+/// The one-sided lower bound of an undamped width is a claim too: with a
+/// finite but wide true σ_k (100 mm, seventeen times the ±6 mm span of r_k), the
+/// fits that come out undamped must have σ_lower ≤ σ_true in ≥ 95% of cases
+/// (the bound is built from u = 0, which is conservative when the
+/// unconstrained estimate is negative). Fitted cases must cover the truth
+/// with their σ interval, whose upper end may be open (∞).
+#[test]
+fn undamped_lower_bound_covers_a_wide_true_width() {
+    let sigma_true = 0.1;
+    let f = PlaneField { sigma_k: Some(sigma_true), ..PLANE_TRUTH };
+    let (mut undamped, mut covered, mut fitted, mut fitted_covered) = (0, 0, 0, 0);
+    for seed in 0..200 {
+        let t = plane_table(7000 + seed, 150, &f, 1.5e-7);
+        let r = fit_field(&t, "c_m_s", &CouplingFitOptions::default()).unwrap().report;
+        let p = r.param("sigma_k").unwrap();
+        match p.status {
+            ParamStatus::Undamped => {
+                undamped += 1;
+                if p.lower_bound.is_some_and(|b| b <= sigma_true) {
+                    covered += 1;
+                }
+            }
+            ParamStatus::Fitted => {
+                fitted += 1;
+                let [lo, hi] = p.interval.unwrap();
+                if lo.unwrap() <= sigma_true && hi.is_none_or(|h| sigma_true <= h) {
+                    fitted_covered += 1;
+                }
+            }
+        }
+    }
+    eprintln!("undamped {undamped} (bound covers {covered}), fitted {fitted} (interval covers {fitted_covered})");
+    assert!(undamped >= 20, "{undamped}");
+    assert!(covered as f64 >= 0.95 * undamped as f64, "{covered}/{undamped}");
+    assert!(fitted_covered as f64 >= 0.90 * fitted as f64, "{fitted_covered}/{fitted}");
+}
