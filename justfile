@@ -16,3 +16,12 @@ bench:
 lint:
     cargo fmt --all -- --check
     cargo clippy --locked --all-targets -- -D warnings
+
+# Regenerate the scipy golden values and the benchmark table (pip-installs numpy+scipy under /tmp).
+golden:
+    python3 scripts/golden_lorentz.py
+
+# The fit benchmark beside scipy's least_squares on the same table (docs/performance.md).
+bench-fit:
+    cargo bench --locked --bench fit_plane
+    python3 scripts/bench_scipy.py
