@@ -16,3 +16,10 @@ bench:
 lint:
     cargo fmt --all -- --check
     cargo clippy --locked --all-targets -- -D warnings
+
+# Fuzz the tidy CSV and MCAP readers, 60 s each (needs cargo-fuzz; not in CI).
+# Only a stable toolchain exists here: RUSTC_BOOTSTRAP=1 lets cargo-fuzz use
+# the nightly-only sanitizer flags.
+fuzz:
+    RUSTC_BOOTSTRAP=1 cargo fuzz run tidy_csv -- -max_total_time=60
+    RUSTC_BOOTSTRAP=1 cargo fuzz run mcap_reader -- -max_total_time=60

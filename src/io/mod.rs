@@ -4,8 +4,13 @@
 //! file in the destination folder, then a rename), and inputs are never
 //! modified.
 
+pub mod dltdv;
 pub mod json;
+pub mod laser;
+pub mod mcap;
+pub mod sidecar;
 pub mod table;
+pub mod tracks;
 
 use std::fs;
 use std::io::Write;

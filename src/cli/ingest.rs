@@ -1,0 +1,152 @@
+//! `fitcoupling ingest`: marker tracks → poses → per-pulse Δp, ΔL and
+//! coupling coefficients (paper §3.A, Eqs. (1), (2), (17)), written as the
+//! pulse table.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+
+use fitcoupling::ingest::{IngestConfig, ingest, pose_table, pulse_table};
+use fitcoupling::io::ensure_not_input;
+use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, load_experiment};
+use fitcoupling::io::table::write_table;
+use fitcoupling::io::tracks::parse_marker_map;
+
+/// The layout of the tracks file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Tidy CSV or Parquet, one observation per row.
+    Tidy,
+    /// DLTdv/Argus xypts.csv (needs --fps).
+    Dltdv,
+    /// MCAP log with JSON messages.
+    Mcap,
+}
+
+/// Marker tracks → poses → laser pulses → the pulse table (paper §3.A).
+///
+/// TRACKS is a tidy CSV/Parquet file, a DLTdv/Argus xypts.csv or an MCAP log
+/// (see docs/formats.md). craft.json, dlt.csv and laser.csv beside TRACKS are
+/// used unless --craft, --dlt, --laser (or --rep-rate/--energy) are given.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Tracks file (tidy CSV/Parquet, xypts.csv, or .mcap).
+    pub tracks: PathBuf,
+    /// Craft file (default: craft.json beside TRACKS).
+    #[arg(long)]
+    pub craft: Option<PathBuf>,
+    /// DLT coefficient file, 11 rows × n_cams (default: dlt.csv beside TRACKS).
+    #[arg(long)]
+    pub dlt: Option<PathBuf>,
+    /// Laser log flight,t_s,energy_J (default: laser.csv beside TRACKS, or the MCAP's pulses).
+    #[arg(long, conflicts_with = "rep_rate")]
+    pub laser: Option<PathBuf>,
+    /// Tracks layout (default: from the extension, magic bytes or header).
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
+    /// Frame rate, Hz: for tracks without a frame or t_s column, and for xypts.csv.
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Laser repetition rate, Hz, instead of a laser log (the phase is found from the kinematics).
+    #[arg(long, requires = "energy")]
+    pub rep_rate: Option<f64>,
+    /// Pulse energy, J, with --rep-rate.
+    #[arg(long, requires = "rep_rate")]
+    pub energy: Option<f64>,
+    /// Point names → craft marker names, e.g. pt1=A1,pt2=A2.
+    #[arg(long)]
+    pub marker_map: Option<String>,
+    /// Pulse table to write (.parquet, or CSV otherwise).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Optional per-frame pose table to write.
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
+    /// Guard window around each pulse excluded from the fits (plasma flash), s.
+    #[arg(long)]
+    pub guard_s: Option<f64>,
+    /// Frames needed in each segment next to a pulse.
+    #[arg(long)]
+    pub min_frames: Option<usize>,
+    /// Estimate and correct constant sub-frame time offsets between cameras.
+    #[arg(long)]
+    pub time_offsets: bool,
+}
+
+fn same_path(a: &Path, b: &Path) -> bool {
+    a == b || matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let marker_map = match &a.marker_map {
+        Some(s) => parse_marker_map(s)?,
+        None => BTreeMap::new(),
+    };
+    let spec = ExperimentSpec {
+        tracks: a.tracks.clone(),
+        format: a.format.map(|f| match f {
+            Format::Tidy => TrackFormat::Tidy,
+            Format::Dltdv => TrackFormat::Dltdv,
+            Format::Mcap => TrackFormat::Mcap,
+        }),
+        craft: a.craft.clone(),
+        dlt: a.dlt.clone(),
+        laser: a.laser.clone(),
+        fixed_laser: match (a.rep_rate, a.energy) {
+            (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
+            _ => None,
+        },
+        fps: a.fps,
+        marker_map,
+    };
+    let exp = load_experiment(&spec)?;
+    let inputs = exp.paths.inputs();
+    ensure_not_input(&a.out, &inputs)?;
+    if let Some(p) = &a.poses {
+        ensure_not_input(p, &inputs)?;
+        if same_path(p, &a.out) {
+            bail!("--poses {}: the same file as --out", p.display());
+        }
+    }
+    let mut cfg = IngestConfig { estimate_time_offsets: a.time_offsets, ..IngestConfig::default() };
+    if let Some(g) = a.guard_s {
+        cfg.guard_s = g;
+    }
+    if let Some(n) = a.min_frames {
+        cfg.min_frames_per_segment = n;
+    }
+    let mut out = ingest(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg)
+        .with_context(|| format!("{}: ingest", exp.paths.tracks.display()))?;
+    // The readers drop missing (NaN) observations; count them in the summary.
+    out.summary.observations += exp.tracks.n_missing;
+    out.summary.missing_observations += exp.tracks.n_missing;
+    write_table(&a.out, &pulse_table(&out.pulses))?;
+    if let Some(p) = &a.poses {
+        write_table(p, &pose_table(&out.poses))?;
+    }
+    let used = |p: &Option<PathBuf>| p.as_ref().map_or("-".to_string(), |p| p.display().to_string());
+    println!(
+        "ingest {} ({:?}): craft {}, dlt {}, laser {}",
+        exp.paths.tracks.display(),
+        exp.format,
+        exp.paths.craft.display(),
+        used(&exp.paths.dlt),
+        match &exp.paths.laser {
+            Some(p) => p.display().to_string(),
+            None => match &exp.laser {
+                fitcoupling::ingest::LaserSource::Log(_) => "MCAP /laser/pulses".into(),
+                fitcoupling::ingest::LaserSource::RepRate { rep_rate_hz, energy_j } => {
+                    format!("{rep_rate_hz} Hz × {energy_j} J (phase from the kinematics)")
+                }
+            },
+        }
+    );
+    print!("{}", out.summary);
+    println!("wrote {} ({} pulses){}", a.out.display(), out.pulses.len(), match &a.poses {
+        Some(p) => format!(", {} ({} poses)", p.display(), out.poses.len()),
+        None => String::new(),
+    });
+    Ok(ExitCode::SUCCESS)
+}

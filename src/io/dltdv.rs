@@ -1,0 +1,277 @@
+//! DLTdv and Argus exports: `xypts.csv` point tracks and the DLT coefficient
+//! file (11 rows × n_cams, comma-separated, no header; camera j is column j).
+//!
+//! `xypts.csv` has one row per frame and no frame column: data row N is
+//! frame N (1-based) and t_s = frame / fps, so a frame rate is required. Its
+//! columns are `{point}_cam{j}_X` and `{point}_cam{j}_Y` (Argus, DLTdv 5–8),
+//! or `_U`/`_V` (DLTdv 8.4); NaN or an empty cell marks a missing point.
+//! Point names become marker names through the marker map (`pt1=A1,…`).
+//!
+//! The projection of a camera's coefficients L1..L11 is
+//! u = (L1x+L2y+L3z+L4)/(L9x+L10y+L11z+1), v = (L5x+L6y+L7z+L8)/(…), see
+//! [`crate::ingest::camera::Dlt`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::ingest::camera::{Dlt, Rig};
+use crate::io::tracks::{Location, RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble, read_bytes};
+use crate::io::{IoError, write_atomic};
+
+/// Why a DLTdv/Argus export or a DLT coefficient file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum DltdvError {
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path}: not UTF-8 text at byte {offset}")]
+    NotText { path: PathBuf, offset: usize },
+    #[error(
+        "{path}: wrong shape: found {rows} non-empty lines, expected 11 (one per coefficient L1..L11, one column per camera)"
+    )]
+    Rows { path: PathBuf, rows: usize },
+    #[error("{path}: line {line}: {found} values, expected {expected} (one per camera, as on line 1)")]
+    Columns { path: PathBuf, line: usize, found: usize, expected: usize },
+    #[error(
+        "{path}: line {line}, column {column} (camera {column}, L{line}): expected a finite number, found {found:?}"
+    )]
+    Coefficient { path: PathBuf, line: usize, column: usize, found: String },
+    #[error("{path}: column {column:?}: expected a name like {{point}}_cam{{j}}_X, _Y, _U or _V (camera j = 1..n)")]
+    Header { path: PathBuf, column: String },
+    #[error("{path}: column {have:?} has no partner {want:?}")]
+    Unpaired { path: PathBuf, have: String, want: String },
+    #[error("{path}: column {column:?} appears twice")]
+    DuplicateColumn { path: PathBuf, column: String },
+    #[error("{path}: row {row}: {found} cells, expected {expected} (as in the header)")]
+    RowLength { path: PathBuf, row: usize, found: usize, expected: usize },
+    #[error(transparent)]
+    Tracks(Box<TracksError>),
+    #[error(transparent)]
+    Write(#[from] IoError),
+}
+
+impl From<TracksError> for DltdvError {
+    fn from(e: TracksError) -> Self {
+        DltdvError::Tracks(Box::new(e))
+    }
+}
+
+fn text<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str, DltdvError> {
+    std::str::from_utf8(bytes).map_err(|e| DltdvError::NotText { path: path.into(), offset: e.valid_up_to() })
+}
+
+/// Split comma-separated text into (1-based line number, cells) for each
+/// non-empty line. No quoting: neither format uses it (header names may be
+/// wrapped in double quotes, which are stripped).
+fn lines(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
+    text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, l)| {
+        let cells = l.split(',').map(|c| c.trim().trim_matches('"').trim()).collect();
+        (i + 1, cells)
+    })
+}
+
+/// Read a DLT coefficient file.
+pub fn read_dlt(path: &Path) -> Result<Rig, DltdvError> {
+    let bytes = std::fs::read(path).map_err(|source| DltdvError::Read { path: path.into(), source })?;
+    parse_dlt(path, &bytes)
+}
+
+/// Parse a DLT coefficient file: 11 rows (L1..L11) × n_cams columns.
+pub fn parse_dlt(path: &Path, bytes: &[u8]) -> Result<Rig, DltdvError> {
+    let rows: Vec<(usize, Vec<&str>)> = lines(text(path, bytes)?).collect();
+    if rows.len() != 11 {
+        return Err(DltdvError::Rows { path: path.into(), rows: rows.len() });
+    }
+    let n = rows[0].1.len();
+    let mut cams = vec![[0.0; 11]; n];
+    for (k, (line, cells)) in rows.iter().enumerate() {
+        if cells.len() != n {
+            return Err(DltdvError::Columns { path: path.into(), line: *line, found: cells.len(), expected: n });
+        }
+        for (j, c) in cells.iter().enumerate() {
+            match c.parse::<f64>() {
+                Ok(v) if v.is_finite() => cams[j][k] = v,
+                _ => {
+                    return Err(DltdvError::Coefficient {
+                        path: path.into(),
+                        line: *line,
+                        column: j + 1,
+                        found: c.to_string(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(Rig { cameras: cams.into_iter().map(Dlt).collect() })
+}
+
+/// The text of a DLT coefficient file (shortest round-trip decimals).
+pub fn format_dlt(rig: &Rig) -> String {
+    let mut s = String::new();
+    for k in 0..11 {
+        let row: Vec<String> = rig.cameras.iter().map(|c| format!("{:?}", c.0[k])).collect();
+        s.push_str(&row.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// Write a DLT coefficient file atomically.
+pub fn write_dlt(path: &Path, rig: &Rig) -> Result<(), DltdvError> {
+    write_atomic(path, format_dlt(rig).as_bytes())?;
+    Ok(())
+}
+
+/// Split `pt1_cam2_X` into ("pt1", 2, 'X').
+fn parse_column(name: &str) -> Option<(&str, u32, char)> {
+    let (point, rest) = name.rsplit_once("_cam")?;
+    let (cam, axis) = rest.split_once('_')?;
+    let cam: u32 = cam.parse().ok()?;
+    let axis = match axis {
+        "X" | "x" => 'X',
+        "Y" | "y" => 'Y',
+        "U" | "u" => 'U',
+        "V" | "v" => 'V',
+        _ => return None,
+    };
+    (!point.is_empty()).then_some((point, cam, axis))
+}
+
+/// Does this header look like a DLTdv/Argus `xypts.csv`?
+pub fn looks_like_xypts(header_line: &str) -> bool {
+    let cells: Vec<&str> = header_line.split(',').map(|c| c.trim().trim_matches('"')).collect();
+    !cells.is_empty() && cells.iter().all(|c| parse_column(c).is_some())
+}
+
+/// Read a DLTdv/Argus `xypts.csv` (one flight, number 1). `opts.fps` is
+/// required; `opts.marker_map` renames points.
+pub fn read_xypts(path: &Path, opts: &TrackOptions) -> Result<ReadTracks, DltdvError> {
+    parse_xypts(path, &read_bytes(path)?, opts)
+}
+
+/// Parse `xypts.csv` from bytes; `path` only names the source in errors.
+pub fn parse_xypts(path: &Path, bytes: &[u8], opts: &TrackOptions) -> Result<ReadTracks, DltdvError> {
+    let mut rows = lines(text(path, bytes)?);
+    let Some((_, header)) = rows.next() else {
+        return Err(TracksError::Empty { path: path.into() }.into());
+    };
+    let fps = match opts.fps {
+        None => return Err(TracksError::NeedFps { path: path.into(), column: "frame" }.into()),
+        Some(f) if !(f.is_finite() && f > 0.0) => return Err(TracksError::BadFps { value: f }.into()),
+        Some(f) => f,
+    };
+    // (point, camera) → (u column, v column)
+    let mut pairs: BTreeMap<(String, u32), [Option<usize>; 2]> = BTreeMap::new();
+    for (i, name) in header.iter().enumerate() {
+        let Some((point, cam, axis)) = parse_column(name) else {
+            return Err(DltdvError::Header { path: path.into(), column: name.to_string() });
+        };
+        let slot = usize::from(matches!(axis, 'Y' | 'V'));
+        let e = pairs.entry((point.to_string(), cam)).or_default();
+        if e[slot].replace(i).is_some() {
+            return Err(DltdvError::DuplicateColumn { path: path.into(), column: name.to_string() });
+        }
+    }
+    let mut cols = Vec::with_capacity(pairs.len());
+    for ((point, cam), [u, v]) in pairs {
+        match (u, v) {
+            (Some(u), Some(v)) => cols.push((point, cam, u, v)),
+            (Some(i), None) | (None, Some(i)) => {
+                let have = header[i].to_string();
+                let (stem, last) = have.split_at(have.len() - 1);
+                let partner = match last {
+                    "X" => "Y",
+                    "Y" => "X",
+                    "U" => "V",
+                    "V" => "U",
+                    "x" => "y",
+                    "y" => "x",
+                    "u" => "v",
+                    _ => "u",
+                };
+                return Err(DltdvError::Unpaired { path: path.into(), want: format!("{stem}{partner}"), have });
+            }
+            (None, None) => {}
+        }
+    }
+    let mut raw = Vec::new();
+    for (row, (_, cells)) in rows.enumerate() {
+        let row = row + 1;
+        if cells.len() != header.len() {
+            return Err(DltdvError::RowLength { path: path.into(), row, found: cells.len(), expected: header.len() });
+        }
+        let frame = row as i64;
+        for (point, cam, iu, iv) in &cols {
+            let mut uv = [f64::NAN; 2];
+            for (k, i) in [*iu, *iv].into_iter().enumerate() {
+                let c = cells[i];
+                uv[k] = if c.is_empty() || c.eq_ignore_ascii_case("nan") {
+                    f64::NAN
+                } else {
+                    match c.parse::<f64>() {
+                        Ok(v) if !v.is_infinite() => v,
+                        _ => {
+                            return Err(TracksError::Cell {
+                                path: path.into(),
+                                at: Location::Row(row),
+                                field: header[i].to_string(),
+                                expected: "a pixel coordinate or NaN",
+                                found: c.to_string(),
+                            }
+                            .into());
+                        }
+                    }
+                };
+            }
+            raw.push(RawObs {
+                at: Location::Row(row),
+                flight: 1,
+                frame: Some(frame),
+                t_s: Some(frame as f64 / fps),
+                camera: Some(*cam),
+                marker: point.clone(),
+                xyz: [uv[0], uv[1], f64::NAN],
+            });
+        }
+    }
+    Ok(assemble(path, TrackKind::Image, raw, opts)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ingest::tracks::Tracks;
+
+    fn rig() -> Rig {
+        let a = Dlt([1.5e3, 0.0, -2.0e2, 3.0e2, 1.0, 1.4e3, 0.25, 2.4e2, 1.0e-3, -2.0e-3, 0.5]);
+        let b = Dlt([-1.2e3, 1.0, 3.0e2, 6.0e2, 0.0, 1.3e3, -0.125, 1.8e2, 2.0e-3, 1.0e-3, -0.25]);
+        Rig { cameras: vec![a, b] }
+    }
+
+    #[test]
+    fn dlt_file_round_trips_exactly() {
+        let text = format_dlt(&rig());
+        assert_eq!(text.lines().count(), 11);
+        assert_eq!(parse_dlt(Path::new("dlt.csv"), text.as_bytes()).unwrap(), rig());
+    }
+
+    #[test]
+    fn camera_j_is_column_j() {
+        // L4 (line 4) of camera 2 (column 2) is 600.
+        let r = parse_dlt(Path::new("dlt.csv"), format_dlt(&rig()).as_bytes()).unwrap();
+        assert_eq!(r.camera(2).unwrap().0[3], 6.0e2);
+        assert_eq!(r.camera(1).unwrap().0[10], 0.5);
+    }
+
+    #[test]
+    fn xypts_reads_both_header_styles() {
+        let opts = TrackOptions { fps: Some(500.0), ..Default::default() };
+        for (x, y) in [("X", "Y"), ("U", "V")] {
+            let text = format!("pt1_cam1_{x},pt1_cam1_{y},pt1_cam2_{x},pt1_cam2_{y}\n1,2,3,4\nNaN,NaN,5,6\n");
+            let r = parse_xypts(Path::new("xypts.csv"), text.as_bytes(), &opts).unwrap();
+            assert_eq!((r.n_rows, r.n_missing), (4, 1));
+            let Tracks::Image(v) = r.tracks else { panic!() };
+            assert_eq!((v[0].frame, v[0].camera, v[0].u_px, v[0].v_px), (1, 1, 1.0, 2.0));
+            assert_eq!((v[2].frame, v[2].camera, v[2].u_px, v[2].t_s), (2, 2, 5.0, 2.0 / 500.0));
+        }
+    }
+}

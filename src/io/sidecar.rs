@@ -1,0 +1,282 @@
+//! An experiment's inputs, found and read together: tracks, craft, DLT
+//! calibration and laser pulses.
+//!
+//! Sidecar discovery: when the tracks file sits in a folder with
+//! `craft.json`, `dlt.csv` and `laser.csv`, those are used without being
+//! named; a path given explicitly overrides its sidecar, and
+//! `--rep-rate`/`--energy` override `laser.csv`. An MCAP log may carry its own
+//! pulses (`/laser/pulses`), used unless a laser log is named.
+//! [`load_experiment`] is the one call that the `ingest` subcommand and the
+//! end-to-end job make.
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use crate::craft::Craft;
+use crate::ingest::camera::Rig;
+use crate::ingest::tracks::{LaserPulse, Tracks};
+use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
+use crate::io::json::{JsonError, read_craft};
+use crate::io::laser::{LaserError, read_laser};
+use crate::io::mcap::{McapLogError, is_mcap, read_mcap};
+use crate::io::tracks::{ReadTracks, TrackOptions, TracksError, read_tidy};
+
+/// Sidecar file names looked for beside the tracks.
+pub const CRAFT_SIDECAR: &str = "craft.json";
+pub const DLT_SIDECAR: &str = "dlt.csv";
+pub const LASER_SIDECAR: &str = "laser.csv";
+
+/// The layout of a tracks file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackFormat {
+    /// Tidy CSV or Parquet, one observation per row.
+    Tidy,
+    /// A DLTdv/Argus `xypts.csv`.
+    Dltdv,
+    /// An MCAP log with JSON messages.
+    Mcap,
+}
+
+impl FromStr for TrackFormat {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "tidy" | "csv" | "parquet" => Ok(TrackFormat::Tidy),
+            "dltdv" | "argus" | "xypts" => Ok(TrackFormat::Dltdv),
+            "mcap" => Ok(TrackFormat::Mcap),
+            _ => Err(format!("unknown tracks format {s:?}; expected tidy, dltdv or mcap")),
+        }
+    }
+}
+
+/// Why an experiment could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SidecarError {
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{tracks}: no craft: give --craft, or put {CRAFT_SIDECAR} beside the tracks")]
+    NoCraft { tracks: PathBuf },
+    #[error("{tracks}: 2D tracks need a DLT calibration: give --dlt, or put {DLT_SIDECAR} beside the tracks")]
+    NoDlt { tracks: PathBuf },
+    #[error(
+        "{tracks}: no laser pulses: give --laser LOG, put {LASER_SIDECAR} beside the tracks, or give --rep-rate HZ --energy J"
+    )]
+    NoLaser { tracks: PathBuf },
+    #[error("--{flag}: expected a finite positive number, found {value}")]
+    BadLaserSetting { flag: &'static str, value: f64 },
+    #[error(transparent)]
+    Craft(Box<JsonError>),
+    #[error(transparent)]
+    Dltdv(Box<DltdvError>),
+    #[error(transparent)]
+    Tracks(Box<TracksError>),
+    #[error(transparent)]
+    Laser(Box<LaserError>),
+    #[error(transparent)]
+    Mcap(Box<McapLogError>),
+}
+
+impl From<JsonError> for SidecarError {
+    fn from(e: JsonError) -> Self {
+        SidecarError::Craft(Box::new(e))
+    }
+}
+
+impl From<DltdvError> for SidecarError {
+    fn from(e: DltdvError) -> Self {
+        SidecarError::Dltdv(Box::new(e))
+    }
+}
+
+impl From<TracksError> for SidecarError {
+    fn from(e: TracksError) -> Self {
+        SidecarError::Tracks(Box::new(e))
+    }
+}
+
+impl From<LaserError> for SidecarError {
+    fn from(e: LaserError) -> Self {
+        SidecarError::Laser(Box::new(e))
+    }
+}
+
+impl From<McapLogError> for SidecarError {
+    fn from(e: McapLogError) -> Self {
+        SidecarError::Mcap(Box::new(e))
+    }
+}
+
+/// A laser without a log: pulses at a fixed rate and energy, phase unknown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedLaser {
+    pub rep_rate_hz: f64,
+    pub energy_j: f64,
+}
+
+/// Where the pulses come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LaserSource {
+    /// Logged pulses (a laser log, or the MCAP's `/laser/pulses`).
+    Log(Vec<LaserPulse>),
+    /// A rate and an energy; the pipeline finds the phase from the kinematics.
+    Fixed(FixedLaser),
+}
+
+/// What to load: the tracks and whatever was given explicitly.
+#[derive(Debug, Clone, Default)]
+pub struct ExperimentSpec {
+    pub tracks: PathBuf,
+    /// `None`: from the extension, magic bytes or header.
+    pub format: Option<TrackFormat>,
+    pub craft: Option<PathBuf>,
+    pub dlt: Option<PathBuf>,
+    pub laser: Option<PathBuf>,
+    /// Instead of a laser log.
+    pub fixed_laser: Option<FixedLaser>,
+    pub fps: Option<f64>,
+    /// Point → craft-marker renames.
+    pub marker_map: BTreeMap<String, String>,
+}
+
+/// Sidecars present beside a tracks file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sidecars {
+    pub craft: Option<PathBuf>,
+    pub dlt: Option<PathBuf>,
+    pub laser: Option<PathBuf>,
+}
+
+/// Look for `craft.json`, `dlt.csv` and `laser.csv` in the tracks' folder.
+pub fn discover_sidecars(tracks: &Path) -> Sidecars {
+    let dir = match tracks.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let found = |name: &str| {
+        let p = dir.join(name);
+        (p.is_file() && !same_file(&p, tracks)).then_some(p)
+    };
+    Sidecars { craft: found(CRAFT_SIDECAR), dlt: found(DLT_SIDECAR), laser: found(LASER_SIDECAR) }
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Guess the format from the extension, the magic bytes and the header.
+pub fn detect_format(path: &Path) -> Result<TrackFormat, SidecarError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("mcap") => return Ok(TrackFormat::Mcap),
+        Some("parquet") | Some("pq") => return Ok(TrackFormat::Tidy),
+        _ => {}
+    }
+    let mut head = vec![0u8; 64 * 1024];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .map_err(|source| SidecarError::Read { path: path.into(), source })?;
+    head.truncate(n);
+    if is_mcap(&head) {
+        return Ok(TrackFormat::Mcap);
+    }
+    let text = String::from_utf8_lossy(&head);
+    let first = text.lines().next().unwrap_or("");
+    Ok(if looks_like_xypts(first) { TrackFormat::Dltdv } else { TrackFormat::Tidy })
+}
+
+/// The files an experiment was read from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentPaths {
+    pub tracks: PathBuf,
+    pub craft: PathBuf,
+    pub dlt: Option<PathBuf>,
+    /// The laser log, if the pulses came from one (not from the MCAP).
+    pub laser: Option<PathBuf>,
+}
+
+impl ExperimentPaths {
+    /// Every input file, for [`crate::io::ensure_not_input`].
+    pub fn inputs(&self) -> Vec<&Path> {
+        let mut v = vec![self.tracks.as_path(), self.craft.as_path()];
+        v.extend(self.dlt.as_deref());
+        v.extend(self.laser.as_deref());
+        v
+    }
+}
+
+/// Everything an ingest needs, read and checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    pub format: TrackFormat,
+    pub tracks: ReadTracks,
+    pub craft: Craft,
+    /// The calibration; `None` only for 3D tracks without a DLT file.
+    pub rig: Option<Rig>,
+    pub laser: LaserSource,
+    pub paths: ExperimentPaths,
+}
+
+fn positive(flag: &'static str, value: f64) -> Result<f64, SidecarError> {
+    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(SidecarError::BadLaserSetting { flag, value }) }
+}
+
+/// Find the sidecars, read craft, calibration, tracks and laser, and check
+/// them against each other (markers against the craft, cameras against the
+/// DLT file).
+pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError> {
+    let tracks_path = spec.tracks.clone();
+    let side = discover_sidecars(&tracks_path);
+    let craft_path =
+        spec.craft.clone().or(side.craft).ok_or_else(|| SidecarError::NoCraft { tracks: tracks_path.clone() })?;
+    let craft = read_craft(&craft_path)?;
+    let dlt_path = spec.dlt.clone().or(side.dlt);
+    let rig = dlt_path.as_deref().map(read_dlt).transpose()?;
+    let format = match spec.format {
+        Some(f) => f,
+        None => detect_format(&tracks_path)?,
+    };
+    let opts = TrackOptions {
+        fps: spec.fps,
+        markers: Some(craft.markers_m.keys().cloned().collect()),
+        n_cameras: rig.as_ref().map(|r| r.cameras.len()),
+        dlt_path: dlt_path.clone(),
+        marker_map: spec.marker_map.clone(),
+    };
+    let (tracks, mcap_pulses) = match format {
+        TrackFormat::Tidy => (read_tidy(&tracks_path, &opts)?, Vec::new()),
+        TrackFormat::Dltdv => (read_xypts(&tracks_path, &opts)?, Vec::new()),
+        TrackFormat::Mcap => {
+            let log = read_mcap(&tracks_path, &opts)?;
+            (log.tracks, log.pulses)
+        }
+    };
+    if matches!(tracks.tracks, Tracks::Image(_)) && rig.is_none() {
+        return Err(SidecarError::NoDlt { tracks: tracks_path });
+    }
+    let (laser, laser_path) = if let Some(p) = &spec.laser {
+        (LaserSource::Log(read_laser(p)?), Some(p.clone()))
+    } else if let Some(f) = spec.fixed_laser {
+        let fixed =
+            FixedLaser { rep_rate_hz: positive("rep-rate", f.rep_rate_hz)?, energy_j: positive("energy", f.energy_j)? };
+        (LaserSource::Fixed(fixed), None)
+    } else if !mcap_pulses.is_empty() {
+        (LaserSource::Log(mcap_pulses), None)
+    } else if let Some(p) = side.laser {
+        (LaserSource::Log(read_laser(&p)?), Some(p))
+    } else {
+        return Err(SidecarError::NoLaser { tracks: tracks_path });
+    };
+    Ok(Experiment {
+        format,
+        tracks,
+        craft,
+        rig,
+        laser,
+        paths: ExperimentPaths { tracks: tracks_path, craft: craft_path, dlt: dlt_path, laser: laser_path },
+    })
+}
