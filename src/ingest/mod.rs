@@ -1,6 +1,29 @@
 //! Ingest: marker tracks → triangulated markers → rigid-body poses → laser
 //! pulses → per-pulse Δp, ΔL and coupling coefficients (paper §3.A,
 //! Eqs. (1), (2), (17)).
+//!
+//! * [`camera`]: DLT cameras and rigs ([`Dlt::from_pinhole`] for synthetic cameras);
+//! * [`triangulate`]: DLT least-squares triangulation, camera time offsets;
+//! * [`pose`]: Kabsch/Umeyama pose per frame, outliers and label swaps;
+//! * [`segment`]: ballistic/torque-free segment fits, pulse phase;
+//! * [`pipeline`]: the whole chain ([`ingest`]) and the pulse/pose tables;
+//! * [`tracks`]: the plain data the readers in [`crate::io`] produce.
+//!
+//! The method and its choices are described in `docs/ingest.md`.
 
 pub mod camera;
+pub mod pipeline;
+pub mod pose;
+pub mod segment;
 pub mod tracks;
+pub mod triangulate;
+
+pub use camera::{CameraError, Dlt, Rig};
+pub use pipeline::{
+    ExcludedPulse, Exclusion, FlightSummary, IngestConfig, IngestError, IngestOutput, Measured, PulseRecord, Summary,
+    ingest, pose_table, pulse_table,
+};
+pub use pose::{Pose, PoseError};
+pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
+pub use tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
+pub use triangulate::{Sight, TimeOffsets, TriangulateError, Triangulated, triangulate};

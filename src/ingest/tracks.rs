@@ -42,3 +42,13 @@ pub struct LaserPulse {
     pub t_s: f64,
     pub energy_j: f64,
 }
+
+/// Where the pulse times and energies come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LaserSource {
+    /// A laser log: one entry per pulse (any flight; the pipeline picks each flight's).
+    Log(Vec<LaserPulse>),
+    /// Only the repetition rate and the pulse energy: the pulse phase is found
+    /// from the kinematics, per flight.
+    RepRate { rep_rate_hz: f64, energy_j: f64 },
+}

@@ -1,0 +1,1045 @@
+//! The whole ingest chain: tracks + rig + craft + laser pulses (or the
+//! repetition rate) → per-frame poses + per-pulse records + a quality
+//! summary (paper §3.A, Eqs. (1), (2), (17)).
+//!
+//! 1. **Checks and grouping.** Observations are grouped by flight and frame.
+//!    Errors ([`IngestError`]): an unknown marker, a camera missing from the
+//!    rig, a non-finite time, disagreeing times within a frame, time going
+//!    backwards, two frames at the same time, a repeated observation.
+//!    Counted exclusions: a NaN observation (missing), a marker seen by one
+//!    camera only, a frame with fewer than 3 usable markers.
+//! 2. **Triangulation** ([`super::triangulate`]) of every marker seen by ≥ 2
+//!    cameras, optionally after estimating constant camera time offsets.
+//! 3. **Pose** ([`super::pose`]): Kabsch fit per frame; frames with a marker
+//!    deviating by more than the tolerance (by default `outlier_factor` ×
+//!    the flight's median RMS residual) are repaired (label swap, dropped
+//!    outliers) or rejected, and counted.
+//! 4. **Segments** ([`super::segment`]) between pulses (from the log, or at
+//!    the repetition rate with the phase found from the kinematics), frames
+//!    within the guard window of a pulse excluded.
+//! 5. **Per pulse**: Δp = m·(v_after − v_before) and ΔL = J_t·(Ω_after −
+//!    Ω_before), both fits evaluated at the pulse time (Eqs. (1), (2)); the
+//!    before-fit's state at the pulse time gives θ, φ, θx, θy and the offsets
+//!    from the beam axis r_s, r_k, r_x, r_y; the coefficients follow
+//!    `docs/conventions.md`: c_m_i = Δp_i/E, c_m_s = Δp·s/E, c_m_k = Δp·k/E,
+//!    c_L_x = ΔL_y/E, c_L_y = −ΔL_x/E, c_L_s = ΔL·k/E, c_L_k = −ΔL·s/E.
+//!
+//! **Uncertainties.** Each segment fit's covariance (XᵀX)⁻¹, scaled by the
+//! residual variance per lab axis. By default (`pool_variance`) that variance
+//! is pooled over all good segments of the flight (the measurement noise is a
+//! property of the rig, and pooling gives many degrees of freedom, so that 2σ
+//! really covers ≈ 95%); otherwise each segment's own. The before and after
+//! fits are independent; angle errors come from the rotation-vector
+//! covariance through the numerical Jacobian of the angles; errors of
+//! s/k-projected values include the φ error. Correlations between the
+//! position and attitude fits of one segment are neglected.
+
+use std::collections::HashMap;
+use std::fmt;
+
+use nalgebra::{Rotation3, Vector3};
+
+use super::camera::Rig;
+use super::pose::{self, MAX_MARKERS, Pose, PoseError};
+use super::segment::{self, PhaseEstimate, PhaseOptions, SegmentFit};
+use super::tracks::{LaserPulse, LaserSource, Tracks};
+use super::triangulate::{self, ImageGrid, Sight, TimeOffsets};
+use crate::craft::{Craft, CraftError};
+use crate::geometry::{Attitude, plane_basis};
+use crate::table::{ColumnData, Table};
+
+/// Standard gravity, m/s².
+pub const G0: f64 = 9.80665;
+
+/// Options of the ingest chain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IngestConfig {
+    /// Gravity, m/s² (acts along −z).
+    pub gravity_m_s2: f64,
+    /// Frames with |t − t_pulse| < guard are excluded from the segment fits (plasma flash), s.
+    pub guard_s: f64,
+    /// A pulse needs at least this many frames in each adjacent segment.
+    pub min_frames_per_segment: usize,
+    /// A segment whose residual RMS exceeds this factor × the flight's pooled RMS is too poor.
+    pub max_segment_rms_ratio: f64,
+    /// An absolute limit on a segment's centre-of-mass RMS residual, m.
+    pub max_segment_rms_m: Option<f64>,
+    /// Marker deviation tolerance = this factor × the flight's median pose RMS (if no fixed tolerance).
+    pub outlier_factor: f64,
+    /// A fixed marker deviation tolerance, m (overrides `outlier_factor`).
+    pub marker_tolerance_m: Option<f64>,
+    /// Triangulated markers with a larger RMS reprojection residual are dropped (counted), px.
+    pub max_reprojection_px: Option<f64>,
+    /// Estimate and correct constant sub-frame time offsets between cameras.
+    pub estimate_time_offsets: bool,
+    /// Search range of the time offsets, in frame intervals (≤ 1).
+    pub max_time_offset_frames: f64,
+    /// Beam axis position (x, y), m.
+    pub beam_xy_m: [f64; 2],
+    /// Pool the residual variance over the flight's good segments (else per segment).
+    pub pool_variance: bool,
+}
+
+impl Default for IngestConfig {
+    fn default() -> Self {
+        IngestConfig {
+            gravity_m_s2: G0,
+            guard_s: 1.0e-3,
+            min_frames_per_segment: 5,
+            max_segment_rms_ratio: 3.0,
+            max_segment_rms_m: None,
+            outlier_factor: 6.0,
+            marker_tolerance_m: None,
+            max_reprojection_px: None,
+            estimate_time_offsets: false,
+            max_time_offset_frames: 0.5,
+            beam_xy_m: [0.0, 0.0],
+            pool_variance: true,
+        }
+    }
+}
+
+/// A bad input to the ingest chain, naming the flight/frame/marker/camera.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IngestError {
+    #[error("craft: {0}")]
+    Craft(#[from] CraftError),
+    #[error("craft: the marker template has {found} markers; a pose needs at least 3")]
+    TemplateTooSmall { found: usize },
+    #[error("craft: the marker template has {found} markers, more than the {max} supported")]
+    TemplateTooLarge { found: usize, max: usize },
+    #[error("craft: the template markers are collinear: the roll about their line is not determined")]
+    TemplateCollinear,
+    #[error("no observations")]
+    NoTracks,
+    #[error("2D tracks need a DLT calibration (rig)")]
+    NoCalibration,
+    #[error("flight {flight}, frame {frame}: unknown marker {marker:?}; the craft has {known}")]
+    UnknownMarker { flight: u32, frame: i64, marker: String, known: String },
+    #[error("flight {flight}, frame {frame}, marker {marker:?}: camera {camera} is not in the rig (cameras 1..={n_cameras})")]
+    CameraMissing { flight: u32, frame: i64, marker: String, camera: u32, n_cameras: usize },
+    #[error("flight {flight}, frame {frame}: time t_s = {t_s} is not finite")]
+    NonFiniteTime { flight: u32, frame: i64, t_s: f64 },
+    #[error("flight {flight}, frame {frame}: observations disagree on the frame time ({t1_s} s vs {t2_s} s)")]
+    InconsistentFrameTime { flight: u32, frame: i64, t1_s: f64, t2_s: f64 },
+    #[error(
+        "flight {flight}, frame {frame}: time goes backwards (t_s = {t_s} after frame {previous_frame} at {previous_t_s})"
+    )]
+    TimeBackwards { flight: u32, frame: i64, t_s: f64, previous_frame: i64, previous_t_s: f64 },
+    #[error("flight {flight}: frames {previous_frame} and {frame} have the same time {t_s} s (duplicated frame)")]
+    DuplicateFrame { flight: u32, frame: i64, previous_frame: i64, t_s: f64 },
+    #[error("flight {flight}, frame {frame}, marker {marker:?}{}: observed twice", .camera.map(|c| format!(", camera {c}")).unwrap_or_default())]
+    DuplicateObservation { flight: u32, frame: i64, marker: String, camera: Option<u32> },
+    #[error("laser log, flight {flight}, pulse {pulse}: {what}")]
+    Laser { flight: u32, pulse: usize, what: String },
+    #[error("laser: {what}")]
+    RepRate { what: String },
+    #[error("flight {flight}: the pulse phase could not be found from the kinematics: {source}")]
+    Phase { flight: u32, source: segment::SegmentError },
+    #[error("config: {what}")]
+    Config { what: String },
+}
+
+/// A value and its 1σ error.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measured {
+    pub value: f64,
+    pub err: f64,
+}
+
+impl Measured {
+    pub fn new(value: f64, err: f64) -> Self {
+        Measured { value, err }
+    }
+}
+
+/// One pulse's state, impulses and coupling coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_snake_case)]
+pub struct PulseRecord {
+    pub flight: u32,
+    /// Pulse number within the flight, 1-based, in time order.
+    pub pulse: u32,
+    /// Pulse time and its 1σ (0 for a logged time), s.
+    pub t: Measured,
+    pub energy_j: f64,
+    /// Centre of mass at the pulse time (before-fit), m.
+    pub x: Measured,
+    pub y: Measured,
+    pub z: Measured,
+    pub theta: Measured,
+    pub phi: Measured,
+    pub theta_x: Measured,
+    pub theta_y: Measured,
+    pub r_s: Measured,
+    pub r_k: Measured,
+    pub r_x: Measured,
+    pub r_y: Measured,
+    /// Δp, N·s.
+    pub dp: [Measured; 3],
+    /// ΔL about the centre of mass, N·m·s.
+    pub dl: [Measured; 3],
+    pub c_m_x: Measured,
+    pub c_m_y: Measured,
+    pub c_m_z: Measured,
+    pub c_m_s: Measured,
+    pub c_m_k: Measured,
+    pub c_L_x: Measured,
+    pub c_L_y: Measured,
+    pub c_L_s: Measured,
+    pub c_L_k: Measured,
+    pub n_frames_before: usize,
+    pub n_frames_after: usize,
+    pub rms_before_m: f64,
+    pub rms_after_m: f64,
+    pub rms_before_rad: f64,
+    pub rms_after_rad: f64,
+}
+
+/// Why a pulse was excluded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Exclusion {
+    TooFewFramesBefore { found: usize, needed: usize },
+    TooFewFramesAfter { found: usize, needed: usize },
+    PoorBefore { rms_m: f64, limit_m: f64 },
+    PoorAfter { rms_m: f64, limit_m: f64 },
+    FitFailed { what: String },
+}
+
+impl fmt::Display for Exclusion {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Exclusion::TooFewFramesBefore { found, needed } => write!(f, "{found} frames before (need {needed})"),
+            Exclusion::TooFewFramesAfter { found, needed } => write!(f, "{found} frames after (need {needed})"),
+            Exclusion::PoorBefore { rms_m, limit_m } => write!(f, "segment before: RMS {rms_m:.3e} m > {limit_m:.3e} m"),
+            Exclusion::PoorAfter { rms_m, limit_m } => write!(f, "segment after: RMS {rms_m:.3e} m > {limit_m:.3e} m"),
+            Exclusion::FitFailed { what } => write!(f, "fit failed: {what}"),
+        }
+    }
+}
+
+/// A pulse flagged and excluded from the pulse table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExcludedPulse {
+    pub flight: u32,
+    pub pulse: u32,
+    pub t_s: f64,
+    pub reason: Exclusion,
+}
+
+/// What happened to one flight.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FlightSummary {
+    pub flight: u32,
+    pub frames: usize,
+    pub poses: usize,
+    /// The marker deviation tolerance used for outliers, m.
+    pub marker_tolerance_m: f64,
+    pub pulses_kept: usize,
+    pub pulses_excluded: usize,
+    /// Pulse phase from the kinematics (repetition-rate mode only).
+    pub phase: Option<PhaseEstimate>,
+    /// Camera time offsets (when estimated).
+    pub time_offsets: Option<TimeOffsets>,
+    /// Pooled per-axis 1σ of the centre-of-mass positions about the fits, m.
+    pub sigma_com_m: [f64; 3],
+    /// Pooled per-axis 1σ of the rotation vectors about the fits, rad.
+    pub sigma_rot_rad: [f64; 3],
+}
+
+/// Counts and medians of the whole run: every exclusion is counted here.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Summary {
+    pub flights: Vec<FlightSummary>,
+    pub frames: usize,
+    /// Observations read (2D: per camera and marker; 3D: per marker).
+    pub observations: usize,
+    /// Observations that were NaN (treated as absent).
+    pub missing_observations: usize,
+    /// Markers in a frame seen by only one camera (not triangulated).
+    pub single_camera_markers: usize,
+    /// Markers whose triangulation failed (parallel rays).
+    pub triangulation_failures: usize,
+    /// Markers dropped for a reprojection residual above the limit.
+    pub reprojection_outliers: usize,
+    /// Frames with fewer than 3 usable markers (no pose).
+    pub frames_too_few_markers: usize,
+    /// Frames whose visible markers are collinear (no pose).
+    pub frames_collinear: usize,
+    /// Frames whose markers could not be made to fit the template (no pose).
+    pub frames_inconsistent: usize,
+    pub poses: usize,
+    /// Frames without a pose (sum of the three above).
+    pub poses_rejected: usize,
+    /// Markers dropped as outliers from otherwise good frames.
+    pub outlier_markers: usize,
+    /// Frames repaired by exchanging two labels.
+    pub label_swaps: usize,
+    /// Poses excluded from the segment fits by the pulse guard window.
+    pub frames_in_guard: usize,
+    pub pulses_kept: usize,
+    pub pulses_excluded: usize,
+    pub excluded: Vec<ExcludedPulse>,
+    /// Median RMS reprojection residual of the triangulated markers, px (NaN for 3D tracks).
+    pub median_reprojection_px: f64,
+    pub median_pose_rms_m: f64,
+    pub median_segment_rms_m: f64,
+    pub median_segment_rms_rad: f64,
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "flights: {}, frames: {}, observations: {} ({} missing)", self.flights.len(), self.frames, self.observations, self.missing_observations)?;
+        writeln!(
+            f,
+            "poses: {} kept, {} rejected ({} with < 3 markers, {} collinear, {} inconsistent); {} outlier markers dropped, {} label swaps repaired",
+            self.poses,
+            self.poses_rejected,
+            self.frames_too_few_markers,
+            self.frames_collinear,
+            self.frames_inconsistent,
+            self.outlier_markers,
+            self.label_swaps
+        )?;
+        writeln!(
+            f,
+            "markers not triangulated: {} seen by one camera, {} degenerate, {} reprojection outliers",
+            self.single_camera_markers, self.triangulation_failures, self.reprojection_outliers
+        )?;
+        writeln!(f, "pulses: {} kept, {} excluded; {} frames in guard windows", self.pulses_kept, self.pulses_excluded, self.frames_in_guard)?;
+        for e in &self.excluded {
+            writeln!(f, "  excluded: flight {}, pulse {} (t = {:.6} s): {}", e.flight, e.pulse, e.t_s, e.reason)?;
+        }
+        writeln!(
+            f,
+            "median residuals: reprojection {:.3} px, pose {:.3e} m, segment {:.3e} m / {:.3e} rad",
+            self.median_reprojection_px, self.median_pose_rms_m, self.median_segment_rms_m, self.median_segment_rms_rad
+        )?;
+        for fl in &self.flights {
+            if let Some(p) = &fl.phase {
+                writeln!(
+                    f,
+                    "flight {}: pulse phase t0 = {:.6} s ± {:.2e} s from {} pulses (χ²/dof {:.2})",
+                    fl.flight, p.t0_s, p.err_s, p.n_pulses, p.chi2_per_dof
+                )?;
+            }
+            if let Some(o) = &fl.time_offsets {
+                let list: Vec<String> =
+                    o.offsets_s.iter().zip(&o.errors_s).map(|(v, e)| format!("{v:.3e} ± {e:.1e} s")).collect();
+                writeln!(
+                    f,
+                    "flight {}: camera time offsets [{}], reprojection RMS {:.3} → {:.3} px",
+                    fl.flight,
+                    list.join(", "),
+                    o.rms_before_px,
+                    o.rms_after_px
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything the chain produces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IngestOutput {
+    /// Accepted poses, all flights, in (flight, time) order.
+    pub poses: Vec<Pose>,
+    /// Kept pulses, in (flight, time) order.
+    pub pulses: Vec<PulseRecord>,
+    pub summary: Summary,
+}
+
+/// Per-flight grouped input: frame numbers, times and the dense lab
+/// positions (n_frames × n_markers, NaN missing) or image grid.
+struct FlightInput {
+    flight: u32,
+    frames: Vec<i64>,
+    grid2d: Option<ImageGrid>,
+    lab: Vec<Vector3<f64>>,
+    times: Vec<f64>,
+}
+
+/// Run the whole chain. `rig` is needed for 2D tracks only.
+pub fn ingest(
+    tracks: &Tracks,
+    rig: Option<&Rig>,
+    craft: &Craft,
+    laser: &LaserSource,
+    cfg: &IngestConfig,
+) -> Result<IngestOutput, IngestError> {
+    check_config(cfg)?;
+    craft.validate()?;
+    let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
+    if names.len() < 3 {
+        return Err(IngestError::TemplateTooSmall { found: names.len() });
+    }
+    if names.len() > MAX_MARKERS {
+        return Err(IngestError::TemplateTooLarge { found: names.len(), max: MAX_MARKERS });
+    }
+    let template: Vec<Vector3<f64>> = craft.markers_m.values().map(|p| Vector3::from(*p)).collect();
+    if matches!(pose::kabsch(&template, &template), Err(PoseError::Collinear)) {
+        return Err(IngestError::TemplateCollinear);
+    }
+    let com_body = Vector3::from(craft.com_m);
+    if let LaserSource::RepRate { rep_rate_hz, energy_j } = laser {
+        if !(rep_rate_hz.is_finite() && *rep_rate_hz > 0.0) {
+            return Err(IngestError::RepRate { what: format!("repetition rate {rep_rate_hz} Hz is not positive") });
+        }
+        if !(energy_j.is_finite() && *energy_j > 0.0) {
+            return Err(IngestError::RepRate { what: format!("pulse energy {energy_j} J is not positive") });
+        }
+    }
+    let mut summary = Summary::default();
+    let flights = group(tracks, rig, &names, &mut summary)?;
+    let mut out_poses = Vec::new();
+    let mut out_pulses = Vec::new();
+    let mut reproj = Vec::new();
+    let mut pose_rms = Vec::new();
+    let mut seg_rms = (Vec::new(), Vec::new());
+    for fl in flights {
+        let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
+        summary.frames += fl.frames.len();
+        // 2. Triangulation.
+        let lab = match (&fl.grid2d, rig) {
+            (Some(grid), Some(rig)) => {
+                let grid = if cfg.estimate_time_offsets && grid.n_cameras >= 2 {
+                    match triangulate::estimate_time_offsets(grid, rig, cfg.max_time_offset_frames) {
+                        Ok(o) => {
+                            let mut g = grid.clone();
+                            for (c, off) in o.offsets_s.iter().enumerate().skip(1) {
+                                g = g.shifted(c, *off);
+                            }
+                            fs.time_offsets = Some(o);
+                            g
+                        }
+                        Err(_) => grid.clone(),
+                    }
+                } else {
+                    grid.clone()
+                };
+                triangulate_grid(&grid, rig, cfg, &mut summary, &mut reproj)
+            }
+            _ => fl.lab,
+        };
+        // 3. Poses.
+        let poses = fit_poses(fl.flight, &fl.frames, &fl.times, &lab, &template, &com_body, cfg, &mut summary, &mut fs);
+        pose_rms.extend(poses.iter().map(|p| p.rms_residual_m));
+        fs.poses = poses.len();
+        // 4–5. Pulses.
+        let (times, energies, t_var) = match laser {
+            LaserSource::Log(log) => {
+                let (t, e) = flight_pulses(fl.flight, log)?;
+                let n = t.len();
+                (t, e, vec![0.0; n])
+            }
+            LaserSource::RepRate { rep_rate_hz, energy_j } => {
+                if poses.len() < 2 {
+                    return Err(IngestError::Phase {
+                        flight: fl.flight,
+                        source: segment::SegmentError::Phase { what: format!("only {} poses", poses.len()) },
+                    });
+                }
+                let opts = PhaseOptions {
+                    rep_rate_hz: *rep_rate_hz,
+                    gravity_m_s2: cfg.gravity_m_s2,
+                    guard_s: cfg.guard_s,
+                    min_frames: cfg.min_frames_per_segment,
+                };
+                let ph = segment::estimate_phase(&poses, &opts)
+                    .map_err(|source| IngestError::Phase { flight: fl.flight, source })?;
+                let t = segment::pulse_grid(ph.t0_s, *rep_rate_hz, poses[0].t_s, poses[poses.len() - 1].t_s);
+                let n = t.len();
+                fs.phase = Some(ph);
+                (t, vec![*energy_j; n], vec![ph.err_s * ph.err_s; n])
+            }
+        };
+        let (segs, guarded) = segment::split(&poses, &times, cfg.guard_s);
+        summary.frames_in_guard += guarded;
+        let fits: Vec<Option<SegmentFit>> = segs
+            .iter()
+            .map(|s| {
+                (s.len() >= cfg.min_frames_per_segment.max(3))
+                    .then(|| segment::fit_segment(&poses[s.clone()], cfg.gravity_m_s2, craft.inertia_transverse_kg_m2, craft.inertia_axial_kg_m2).ok())
+                    .flatten()
+            })
+            .collect();
+        for f in fits.iter().flatten() {
+            seg_rms.0.push(f.rms_m);
+            seg_rms.1.push(f.rms_rad);
+        }
+        // Pooled variances and the quality limit.
+        let (pool_all, _) = pooled(fits.iter().flatten());
+        let rms_pool = (pool_all.0.sum()).sqrt();
+        let mut limit = cfg.max_segment_rms_ratio * rms_pool;
+        if let Some(abs) = cfg.max_segment_rms_m {
+            limit = limit.min(abs);
+        }
+        if !(limit > 0.0) {
+            limit = cfg.max_segment_rms_m.unwrap_or(f64::INFINITY);
+        }
+        let good = |f: &SegmentFit| f.rms_m <= limit;
+        let (pool, _) = pooled(fits.iter().flatten().filter(|&f| good(f)));
+        fs.sigma_com_m = [pool.0.x.sqrt(), pool.0.y.sqrt(), pool.0.z.sqrt()];
+        fs.sigma_rot_rad = [pool.1.x.sqrt(), pool.1.y.sqrt(), pool.1.z.sqrt()];
+        for (k, &tp) in times.iter().enumerate() {
+            let pulse = (k + 1) as u32;
+            let exclude = |reason| ExcludedPulse { flight: fl.flight, pulse, t_s: tp, reason };
+            let needed = cfg.min_frames_per_segment.max(3);
+            let (nb, na) = (segs[k].len(), segs[k + 1].len());
+            let reason = match (&fits[k], &fits[k + 1]) {
+                _ if nb < needed => Some(Exclusion::TooFewFramesBefore { found: nb, needed }),
+                _ if na < needed => Some(Exclusion::TooFewFramesAfter { found: na, needed }),
+                (None, _) | (_, None) => Some(Exclusion::FitFailed { what: "degenerate segment".into() }),
+                (Some(b), _) if !good(b) => Some(Exclusion::PoorBefore { rms_m: b.rms_m, limit_m: limit }),
+                (_, Some(a)) if !good(a) => Some(Exclusion::PoorAfter { rms_m: a.rms_m, limit_m: limit }),
+                _ => None,
+            };
+            if let Some(r) = reason {
+                summary.excluded.push(exclude(r));
+                fs.pulses_excluded += 1;
+                continue;
+            }
+            let (Some(b), Some(a)) = (&fits[k], &fits[k + 1]) else { continue };
+            let var_of = |f: &SegmentFit| if cfg.pool_variance { pool } else { f.residual_variances() };
+            let rec = pulse_record(
+                fl.flight,
+                pulse,
+                Measured::new(tp, t_var[k].sqrt()),
+                energies[k],
+                b,
+                a,
+                var_of(b),
+                var_of(a),
+                craft,
+                cfg.beam_xy_m,
+            );
+            out_pulses.push(rec);
+            fs.pulses_kept += 1;
+        }
+        summary.pulses_kept += fs.pulses_kept;
+        summary.pulses_excluded += fs.pulses_excluded;
+        summary.flights.push(fs);
+        out_poses.extend(poses);
+    }
+    summary.poses = out_poses.len();
+    summary.poses_rejected = summary.frames_too_few_markers + summary.frames_collinear + summary.frames_inconsistent;
+    summary.median_reprojection_px = median(&mut reproj);
+    summary.median_pose_rms_m = median(&mut pose_rms);
+    summary.median_segment_rms_m = median(&mut seg_rms.0);
+    summary.median_segment_rms_rad = median(&mut seg_rms.1);
+    Ok(IngestOutput { poses: out_poses, pulses: out_pulses, summary })
+}
+
+fn check_config(cfg: &IngestConfig) -> Result<(), IngestError> {
+    let bad = |what: String| Err(IngestError::Config { what });
+    if !(cfg.gravity_m_s2.is_finite() && cfg.gravity_m_s2 >= 0.0) {
+        return bad(format!("gravity {} m/s² must be finite and ≥ 0", cfg.gravity_m_s2));
+    }
+    if !(cfg.guard_s.is_finite() && cfg.guard_s >= 0.0) {
+        return bad(format!("guard window {} s must be finite and ≥ 0", cfg.guard_s));
+    }
+    if !(cfg.outlier_factor.is_finite() && cfg.outlier_factor > 0.0) {
+        return bad(format!("outlier factor {} must be positive", cfg.outlier_factor));
+    }
+    if !(cfg.max_segment_rms_ratio > 0.0) {
+        return bad(format!("segment RMS ratio {} must be positive", cfg.max_segment_rms_ratio));
+    }
+    if !(cfg.beam_xy_m[0].is_finite() && cfg.beam_xy_m[1].is_finite()) {
+        return bad("beam position must be finite".into());
+    }
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Pooled per-axis residual variances (centre of mass m², rotation rad²) and their dof.
+fn pooled<'a>(fits: impl Iterator<Item = &'a SegmentFit>) -> ((Vector3<f64>, Vector3<f64>), usize) {
+    let (mut c, mut r, mut dof) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+    for f in fits {
+        c += Vector3::new(f.com[0].rss, f.com[1].rss, f.com[2].rss);
+        r += Vector3::new(f.att[0].rss, f.att[1].rss, f.att[2].rss);
+        dof += f.n_frames.saturating_sub(2);
+    }
+    if dof == 0 {
+        return ((Vector3::from_element(f64::NAN), Vector3::from_element(f64::NAN)), 0);
+    }
+    ((c / dof as f64, r / dof as f64), dof)
+}
+
+/// The laser log's pulses of one flight, checked: finite times, strictly increasing, positive energies.
+fn flight_pulses(flight: u32, log: &[LaserPulse]) -> Result<(Vec<f64>, Vec<f64>), IngestError> {
+    let mut t = Vec::new();
+    let mut e = Vec::new();
+    for p in log.iter().filter(|p| p.flight == flight) {
+        let pulse = t.len() + 1;
+        let err = |what: String| IngestError::Laser { flight, pulse, what };
+        if !p.t_s.is_finite() {
+            return Err(err(format!("time t_s = {} is not finite", p.t_s)));
+        }
+        if !(p.energy_j.is_finite() && p.energy_j > 0.0) {
+            return Err(err(format!("energy_J = {} is not a positive number", p.energy_j)));
+        }
+        if let Some(&last) = t.last()
+            && p.t_s <= last
+        {
+            return Err(err(format!("time {} s does not come after the previous pulse at {last} s", p.t_s)));
+        }
+        t.push(p.t_s);
+        e.push(p.energy_j);
+    }
+    Ok((t, e))
+}
+
+/// Group the observations by flight and frame, with the checks of step 1.
+fn group(
+    tracks: &Tracks,
+    rig: Option<&Rig>,
+    names: &[&str],
+    summary: &mut Summary,
+) -> Result<Vec<FlightInput>, IngestError> {
+    let index: HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (*n, i)).collect();
+    let known = || names.join(", ");
+    let nm = names.len();
+    // (flight, frame, t_s) of observation i, and a sorted order.
+    let (n, key): (usize, Box<dyn Fn(usize) -> (u32, i64, f64)>) = match tracks {
+        Tracks::Image(o) => (o.len(), Box::new(|i| (o[i].flight, o[i].frame, o[i].t_s))),
+        Tracks::Lab(o) => (o.len(), Box::new(|i| (o[i].flight, o[i].frame, o[i].t_s))),
+    };
+    if n == 0 {
+        return Err(IngestError::NoTracks);
+    }
+    let rig = match tracks {
+        Tracks::Image(_) => Some(rig.ok_or(IngestError::NoCalibration)?),
+        Tracks::Lab(_) => None,
+    };
+    let nc = rig.map_or(0, Rig::n_cameras);
+    summary.observations = n;
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_unstable_by_key(|&i| {
+        let (f, fr, _) = key(i as usize);
+        (f, fr)
+    });
+    let mut flights: Vec<FlightInput> = Vec::new();
+    let mut start = 0;
+    while start < n {
+        let (flight, frame, t0) = key(order[start] as usize);
+        let mut end = start + 1;
+        while end < n {
+            let (f, fr, _) = key(order[end] as usize);
+            if f != flight || fr != frame {
+                break;
+            }
+            end += 1;
+        }
+        if !t0.is_finite() {
+            return Err(IngestError::NonFiniteTime { flight, frame, t_s: t0 });
+        }
+        if flights.last().is_none_or(|f| f.flight != flight) {
+            flights.push(FlightInput { flight, frames: Vec::new(), grid2d: None, lab: Vec::new(), times: Vec::new() });
+        }
+        let fl = flights.last_mut().ok_or(IngestError::NoTracks)?;
+        if let (Some(&pf), Some(&pt)) = (fl.frames.last(), fl.times.last()) {
+            if t0 == pt {
+                return Err(IngestError::DuplicateFrame { flight, frame, previous_frame: pf, t_s: t0 });
+            }
+            if t0 < pt {
+                return Err(IngestError::TimeBackwards { flight, frame, t_s: t0, previous_frame: pf, previous_t_s: pt });
+            }
+        }
+        let fi = fl.frames.len();
+        fl.frames.push(frame);
+        fl.times.push(t0);
+        match tracks {
+            Tracks::Image(obs) => {
+                let Some(rig) = rig else { return Err(IngestError::NoCalibration) };
+                let grid = fl.grid2d.get_or_insert_with(|| ImageGrid::new(Vec::new(), nm, nc));
+                grid.times_s.push(t0);
+                grid.uv_px.resize(grid.uv_px.len() + nm * nc, [f64::NAN; 2]);
+                for &oi in &order[start..end] {
+                    let o = &obs[oi as usize];
+                    check_time(flight, frame, t0, o.t_s)?;
+                    let Some(&m) = index.get(o.marker.as_str()) else {
+                        return Err(IngestError::UnknownMarker { flight, frame, marker: o.marker.clone(), known: known() });
+                    };
+                    if rig.camera(o.camera).is_none() {
+                        return Err(IngestError::CameraMissing {
+                            flight,
+                            frame,
+                            marker: o.marker.clone(),
+                            camera: o.camera,
+                            n_cameras: rig.n_cameras(),
+                        });
+                    }
+                    if !(o.u_px.is_finite() && o.v_px.is_finite()) {
+                        summary.missing_observations += 1;
+                        continue;
+                    }
+                    let k = grid.index(fi, m, o.camera as usize - 1);
+                    if grid.uv_px[k][0].is_finite() {
+                        return Err(IngestError::DuplicateObservation {
+                            flight,
+                            frame,
+                            marker: o.marker.clone(),
+                            camera: Some(o.camera),
+                        });
+                    }
+                    grid.uv_px[k] = [o.u_px, o.v_px];
+                }
+            }
+            Tracks::Lab(obs) => {
+                fl.lab.resize(fl.lab.len() + nm, Vector3::from_element(f64::NAN));
+                for &oi in &order[start..end] {
+                    let o = &obs[oi as usize];
+                    check_time(flight, frame, t0, o.t_s)?;
+                    let Some(&m) = index.get(o.marker.as_str()) else {
+                        return Err(IngestError::UnknownMarker { flight, frame, marker: o.marker.clone(), known: known() });
+                    };
+                    let p = Vector3::new(o.x_m, o.y_m, o.z_m);
+                    if !p.iter().all(|v| v.is_finite()) {
+                        summary.missing_observations += 1;
+                        continue;
+                    }
+                    let k = fi * nm + m;
+                    if fl.lab[k].x.is_finite() {
+                        return Err(IngestError::DuplicateObservation { flight, frame, marker: o.marker.clone(), camera: None });
+                    }
+                    fl.lab[k] = p;
+                }
+            }
+        }
+        start = end;
+    }
+    Ok(flights)
+}
+
+fn check_time(flight: u32, frame: i64, t0: f64, t: f64) -> Result<(), IngestError> {
+    if !t.is_finite() {
+        return Err(IngestError::NonFiniteTime { flight, frame, t_s: t });
+    }
+    if (t - t0).abs() > 1e-6 {
+        return Err(IngestError::InconsistentFrameTime { flight, frame, t1_s: t0, t2_s: t });
+    }
+    Ok(())
+}
+
+/// Triangulate every marker of every frame seen by ≥ 2 cameras.
+fn triangulate_grid(
+    grid: &ImageGrid,
+    rig: &Rig,
+    cfg: &IngestConfig,
+    summary: &mut Summary,
+    reproj: &mut Vec<f64>,
+) -> Vec<Vector3<f64>> {
+    let (nf, nm) = (grid.n_frames(), grid.n_markers);
+    let mut lab = vec![Vector3::from_element(f64::NAN); nf * nm];
+    let mut sights: Vec<Sight> = Vec::with_capacity(grid.n_cameras);
+    for i in 0..nf {
+        for m in 0..nm {
+            sights.clear();
+            for (c, cam) in rig.cameras.iter().enumerate().take(grid.n_cameras) {
+                let p = grid.get(i, m, c);
+                if p[0].is_finite() && p[1].is_finite() {
+                    sights.push(Sight { camera: cam, u_px: p[0], v_px: p[1] });
+                }
+            }
+            match sights.len() {
+                0 => {}
+                1 => summary.single_camera_markers += 1,
+                _ => match triangulate::triangulate(&sights) {
+                    Ok(t) => {
+                        if cfg.max_reprojection_px.is_some_and(|mx| !(t.residual_px <= mx)) {
+                            summary.reprojection_outliers += 1;
+                        } else {
+                            reproj.push(t.residual_px);
+                            lab[i * nm + m] = t.position_m;
+                        }
+                    }
+                    Err(_) => summary.triangulation_failures += 1,
+                },
+            }
+        }
+    }
+    lab
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fit_poses(
+    flight: u32,
+    frames: &[i64],
+    times: &[f64],
+    lab: &[Vector3<f64>],
+    template: &[Vector3<f64>],
+    com_body: &Vector3<f64>,
+    cfg: &IngestConfig,
+    summary: &mut Summary,
+    fs: &mut FlightSummary,
+) -> Vec<Pose> {
+    let nm = template.len();
+    let first: Vec<Result<pose::RigidFit, PoseError>> =
+        (0..frames.len()).map(|i| pose::kabsch(template, &lab[i * nm..(i + 1) * nm])).collect();
+    let tol = cfg.marker_tolerance_m.unwrap_or_else(|| {
+        let mut r: Vec<f64> = first.iter().filter_map(|f| f.as_ref().ok().map(|f| f.rms_m)).collect();
+        (cfg.outlier_factor * median(&mut r)).max(1e-9)
+    });
+    fs.marker_tolerance_m = tol;
+    let mut poses = Vec::with_capacity(frames.len());
+    for (i, f) in first.into_iter().enumerate() {
+        let obs = &lab[i * nm..(i + 1) * nm];
+        let fit = match f {
+            Ok(f) if f.max_deviation_m <= tol => Ok((f, pose::Repairs::default())),
+            Ok(_) => pose::fit_robust(template, obs, tol).map(|r| (r.fit, r.repairs)),
+            Err(e) => Err(e),
+        };
+        match fit {
+            Ok((f, rep)) => {
+                summary.outlier_markers += rep.outliers as usize;
+                summary.label_swaps += usize::from(rep.swap.is_some());
+                poses.push(Pose::from_fit(flight, frames[i], times[i], &f, com_body, rep));
+            }
+            Err(PoseError::TooFewMarkers { .. }) => summary.frames_too_few_markers += 1,
+            Err(PoseError::Collinear) => summary.frames_collinear += 1,
+            Err(_) => summary.frames_inconsistent += 1,
+        }
+    }
+    poses
+}
+
+/// Angles of the axis n' = exp([δ]×)·n: (θ, φ, θx, θy).
+fn angles(n: &Vector3<f64>) -> [f64; 4] {
+    let a = Attitude::from_axis(n);
+    [a.theta_rad, a.phi_rad, a.theta_x_rad, a.theta_y_rad]
+}
+
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    a - t * (a / t).round()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pulse_record(
+    flight: u32,
+    pulse: u32,
+    t: Measured,
+    energy_j: f64,
+    before: &SegmentFit,
+    after: &SegmentFit,
+    var_b: (Vector3<f64>, Vector3<f64>),
+    var_a: (Vector3<f64>, Vector3<f64>),
+    craft: &Craft,
+    beam_xy_m: [f64; 2],
+) -> PulseRecord {
+    let tp = t.value;
+    let var_t = t.err * t.err;
+    let m = craft.mass_kg;
+    let jt = craft.inertia_transverse_kg_m2;
+    // Impulses (Eqs. (1), (2)): both fits at the pulse time.
+    let dv = after.velocity(tp) - before.velocity(tp);
+    let dp = dv * m;
+    let dw = after.omega_rad_s - before.omega_rad_s;
+    let dl = dw * jt;
+    let mut dp_var = Vector3::zeros();
+    let mut dl_var = Vector3::zeros();
+    for j in 0..3 {
+        dp_var[j] = m * m * (var_a.0[j] * after.com[j].var_rate_unscaled() + var_b.0[j] * before.com[j].var_rate_unscaled());
+        dl_var[j] = jt * jt * (var_a.1[j] * after.att[j].var_rate_unscaled() + var_b.1[j] * before.att[j].var_rate_unscaled());
+    }
+    // State just before the pulse.
+    let pos = before.position(tp);
+    let vel = before.velocity(tp);
+    let pos_var = before.position_var_unscaled(tp).component_mul(&var_b.0) + vel.component_mul(&vel) * var_t;
+    let rot = before.rotation(tp);
+    let n = rot * Vector3::z();
+    let rot_var = before.rotation_var_unscaled(tp).component_mul(&var_b.1)
+        + before.omega_rad_s.component_mul(&before.omega_rad_s) * var_t;
+    let a0 = angles(&n);
+    let h = 1e-7;
+    let mut ang_var = [0.0; 4];
+    for j in 0..3 {
+        let mut d = Vector3::zeros();
+        d[j] = h;
+        let ap = angles(&(Rotation3::from_scaled_axis(d) * n));
+        let am = angles(&(Rotation3::from_scaled_axis(-d) * n));
+        for q in 0..4 {
+            let g = wrap(ap[q] - am[q]) / (2.0 * h);
+            ang_var[q] += g * g * rot_var[j];
+        }
+    }
+    let [theta, phi, theta_x, theta_y] = a0;
+    let var_phi = ang_var[1];
+    let (s, k) = plane_basis(phi);
+    let r = Vector3::new(pos.x - beam_xy_m[0], pos.y - beam_xy_m[1], 0.0);
+    // A projection q = w·s (or w·k) with var(w_x), var(w_y) and var(φ): ds/dφ = k, dk/dφ = −s.
+    let proj = |w: &Vector3<f64>, wv: &Vector3<f64>, e: &Vector3<f64>, de: &Vector3<f64>| {
+        let value = w.dot(e);
+        let var = e.x * e.x * wv.x + e.y * e.y * wv.y + w.dot(de).powi(2) * var_phi;
+        (value, var)
+    };
+    let ms = |(v, var): (f64, f64), scale: f64| Measured::new(v * scale, var.sqrt() * scale.abs());
+    let e = energy_j;
+    let r_s = ms(proj(&r, &pos_var, &s, &k), 1.0);
+    let r_k = ms(proj(&r, &pos_var, &k, &(-s)), 1.0);
+    let c_m_s = ms(proj(&dp, &dp_var, &s, &k), 1.0 / e);
+    let c_m_k = ms(proj(&dp, &dp_var, &k, &(-s)), 1.0 / e);
+    let c_l_s = ms(proj(&dl, &dl_var, &k, &(-s)), 1.0 / e);
+    let c_l_k = ms(proj(&dl, &dl_var, &s, &k), -1.0 / e);
+    let mv = |v: f64, var: f64| Measured::new(v, var.sqrt());
+    PulseRecord {
+        flight,
+        pulse,
+        t,
+        energy_j,
+        x: mv(pos.x, pos_var.x),
+        y: mv(pos.y, pos_var.y),
+        z: mv(pos.z, pos_var.z),
+        theta: mv(theta, ang_var[0]),
+        phi: mv(phi, ang_var[1]),
+        theta_x: mv(theta_x, ang_var[2]),
+        theta_y: mv(theta_y, ang_var[3]),
+        r_s,
+        r_k,
+        r_x: mv(r.x, pos_var.x),
+        r_y: mv(r.y, pos_var.y),
+        dp: [mv(dp.x, dp_var.x), mv(dp.y, dp_var.y), mv(dp.z, dp_var.z)],
+        dl: [mv(dl.x, dl_var.x), mv(dl.y, dl_var.y), mv(dl.z, dl_var.z)],
+        c_m_x: Measured::new(dp.x / e, dp_var.x.sqrt() / e),
+        c_m_y: Measured::new(dp.y / e, dp_var.y.sqrt() / e),
+        c_m_z: Measured::new(dp.z / e, dp_var.z.sqrt() / e),
+        c_m_s,
+        c_m_k,
+        c_L_x: Measured::new(dl.y / e, dl_var.y.sqrt() / e),
+        c_L_y: Measured::new(-dl.x / e, dl_var.x.sqrt() / e),
+        c_L_s: c_l_s,
+        c_L_k: c_l_k,
+        n_frames_before: before.n_frames,
+        n_frames_after: after.n_frames,
+        rms_before_m: before.rms_m,
+        rms_after_m: after.rms_m,
+        rms_before_rad: before.rms_rad,
+        rms_after_rad: after.rms_rad,
+    }
+}
+
+/// The columns of the pulse table that carry a `_err` column, in order.
+pub const PULSE_MEASURED_COLUMNS: [&str; 17] = [
+    "theta_rad",
+    "phi_rad",
+    "r_s_m",
+    "r_k_m",
+    "theta_x_rad",
+    "theta_y_rad",
+    "r_x_m",
+    "r_y_m",
+    "c_m_x",
+    "c_m_y",
+    "c_m_z",
+    "c_m_s",
+    "c_m_k",
+    "c_L_x",
+    "c_L_y",
+    "c_L_s",
+    "c_L_k",
+];
+
+fn measured_of(r: &PulseRecord, name: &str) -> Measured {
+    match name {
+        "theta_rad" => r.theta,
+        "phi_rad" => r.phi,
+        "r_s_m" => r.r_s,
+        "r_k_m" => r.r_k,
+        "theta_x_rad" => r.theta_x,
+        "theta_y_rad" => r.theta_y,
+        "r_x_m" => r.r_x,
+        "r_y_m" => r.r_y,
+        "c_m_x" => r.c_m_x,
+        "c_m_y" => r.c_m_y,
+        "c_m_z" => r.c_m_z,
+        "c_m_s" => r.c_m_s,
+        "c_m_k" => r.c_m_k,
+        "c_L_x" => r.c_L_x,
+        "c_L_y" => r.c_L_y,
+        "c_L_s" => r.c_L_s,
+        "c_L_k" => r.c_L_k,
+        "x_m" => r.x,
+        "y_m" => r.y,
+        "z_m" => r.z,
+        "dp_x_Ns" => r.dp[0],
+        "dp_y_Ns" => r.dp[1],
+        "dp_z_Ns" => r.dp[2],
+        "dL_x_Nms" => r.dl[0],
+        "dL_y_Nms" => r.dl[1],
+        "dL_z_Nms" => r.dl[2],
+        "t_s" => r.t,
+        _ => Measured::new(f64::NAN, f64::NAN),
+    }
+}
+
+fn push(t: &mut Table, name: &str, data: ColumnData) {
+    // Every column is built from the same slice of records: equal lengths and
+    // distinct names hold by construction.
+    t.push(name, data).expect("pulse/pose table columns are built with equal lengths and distinct names");
+}
+
+/// The pulse table: `flight, pulse, t_s, energy_J, x_m, y_m, z_m`, the
+/// fitter's geometry and coefficient columns (θ, φ, r_s, r_k, θx, θy, r_x,
+/// r_y, c_m_*, c_L_*), their `_err` columns, `dp_*_Ns`, `dL_*_Nms` and their
+/// `_err`, `x_m_err`, `y_m_err`, `z_m_err`, `t_s_err`, and the quality
+/// columns `n_frames_before, n_frames_after, rms_before_m, rms_after_m,
+/// rms_before_rad, rms_after_rad`.
+pub fn pulse_table(records: &[PulseRecord]) -> Table {
+    let mut t = Table::new();
+    let f64s = |name: &str| records.iter().map(|r| measured_of(r, name).value).collect::<Vec<_>>();
+    let errs = |name: &str| records.iter().map(|r| measured_of(r, name).err).collect::<Vec<_>>();
+    push(&mut t, "flight", ColumnData::I64(records.iter().map(|r| i64::from(r.flight)).collect()));
+    push(&mut t, "pulse", ColumnData::I64(records.iter().map(|r| i64::from(r.pulse)).collect()));
+    push(&mut t, "t_s", ColumnData::F64(f64s("t_s")));
+    push(&mut t, "energy_J", ColumnData::F64(records.iter().map(|r| r.energy_j).collect()));
+    for name in ["x_m", "y_m", "z_m"] {
+        push(&mut t, name, ColumnData::F64(f64s(name)));
+    }
+    for name in PULSE_MEASURED_COLUMNS {
+        push(&mut t, name, ColumnData::F64(f64s(name)));
+    }
+    for name in PULSE_MEASURED_COLUMNS {
+        push(&mut t, &format!("{name}_err"), ColumnData::F64(errs(name)));
+    }
+    let impulses = ["dp_x_Ns", "dp_y_Ns", "dp_z_Ns", "dL_x_Nms", "dL_y_Nms", "dL_z_Nms"];
+    for name in impulses {
+        push(&mut t, name, ColumnData::F64(f64s(name)));
+    }
+    for name in impulses.iter().chain(&["x_m", "y_m", "z_m", "t_s"]) {
+        push(&mut t, &format!("{name}_err"), ColumnData::F64(errs(name)));
+    }
+    push(&mut t, "n_frames_before", ColumnData::I64(records.iter().map(|r| r.n_frames_before as i64).collect()));
+    push(&mut t, "n_frames_after", ColumnData::I64(records.iter().map(|r| r.n_frames_after as i64).collect()));
+    push(&mut t, "rms_before_m", ColumnData::F64(records.iter().map(|r| r.rms_before_m).collect()));
+    push(&mut t, "rms_after_m", ColumnData::F64(records.iter().map(|r| r.rms_after_m).collect()));
+    push(&mut t, "rms_before_rad", ColumnData::F64(records.iter().map(|r| r.rms_before_rad).collect()));
+    push(&mut t, "rms_after_rad", ColumnData::F64(records.iter().map(|r| r.rms_after_rad).collect()));
+    t
+}
+
+/// The per-frame pose table:
+/// `flight, frame, t_s, x_m, y_m, z_m, theta_x_rad, theta_y_rad, rms_residual_m, n_markers`.
+pub fn pose_table(poses: &[Pose]) -> Table {
+    let mut t = Table::new();
+    let col = |f: fn(&Pose) -> f64| ColumnData::F64(poses.iter().map(f).collect());
+    push(&mut t, "flight", ColumnData::I64(poses.iter().map(|p| i64::from(p.flight)).collect()));
+    push(&mut t, "frame", ColumnData::I64(poses.iter().map(|p| p.frame).collect()));
+    push(&mut t, "t_s", col(|p| p.t_s));
+    push(&mut t, "x_m", col(|p| p.com_m.x));
+    push(&mut t, "y_m", col(|p| p.com_m.y));
+    push(&mut t, "z_m", col(|p| p.com_m.z));
+    push(&mut t, "theta_x_rad", col(|p| p.attitude.theta_x_rad));
+    push(&mut t, "theta_y_rad", col(|p| p.attitude.theta_y_rad));
+    push(&mut t, "rms_residual_m", col(|p| p.rms_residual_m));
+    push(&mut t, "n_markers", ColumnData::I64(poses.iter().map(|p| p.n_markers as i64).collect()));
+    t
+}
