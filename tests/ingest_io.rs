@@ -437,7 +437,6 @@ fn format_is_detected_from_header() {
 // `fitcoupling ingest` end to end, on a constructed pair of cameras and a
 // known pulsed flight: the pulse table must give back the impulses put in.
 
-#[cfg(any())] // until ingest-core is merged
 mod cli {
     use super::*;
     use assert_cmd::Command;
@@ -707,13 +706,41 @@ mod cli {
             "--guard-s",
             "0.0005",
         ]);
-        assert!(stdout.contains("phase"), "{stdout}");
+        assert!(stdout.contains("pulse phase t0 = 0.041000 s"), "{stdout}");
+        // A 25 Hz laser also fires at 0.201 s, inside the recording, with no
+        // impulse in this flight: the grid has five pulses, the fifth empty.
         let t = read_table(&out).unwrap();
-        let ts = col(&t, "t_s");
-        assert_eq!(ts.len(), 4, "{stdout}");
+        let (ts, pz, e) = (col(&t, "t_s"), col(&t, "dp_z_Ns"), col(&t, "energy_J"));
+        assert_eq!(ts.len(), 5, "{stdout}");
         for (i, p) in tr.pulses.iter().enumerate() {
-            assert!((ts[i] - p.t_s).abs() < 1e-4, "pulse {i}: {} vs {}", ts[i], p.t_s);
+            assert!((ts[i] - p.t_s).abs() < 1e-9, "pulse {i}: {} vs {}", ts[i], p.t_s);
+            assert!((pz[i] - tr.dp[i].z).abs() < 1e-7, "dp_z {i}: {} vs {}", pz[i], tr.dp[i].z);
+            assert_eq!(e[i], 110.0);
         }
+        assert!((ts[4] - 0.201).abs() < 1e-9 && pz[4].abs() < 1e-7, "{} {}", ts[4], pz[4]);
+    }
+
+    #[test]
+    fn one_camera_frames_and_too_few_markers_are_counted() {
+        let dir = tempfile::tempdir().unwrap();
+        let tr = truth();
+        let tracks = experiment(dir.path(), &tr);
+        // Frame 30: camera 2 saw nothing; frame 50: only A1 and A2 were seen.
+        let text = fs::read_to_string(&tracks).unwrap();
+        let kept: Vec<&str> = text
+            .lines()
+            .filter(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                !(c[1] == "30" && c[3] == "2" || c[1] == "50" && !matches!(c[4], "A1" | "A2"))
+            })
+            .collect();
+        fs::write(&tracks, kept.join("\n") + "\n").unwrap();
+        let out = dir.path().join("p.csv");
+        let stdout = run_ok(&[tracks.to_str().unwrap(), "--out", out.to_str().unwrap(), "--guard-s", "0.0005"]);
+        for part in ["poses: 108 kept, 2 rejected (2 with < 3 markers", "8 seen by one camera", "pulses: 4 kept"] {
+            assert!(stdout.contains(part), "{part:?} not in\n{stdout}");
+        }
+        check_impulses(&read_table(&out).unwrap(), &tr);
     }
 
     #[test]

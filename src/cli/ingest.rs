@@ -144,9 +144,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         }
     );
     print!("{}", out.summary);
-    println!("wrote {} ({} pulses){}", a.out.display(), out.pulses.len(), match &a.poses {
-        Some(p) => format!(", {} ({} poses)", p.display(), out.poses.len()),
-        None => String::new(),
-    });
+    println!(
+        "wrote {} ({} pulses){}",
+        a.out.display(),
+        out.pulses.len(),
+        match &a.poses {
+            Some(p) => format!(", {} ({} poses)", p.display(), out.poses.len()),
+            None => String::new(),
+        }
+    );
     Ok(ExitCode::SUCCESS)
 }

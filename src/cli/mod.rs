@@ -3,6 +3,7 @@
 //! Each subcommand lives in its own file with its `clap` arguments and its
 //! `run` function; this file only lists them.
 
+mod ingest;
 mod stability;
 
 use std::process::ExitCode;
@@ -21,10 +22,13 @@ pub struct Cli {
 pub enum Command {
     /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
     Stability(stability::Args),
+    /// Marker tracks → poses → laser pulses → the pulse table (Δp, ΔL, coupling coefficients).
+    Ingest(ingest::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stability(a) => stability::run(a),
+        Command::Ingest(a) => ingest::run(a),
     }
 }

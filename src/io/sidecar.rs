@@ -16,7 +16,7 @@ use std::str::FromStr;
 
 use crate::craft::Craft;
 use crate::ingest::camera::Rig;
-use crate::ingest::tracks::{LaserPulse, Tracks};
+use crate::ingest::tracks::{LaserSource, Tracks};
 use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
 use crate::io::json::{JsonError, read_craft};
 use crate::io::laser::{LaserError, read_laser};
@@ -115,15 +115,6 @@ pub struct FixedLaser {
     pub energy_j: f64,
 }
 
-/// Where the pulses come from.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LaserSource {
-    /// Logged pulses (a laser log, or the MCAP's `/laser/pulses`).
-    Log(Vec<LaserPulse>),
-    /// A rate and an energy; the pipeline finds the phase from the kinematics.
-    Fixed(FixedLaser),
-}
-
 /// What to load: the tracks and whatever was given explicitly.
 #[derive(Debug, Clone, Default)]
 pub struct ExperimentSpec {
@@ -217,6 +208,7 @@ pub struct Experiment {
     pub craft: Craft,
     /// The calibration; `None` only for 3D tracks without a DLT file.
     pub rig: Option<Rig>,
+    /// Logged pulses (a laser log or the MCAP's), or a rate and an energy.
     pub laser: LaserSource,
     pub paths: ExperimentPaths,
 }
@@ -261,9 +253,8 @@ pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError
     let (laser, laser_path) = if let Some(p) = &spec.laser {
         (LaserSource::Log(read_laser(p)?), Some(p.clone()))
     } else if let Some(f) = spec.fixed_laser {
-        let fixed =
-            FixedLaser { rep_rate_hz: positive("rep-rate", f.rep_rate_hz)?, energy_j: positive("energy", f.energy_j)? };
-        (LaserSource::Fixed(fixed), None)
+        let rep_rate_hz = positive("rep-rate", f.rep_rate_hz)?;
+        (LaserSource::RepRate { rep_rate_hz, energy_j: positive("energy", f.energy_j)? }, None)
     } else if !mcap_pulses.is_empty() {
         (LaserSource::Log(mcap_pulses), None)
     } else if let Some(p) = side.laser {
