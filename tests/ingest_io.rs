@@ -309,13 +309,18 @@ fn mutated_inputs_never_panic() {
                 let i = rng.random_range(0..b.len());
                 b[i] = rng.random();
             }
-            let _ = parse_mcap(Path::new("m.mcap"), &b, &strict(2));
+            fitcoupling::io::mcap::fuzz_mcap_reader(&b);
         }
     }
-    let csv = format!("{H2}1,0,0,1,A1,10,20\n1,0,0,2,A1,11,21\n1,1,0.002,1,A2,NaN,3\n");
+    let texts = [
+        format!("{H2}1,0,0,1,A1,10,20\n1,0,0,2,A1,11,21\n1,1,0.002,1,A2,NaN,3\n"),
+        "pt1_cam1_X,pt1_cam1_Y,pt1_cam2_U,pt1_cam2_V\n1,2,3,4\nNaN,NaN,5,6\n".to_string(),
+        format_dlt(&rig2()),
+        "flight,t_s,energy_J\n1,0.04,110\n1,0.08,105\n".to_string(),
+    ];
     let alphabet = b",\n\"0123456789.-eNaAB_xyz ";
-    for _ in 0..300 {
-        let mut b = csv.as_bytes().to_vec();
+    for i in 0..600 {
+        let mut b = texts[i % texts.len()].as_bytes().to_vec();
         for _ in 0..rng.random_range(1..6) {
             let i = rng.random_range(0..b.len());
             match rng.random_range(0..3) {
@@ -326,9 +331,7 @@ fn mutated_inputs_never_panic() {
                 _ => b.insert(i, rng.random()),
             }
         }
-        let _ = parse_tidy(Path::new("t.csv"), &b, TableFormat::Csv, &strict(2));
-        let _ = parse_xypts(Path::new("x.csv"), &b, &TrackOptions { fps: Some(500.0), ..strict(2) });
-        let _ = parse_dlt(Path::new("d.csv"), &b);
+        fitcoupling::io::tracks::fuzz_csv_readers(&b);
     }
 }
 

@@ -425,6 +425,18 @@ pub fn is_mcap(bytes: &[u8]) -> bool {
     bytes.starts_with(MAGIC)
 }
 
+/// Run the MCAP reader on arbitrary bytes, as they are and behind the magic
+/// (so that mutations reach the record parser), discarding the results: the
+/// body of the `mcap_reader` cargo-fuzz target and of the seeded mutation
+/// test. Any input must give data or an error, never a panic.
+pub fn fuzz_mcap_reader(data: &[u8]) {
+    let opts = TrackOptions { fps: Some(1000.0), n_cameras: Some(2), ..Default::default() };
+    let _ = parse_mcap(Path::new("fuzz.mcap"), data, &opts);
+    let mut framed = MAGIC.to_vec();
+    framed.extend_from_slice(data);
+    let _ = parse_mcap(Path::new("fuzz.mcap"), &framed, &TrackOptions::default());
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -641,6 +641,22 @@ pub fn parse_tidy(
     assemble(path, kind, raw, opts)
 }
 
+/// Run every CSV reader (tidy tracks, `xypts.csv`, the DLT file, the laser
+/// log) on arbitrary bytes, discarding the results: the body of the
+/// `tidy_csv` cargo-fuzz target and of the seeded mutation test. Any input
+/// must give data or an error, never a panic.
+pub fn fuzz_csv_readers(data: &[u8]) {
+    let path = Path::new("fuzz.csv");
+    let markers: BTreeSet<String> = ["A1", "A2", "B1"].iter().map(|s| s.to_string()).collect();
+    let strict = TrackOptions { fps: Some(500.0), markers: Some(markers), n_cameras: Some(2), ..Default::default() };
+    for opts in [TrackOptions::default(), strict] {
+        let _ = parse_tidy(path, data, TableFormat::Csv, &opts);
+        let _ = crate::io::dltdv::parse_xypts(path, data, &TrackOptions { fps: Some(500.0), ..opts.clone() });
+    }
+    let _ = crate::io::laser::parse_laser(path, data, TableFormat::Csv);
+    let _ = crate::io::dltdv::parse_dlt(path, data);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
