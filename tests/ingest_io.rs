@@ -547,6 +547,48 @@ mod cli {
         p
     }
 
+    /// The shipped fixture: the experiment folder plus `flight.mcap`, made by
+    /// the MCAP writer from `tracks.csv` and `laser.csv`.
+    fn write_fixture(dir: &Path) {
+        let tracks = experiment(dir, &truth());
+        let read = read_tidy(&tracks, &TrackOptions::default()).unwrap();
+        let pulses = fitcoupling::io::laser::read_laser(&dir.join("laser.csv")).unwrap();
+        write_mcap(&dir.join("flight.mcap"), &read.tracks, &pulses).unwrap();
+    }
+
+    fn fixture_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ingest")
+    }
+
+    /// Rewrites `fixtures/ingest/`:
+    /// `cargo test --test ingest_io -- --ignored regenerate_ingest_fixture`.
+    #[test]
+    #[ignore]
+    fn regenerate_ingest_fixture() {
+        fs::create_dir_all(fixture_dir()).unwrap();
+        write_fixture(&fixture_dir());
+    }
+
+    #[test]
+    fn shipped_fixture_matches_its_generator_and_ingests() {
+        let dir = tempfile::tempdir().unwrap();
+        write_fixture(dir.path());
+        for name in ["tracks.csv", "craft.json", "dlt.csv", "laser.csv"] {
+            let shipped = fs::read(fixture_dir().join(name)).unwrap();
+            assert!(shipped == fs::read(dir.path().join(name)).unwrap(), "fixtures/ingest/{name} is stale");
+        }
+        let shipped = read_mcap(&fixture_dir().join("flight.mcap"), &TrackOptions::default()).unwrap();
+        let fresh = read_mcap(&dir.path().join("flight.mcap"), &TrackOptions::default()).unwrap();
+        assert_eq!(shipped, fresh);
+        // The shipped MCAP through the CLI: sidecars craft.json and dlt.csv,
+        // the pulses from the log itself.
+        let out = dir.path().join("pulses.csv");
+        let mcap = fixture_dir().join("flight.mcap");
+        let stdout = run_ok(&[mcap.to_str().unwrap(), "--out", out.to_str().unwrap(), "--guard-s", "0.0005"]);
+        assert!(stdout.contains("MCAP /laser/pulses"), "{stdout}");
+        check_impulses(&read_table(&out).unwrap(), &truth());
+    }
+
     fn run_ok(args: &[&str]) -> String {
         let out = bin().arg("ingest").args(args).output().unwrap();
         let stdout = String::from_utf8_lossy(&out.stdout).to_string();
