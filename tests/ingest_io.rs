@@ -686,7 +686,7 @@ mod cli {
         write_mcap(&mcap, &tracks, &tr.pulses).unwrap();
         let out = dir.path().join("pulses.csv");
         let stdout = run_ok(&[mcap.to_str().unwrap(), "--out", out.to_str().unwrap(), "--guard-s", "0.0005"]);
-        assert!(stdout.contains("Mcap") && stdout.contains("/laser/pulses"), "{stdout}");
+        assert!(stdout.contains("(mcap)") && stdout.contains("/laser/pulses"), "{stdout}");
         check_impulses(&read_table(&out).unwrap(), &tr);
 
         // DLTdv xypts.csv: one row per frame, points renamed by --marker-map.

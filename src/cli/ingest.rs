@@ -128,9 +128,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     }
     let used = |p: &Option<PathBuf>| p.as_ref().map_or("-".to_string(), |p| p.display().to_string());
     println!(
-        "ingest {} ({:?}): craft {}, dlt {}, laser {}",
+        "ingest {} ({}): craft {}, dlt {}, laser {}",
         exp.paths.tracks.display(),
-        exp.format,
+        match exp.format {
+            TrackFormat::Tidy => "tidy",
+            TrackFormat::Dltdv => "dltdv",
+            TrackFormat::Mcap => "mcap",
+        },
         exp.paths.craft.display(),
         used(&exp.paths.dlt),
         match &exp.paths.laser {
