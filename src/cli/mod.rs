@@ -4,6 +4,7 @@
 //! `run` function; this file only lists them.
 
 mod fit;
+mod ingest;
 mod stability;
 
 use std::process::ExitCode;
@@ -24,11 +25,14 @@ pub enum Command {
     Stability(stability::Args),
     /// Fit the Eq. 18 / Eq. 21 / axial coupling models to a pulse table.
     Fit(fit::Args),
+    /// Marker tracks → poses → laser pulses → the pulse table (Δp, ΔL, coupling coefficients).
+    Ingest(ingest::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stability(a) => stability::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Ingest(a) => ingest::run(a),
     }
 }
