@@ -1,0 +1,184 @@
+//! Rigid-body state of an axisymmetric craft and its exact propagation
+//! between laser pulses (paper §3.B.3, "Pulsed motion": "ballistic segments
+//! from pulse to pulse").
+//!
+//! Between two pulses no force but gravity and no torque acts, so nothing is
+//! integrated:
+//!
+//! * the centre of mass flies a parabola, r(τ) = r + v·τ − ½·g·τ²·ẑ;
+//! * the angular momentum L about the centre of mass is constant, and the
+//!   symmetry axis n of an axisymmetric body (J_t, J_t, J_a) cones about L at
+//!   the rate |L|/J_t: n(τ) is n rotated about L̂ by |L|·τ/J_t (Rodrigues).
+//!   This covers spin: a spin ω_s about n contributes J_a·ω_s·n to L.
+//!
+//! The full orientation (needed for markers) follows the exact torque-free
+//! solution R(τ) = Rot(L̂, |L|·τ/J_t) · R · Rot(ẑ_body, Ω_b·τ) with the body
+//! rate Ω_b = (L·n)·(1/J_a − 1/J_t); the lab angular velocity is
+//! ω = L/J_t + Ω_b·n, and J·ω = L holds exactly.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Mass properties of the axisymmetric craft, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassProperties {
+    pub mass_kg: f64,
+    /// Moment of inertia J_t about a transverse axis through the centre of mass.
+    pub inertia_transverse_kg_m2: f64,
+    /// Moment of inertia J_a about the symmetry axis.
+    pub inertia_axial_kg_m2: f64,
+}
+
+impl MassProperties {
+    /// Ω_b = (L·n)·(1/J_a − 1/J_t), the rate of the body about its own axis
+    /// relative to the frame that precesses with L, rad/s.
+    #[inline]
+    pub fn body_rate(&self, l: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+        l.dot(n) * (1.0 / self.inertia_axial_kg_m2 - 1.0 / self.inertia_transverse_kg_m2)
+    }
+
+    /// Lab-frame angular velocity ω = L/J_t + Ω_b·n for momentum `l` and axis `n`.
+    #[inline]
+    pub fn angular_velocity(&self, l: &Vector3<f64>, n: &Vector3<f64>) -> Vector3<f64> {
+        l / self.inertia_transverse_kg_m2 + n * self.body_rate(l, n)
+    }
+
+    /// Angular momentum L = J_t·ω + (J_a − J_t)·(ω·n)·n of angular velocity `omega`.
+    #[inline]
+    pub fn angular_momentum(&self, omega: &Vector3<f64>, n: &Vector3<f64>) -> Vector3<f64> {
+        omega * self.inertia_transverse_kg_m2
+            + n * ((self.inertia_axial_kg_m2 - self.inertia_transverse_kg_m2) * omega.dot(n))
+    }
+
+    /// Rotational kinetic energy |L|²/(2J_t) + (L·n)²·(1/J_a − 1/J_t)/2, J.
+    pub fn rotational_energy(&self, l: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+        let ln = l.dot(n);
+        0.5 * l.norm_squared() / self.inertia_transverse_kg_m2
+            + 0.5 * ln * ln * (1.0 / self.inertia_axial_kg_m2 - 1.0 / self.inertia_transverse_kg_m2)
+    }
+}
+
+/// The dynamical state: what the pulses change and the ballistic segments carry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidState {
+    /// Time, s.
+    pub t_s: f64,
+    /// Centre-of-mass position in the lab frame, m.
+    pub position_m: Vector3<f64>,
+    /// Centre-of-mass velocity, m/s.
+    pub velocity_m_per_s: Vector3<f64>,
+    /// Unit symmetry axis n (body +z) in the lab frame.
+    pub axis: Vector3<f64>,
+    /// Angular momentum about the centre of mass, kg·m²/s (= N·m·s).
+    pub angular_momentum: Vector3<f64>,
+}
+
+impl RigidState {
+    /// Exact torque-free, ballistic propagation by `dt_s` under gravity `g`
+    /// (−z), for transverse inertia `j_t`.
+    #[inline(always)]
+    pub fn drift(&mut self, dt_s: f64, g_m_per_s2: f64, j_t: f64) {
+        self.position_m += self.velocity_m_per_s * dt_s;
+        self.position_m.z -= 0.5 * g_m_per_s2 * dt_s * dt_s;
+        self.velocity_m_per_s.z -= g_m_per_s2 * dt_s;
+        self.axis = precess_axis(&self.axis, &self.angular_momentum, dt_s / j_t);
+        self.t_s += dt_s;
+    }
+
+    /// Translational kinetic plus potential energy per unit mass,
+    /// ½|v|² + g·z, J/kg (conserved between pulses).
+    pub fn specific_mechanical_energy(&self, g_m_per_s2: f64) -> f64 {
+        0.5 * self.velocity_m_per_s.norm_squared() + g_m_per_s2 * self.position_m.z
+    }
+}
+
+/// The axis `n` rotated about L̂ by the angle |L|·`dt_over_jt` (Rodrigues'
+/// formula); the exact torque-free motion of the symmetry axis.
+#[inline(always)]
+pub fn precess_axis(n: &Vector3<f64>, l: &Vector3<f64>, dt_over_jt: f64) -> Vector3<f64> {
+    let l2 = l.norm_squared();
+    if l2 == 0.0 {
+        return *n;
+    }
+    let lnorm = l2.sqrt();
+    let (s, c) = (lnorm * dt_over_jt).sin_cos();
+    let u = l / lnorm;
+    n * c + u.cross(n) * s + u * (u.dot(n) * (1.0 - c))
+}
+
+/// Full orientation (body → lab) of the craft after `dt_s` of torque-free
+/// motion from orientation `q` with angular momentum `l`: Rot(L̂, |L|·dt/J_t)
+/// · q · Rot(ẑ, Ω_b·dt).
+pub fn propagate_orientation(
+    q: &UnitQuaternion<f64>,
+    l: &Vector3<f64>,
+    mass: &MassProperties,
+    dt_s: f64,
+) -> UnitQuaternion<f64> {
+    let n = q * Vector3::z();
+    let omega_b = mass.body_rate(l, &n);
+    let spin = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), omega_b * dt_s);
+    let lnorm = l.norm();
+    let prec = if lnorm > 0.0 {
+        UnitQuaternion::from_scaled_axis(l * (dt_s / mass.inertia_transverse_kg_m2))
+    } else {
+        UnitQuaternion::identity()
+    };
+    prec * q * spin
+}
+
+/// The orientation whose body +z is the axis of inclination `theta` in the
+/// direction `phi`: a roll by `roll` about the body axis, then a tilt by θ
+/// about k = (−sin φ, cos φ, 0).
+pub fn orientation_from_angles(theta_rad: f64, phi_rad: f64, roll_rad: f64) -> UnitQuaternion<f64> {
+    let k = Vector3::new(-phi_rad.sin(), phi_rad.cos(), 0.0);
+    UnitQuaternion::from_scaled_axis(k * theta_rad) * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_rad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mass() -> MassProperties {
+        MassProperties { mass_kg: 0.07, inertia_transverse_kg_m2: 1e-4, inertia_axial_kg_m2: 1.2e-4 }
+    }
+
+    #[test]
+    fn orientation_from_angles_points_the_axis() {
+        let q = orientation_from_angles(0.3, 2.0, 0.7);
+        let n = q * Vector3::z();
+        let want = crate::geometry::Attitude::axis_from_theta_phi(0.3, 2.0);
+        assert!((n - want).norm() < 1e-14);
+    }
+
+    #[test]
+    fn angular_momentum_and_velocity_are_inverse() {
+        let m = mass();
+        let n = Vector3::new(0.3, -0.2, 0.9).normalize();
+        let w = Vector3::new(1.0, 2.0, -3.0);
+        let l = m.angular_momentum(&w, &n);
+        assert!((m.angular_velocity(&l, &n) - w).norm() < 1e-12);
+    }
+
+    #[test]
+    fn orientation_solves_eulers_equations() {
+        // The exact solution must satisfy dq/dt = ½ ω q with ω = L/J_t + Ω_b n:
+        // check by a central difference.
+        let m = mass();
+        let q0 = orientation_from_angles(0.4, 0.3, 0.1);
+        let l = Vector3::new(2e-4, -1e-4, 3e-4);
+        let t = 0.37;
+        let h = 1e-5;
+        let qp = propagate_orientation(&q0, &l, &m, t + h);
+        let qm = propagate_orientation(&q0, &l, &m, t - h);
+        let q = propagate_orientation(&q0, &l, &m, t);
+        // Rotation from q(t−h) to q(t+h) is exp(2h·ω).
+        let rel = qp * qm.inverse();
+        let omega_fd = rel.scaled_axis() / (2.0 * h);
+        let n = q * Vector3::z();
+        let omega = m.angular_velocity(&l, &n);
+        assert!((omega_fd - omega).norm() < 1e-7 * omega.norm(), "{omega_fd} vs {omega}");
+        // And the axis from the quaternion equals the Rodrigues axis.
+        let n_rod = precess_axis(&(q0 * Vector3::z()), &l, t / m.inertia_transverse_kg_m2);
+        assert!((n - n_rod).norm() < 1e-14);
+    }
+}
