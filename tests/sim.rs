@@ -3,6 +3,8 @@
 //! quasi-continuous limit (Eq. 4), drop-off reasons, beam control and the
 //! x/y-model sign conventions.
 
+#![allow(clippy::needless_range_loop)]
+
 use fitcoupling::coupling::{AxialField, CouplingModel, PlaneField, PlaneModel, XyField, XyModel};
 use fitcoupling::sim::quasi::{QuasiOptions, QuasiParams, solve_linear, solve_nonlinear};
 use fitcoupling::sim::{

@@ -9,6 +9,9 @@
 //! (Hairer, Nørsett and Wanner, *Solving ODEs I*, §II.4–II.6). The solution is
 //! propagated with the 5th-order values (local extrapolation).
 
+// Index loops over several same-length arrays read more clearly than zips.
+#![allow(clippy::needless_range_loop)]
+
 /// Why an integration failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OdeError {

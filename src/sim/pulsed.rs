@@ -194,10 +194,10 @@ impl PulsedConfig {
             return Err(SimError::invalid("c_m_z_fallback", "a finite number or null (hover)", c));
         }
         pos("duration_s", self.duration_s)?;
-        if !(self.beam_radius_m > 0.0) {
+        if self.beam_radius_m.is_nan() || self.beam_radius_m <= 0.0 {
             return Err(SimError::invalid("beam_radius_m", "a positive number (inf for no limit)", self.beam_radius_m));
         }
-        if !(self.low_thrust_time_s >= 0.0) {
+        if self.low_thrust_time_s.is_nan() || self.low_thrust_time_s < 0.0 {
             return Err(SimError::invalid(
                 "low_thrust_time_s",
                 "a non-negative time (inf for never)",

@@ -119,7 +119,7 @@ impl QuasiOptions {
             }
         }
         for (f, v) in [("r_limit_m", self.r_limit_m), ("theta_limit_rad", self.theta_limit_rad)] {
-            if !(v > 0.0) {
+            if v.is_nan() || v <= 0.0 {
                 return Err(SimError::invalid(f, "a positive number (inf for none)", v));
             }
         }
