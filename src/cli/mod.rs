@@ -4,6 +4,7 @@
 //! `run` function; this file only lists them.
 
 mod stability;
+mod synth;
 
 use std::process::ExitCode;
 
@@ -21,10 +22,13 @@ pub struct Cli {
 pub enum Command {
     /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
     Stability(stability::Args),
+    /// Synthetic stereo-camera experiment: tracks, DLT, laser log, craft and truth.
+    Synth(synth::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stability(a) => stability::run(a),
+        Command::Synth(a) => synth::run(a),
     }
 }

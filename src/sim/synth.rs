@@ -542,8 +542,19 @@ pub struct FrameClock {
     pub n_frames: usize,
 }
 
+/// `x` rounded to a multiple of `step`; for steps 10⁻ⁿ the result is the
+/// double nearest the decimal, so it prints short (512.1234, not
+/// 512.1234000000001).
 fn round_to(x: f64, step: f64) -> f64 {
-    if step > 0.0 { (x / step).round() * step } else { x }
+    if !(step > 0.0) {
+        return x;
+    }
+    let inv = 1.0 / step;
+    if inv >= 1.0 && (inv - inv.round()).abs() < 1e-9 * inv {
+        (x * inv.round()).round() / inv.round()
+    } else {
+        (x / step).round() * step
+    }
 }
 
 /// Render one flight: for every frame and camera, unless the camera dropped
@@ -597,6 +608,613 @@ pub fn stream(seed: u64, purpose: u64, flight: u32) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
     r.set_stream(purpose.wrapping_mul(1 << 32) + flight as u64);
     r
+}
+
+// ---------------------------------------------------------------------------
+// The synthetic experiment
+// ---------------------------------------------------------------------------
+
+/// The seeded launch distribution. The launch sequence of the real
+/// experiment is skipped: each flight starts hovering at `hover_z_m` (the
+/// centre of mass at the pulses of the periodic hover orbit, with the
+/// vertical velocity −c0·E_L/(2m) just before the first pulse) with a lateral
+/// offset and a tilt drawn from independent Gaussians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchParams {
+    /// Height of the centre of mass at the pulses, m.
+    pub hover_z_m: f64,
+    /// 1σ of the offsets x and y of the centre of mass from the beam axis, m.
+    pub sigma_offset_m: f64,
+    /// 1σ of the projected tilts θx and θy, rad.
+    pub sigma_tilt_rad: f64,
+    /// 1σ of the two horizontal components of the launch angular velocity, rad/s.
+    pub sigma_rate_rad_per_s: f64,
+    /// Recording time before the first pulse, s (the frames that give the
+    /// velocity before pulse 1).
+    pub lead_in_s: f64,
+}
+
+impl Default for LaunchParams {
+    fn default() -> Self {
+        LaunchParams {
+            hover_z_m: 0.06,
+            sigma_offset_m: 2.0e-3,
+            sigma_tilt_rad: 0.01,
+            sigma_rate_rad_per_s: 0.0,
+            lead_in_s: 0.04,
+        }
+    }
+}
+
+/// The flight settings handed to the pulsed simulator (besides the craft and
+/// laser of the truth file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlightParams {
+    /// Duration limit, s.
+    pub duration_s: f64,
+    /// Drop-off radius of the offset from the beam axis, m.
+    pub beam_radius_m: f64,
+    /// Relative 1σ jitter of the pulse energies.
+    pub energy_jitter_rel: f64,
+    /// Drop-off when c_m_z·P stays below the weight this long, s. `None`
+    /// (default) disables it: with c0·P = m·g any misalignment is below the
+    /// weight, and the craft then sinks until it reaches the ground.
+    pub low_thrust_time_s: Option<f64>,
+}
+
+impl Default for FlightParams {
+    fn default() -> Self {
+        FlightParams { duration_s: 2.0, beam_radius_m: 0.03, energy_jitter_rel: 0.03, low_thrust_time_s: None }
+    }
+}
+
+/// Everything `fitcoupling synth` needs besides the truth file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SynthConfig {
+    pub flights: u32,
+    pub seed: u64,
+    pub scene: SceneParams,
+    pub launch: LaunchParams,
+    pub flight: FlightParams,
+    pub shell: Shell,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            flights: 30,
+            seed: 1,
+            scene: SceneParams::default(),
+            launch: LaunchParams::default(),
+            flight: FlightParams::default(),
+            shell: Shell::default(),
+        }
+    }
+}
+
+impl SynthConfig {
+    pub fn validate(&self) -> Result<(), SynthError> {
+        self.scene.validate()?;
+        if self.flights == 0 {
+            return Err(invalid("flights", "at least one flight", 0));
+        }
+        let l = &self.launch;
+        check("launch.hover_z_m", l.hover_z_m, l.hover_z_m > 0.0, "a positive height")?;
+        check("launch.sigma_offset_m", l.sigma_offset_m, l.sigma_offset_m >= 0.0, "a non-negative width")?;
+        check("launch.sigma_tilt_rad", l.sigma_tilt_rad, l.sigma_tilt_rad >= 0.0, "a non-negative width")?;
+        check(
+            "launch.sigma_rate_rad_per_s",
+            l.sigma_rate_rad_per_s,
+            l.sigma_rate_rad_per_s >= 0.0,
+            "a non-negative width",
+        )?;
+        check("launch.lead_in_s", l.lead_in_s, l.lead_in_s >= 0.0, "a non-negative time")?;
+        let f = &self.flight;
+        check("flight.duration_s", f.duration_s, f.duration_s > 0.0, "a positive duration")?;
+        check("flight.beam_radius_m", f.beam_radius_m, f.beam_radius_m > 0.0, "a positive radius")?;
+        check("flight.energy_jitter_rel", f.energy_jitter_rel, f.energy_jitter_rel >= 0.0, "a non-negative jitter")?;
+        if let Some(t) = f.low_thrust_time_s {
+            check("flight.low_thrust_time_s", t, t >= 0.0, "a non-negative time")?;
+        }
+        let s = &self.shell;
+        check("shell.apex_height_m", s.apex_height_m, s.apex_height_m > 0.0, "a positive height")?;
+        check("shell.aperture_radius_m", s.aperture_radius_m, s.aperture_radius_m > 0.0, "a positive radius")?;
+        Ok(())
+    }
+}
+
+/// The drawn launch of one flight.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LaunchTruth {
+    pub position_m: [f64; 3],
+    pub velocity_m_per_s: [f64; 3],
+    pub theta_x_rad: f64,
+    pub theta_y_rad: f64,
+    pub theta_rad: f64,
+    pub phi_rad: f64,
+    pub angular_velocity_rad_per_s: [f64; 3],
+    /// Seed of this flight's pulse-energy jitter.
+    pub jitter_seed: u64,
+}
+
+/// The truth of one pulse: the pose just before it and the impulses it gave.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct PulseTruth {
+    /// 1-based number of the pulse in its flight (row order of laser.csv).
+    pub pulse: u64,
+    /// Time in the files' clock, s.
+    pub t_s: f64,
+    #[serde(rename = "energy_J")]
+    pub energy_j: f64,
+    /// Centre of mass and its velocity just before the pulse.
+    pub position_m: [f64; 3],
+    pub velocity_m_per_s: [f64; 3],
+    pub axis: [f64; 3],
+    pub theta_rad: f64,
+    pub phi_rad: f64,
+    pub theta_x_rad: f64,
+    pub theta_y_rad: f64,
+    /// Offset (x, y) of the centre of mass from the beam axis, m.
+    pub offset_m: [f64; 2],
+    pub r_s_m: f64,
+    pub r_k_m: f64,
+    #[serde(rename = "dp_N_s")]
+    pub dp_n_s: [f64; 3],
+    #[serde(rename = "dL_N_m_s")]
+    pub dl_n_m_s: [f64; 3],
+    pub c_m_s: f64,
+    pub c_L_s: f64,
+    pub c_m_k: f64,
+    pub c_L_k: f64,
+    pub c_m_x: f64,
+    pub c_L_x: f64,
+    pub c_m_y: f64,
+    pub c_L_y: f64,
+    pub c_m_z: f64,
+}
+
+/// The truth of one flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightTruth {
+    pub flight: u32,
+    pub launch: LaunchTruth,
+    /// Why the simulated flight ended: ground, low-thrust, off-beam, duration.
+    pub end_reason: String,
+    /// Time from the first pulse to the drop-off, s (the simulator's duration).
+    pub duration_s: f64,
+    /// End of the recording in the files' clock, s.
+    pub t_end_s: f64,
+    pub n_pulses: u64,
+    pub n_frames: usize,
+    pub max_altitude_m: f64,
+    pub pulses: Vec<PulseTruth>,
+}
+
+/// The tag of `truth.json`.
+pub const TRUTH_FORMAT: &str = "fitcoupling-synth-truth/1";
+
+/// `truth.json`: the coefficients, the scene, and the per-flight and
+/// per-pulse truth. Times are in the files' clock: simulation time +
+/// `launch.lead_in_s` (frame 0 at t = 0, the first pulse at the lead-in).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynthTruth {
+    pub format: String,
+    pub config: SynthConfig,
+    pub coefficients: crate::coeffs::CoefficientFile,
+    pub craft: Craft,
+    pub cameras: Vec<Pinhole>,
+    pub flights: Vec<FlightTruth>,
+}
+
+impl SynthTruth {
+    /// The mass properties and gravity of the truth.
+    pub fn inertia(&self) -> Inertia {
+        Inertia {
+            mass_kg: self.craft.mass_kg,
+            transverse_kg_m2: self.craft.inertia_transverse_kg_m2,
+            axial_kg_m2: self.craft.inertia_axial_kg_m2,
+            g_m_per_s2: crate::units::G0_M_PER_S2,
+        }
+    }
+
+    /// The exact trajectory of flight `flight` (1-based) in the files' clock,
+    /// rebuilt from its launch and the per-pulse Δp and ΔL: the true pose of
+    /// the craft at any recorded time.
+    pub fn flight_path(&self, flight: u32) -> Result<PiecewiseFlight, SynthError> {
+        let f = self
+            .flights
+            .iter()
+            .find(|f| f.flight == flight)
+            .ok_or_else(|| SynthError::Flight { flight, message: "not in truth.json".into() })?;
+        let inertia = self.inertia();
+        let lead = self.config.launch.lead_in_s;
+        let l = &f.launch;
+        let q = crate::sim::state::orientation_from_angles(l.theta_rad, l.phi_rad, 0.0);
+        let n = q * Vector3::z();
+        let w = Vector3::from(l.angular_velocity_rad_per_s);
+        let lmom = w * inertia.transverse_kg_m2 + n * ((inertia.axial_kg_m2 - inertia.transverse_kg_m2) * w.dot(&n));
+        let start = BodyState {
+            t_s: lead,
+            com_m: Vector3::from(l.position_m),
+            velocity_m_per_s: Vector3::from(l.velocity_m_per_s),
+            rotation: q.to_rotation_matrix(),
+            angular_momentum: lmom,
+        };
+        let mut start = start.advance(&inertia, -lead);
+        start.t_s = 0.0;
+        let kicks: Vec<Kick> = f
+            .pulses
+            .iter()
+            .map(|p| Kick { t_s: p.t_s, dp_n_s: Vector3::from(p.dp_n_s), dl_n_m_s: Vector3::from(p.dl_n_m_s) })
+            .collect();
+        PiecewiseFlight::new(inertia, start, &kicks, f.t_end_s)
+    }
+
+    /// The marker layout (with normals) of this experiment's shell.
+    pub fn markers(&self) -> Vec<Marker> {
+        hover_markers(&self.config.shell)
+    }
+}
+
+/// A whole synthetic experiment, ready to be written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    pub tracks: Vec<Observation2d>,
+    /// Camera j (1-based) is `dlts[j − 1]`.
+    pub dlts: Vec<Dlt>,
+    pub laser: Vec<crate::ingest::tracks::LaserPulse>,
+    pub truth: SynthTruth,
+}
+
+/// Purposes of the independent random streams.
+const STREAM_LAUNCH: u64 = 1;
+const STREAM_JITTER: u64 = 2;
+const STREAM_RENDER: u64 = 3;
+
+fn quat_to_rotation(q: &nalgebra::UnitQuaternion<f64>) -> Rotation3<f64> {
+    q.to_rotation_matrix()
+}
+
+/// Generate a synthetic experiment: fly `config.flights` pulsed flights of
+/// the truth's coupling model with [`crate::sim::pulsed::PulsedSim`], and
+/// render what the cameras and the laser log record.
+pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) -> Result<Experiment, SynthError> {
+    use crate::sim::pulsed::{FixedBeam, Launch, PulsedConfig, PulsedSim};
+    config.validate()?;
+    let sim_err = |e: crate::sim::SimError| invalid("truth", "a coefficient file the pulsed simulator accepts", e);
+    let mut pc = PulsedConfig::from_coefficients(truth).map_err(sim_err)?;
+    let craft_section = truth.require_craft("synth").map_err(|e| invalid("truth", "a craft section", e))?;
+    let ja = craft_section.inertia_axial_kg_m2.unwrap_or(1.2 * craft_section.inertia_transverse_kg_m2);
+    pc.inertia_axial_kg_m2 = Some(ja);
+    pc.duration_s = config.flight.duration_s;
+    pc.beam_radius_m = config.flight.beam_radius_m;
+    pc.energy_jitter_rel = config.flight.energy_jitter_rel;
+    pc.low_thrust_time_s = config.flight.low_thrust_time_s.unwrap_or(2.0 * config.flight.duration_s);
+    let sim = PulsedSim::new(&truth.coupling_model(), &pc).map_err(sim_err)?;
+    let mass = sim.mass_properties();
+    let inertia = Inertia {
+        mass_kg: mass.mass_kg,
+        transverse_kg_m2: mass.inertia_transverse_kg_m2,
+        axial_kg_m2: mass.inertia_axial_kg_m2,
+        g_m_per_s2: pc.g_m_per_s2,
+    };
+    let c0 = truth.coupling_model().axial.map_or_else(|| pc.hover_c_m_z(), |a| a.c0);
+
+    let mut craft = hover_craft(&config.shell);
+    craft.mass_kg = mass.mass_kg;
+    craft.inertia_transverse_kg_m2 = mass.inertia_transverse_kg_m2;
+    craft.inertia_axial_kg_m2 = mass.inertia_axial_kg_m2;
+    let markers = hover_markers(&config.shell);
+    let com_body = Vector3::from(craft.com_m);
+    let cams = config.scene.cameras()?;
+    let dlts = cams.iter().enumerate().map(|(j, c)| c.dlt(j + 1)).collect::<Result<Vec<_>, _>>()?;
+
+    let lead = config.launch.lead_in_s;
+    let mut tracks = Vec::new();
+    let mut laser = Vec::new();
+    let mut flights = Vec::with_capacity(config.flights as usize);
+    for flight in 1..=config.flights {
+        let mut rl = stream(config.seed, STREAM_LAUNCH, flight);
+        let mut normal = || -> f64 { rl.sample(StandardNormal) };
+        let l = &config.launch;
+        let (ox, oy) = (l.sigma_offset_m * normal(), l.sigma_offset_m * normal());
+        let (tx, ty) = (l.sigma_tilt_rad * normal(), l.sigma_tilt_rad * normal());
+        let (wx, wy) = (l.sigma_rate_rad_per_s * normal(), l.sigma_rate_rad_per_s * normal());
+        let n0 = crate::geometry::Attitude::axis_from_theta_xy(tx, ty);
+        let att = crate::geometry::Attitude::from_axis(&n0);
+        let jitter_seed = stream(config.seed, STREAM_JITTER, flight).random::<u64>();
+        let vz = -0.5 * c0 * pc.pulse_energy_j / mass.mass_kg;
+        let launch = Launch {
+            position_m: [ox, oy, l.hover_z_m],
+            velocity_m_per_s: [0.0, 0.0, vz],
+            theta_rad: att.theta_rad,
+            phi_rad: att.phi_rad,
+            roll_rad: 0.0,
+            angular_velocity_rad_per_s: [wx, wy, 0.0],
+            spin_rad_per_s: 0.0,
+            seed: jitter_seed,
+        };
+        let flown = sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None).map_err(sim_err)?;
+        let st0 = sim.initial_state(&launch).map_err(sim_err)?;
+        let q0 = crate::sim::state::orientation_from_angles(launch.theta_rad, launch.phi_rad, launch.roll_rad);
+        let start = BodyState {
+            t_s: 0.0,
+            com_m: st0.position_m,
+            velocity_m_per_s: st0.velocity_m_per_s,
+            rotation: quat_to_rotation(&q0),
+            angular_momentum: st0.angular_momentum,
+        };
+        let mut start = start.advance(&inertia, -lead);
+        start.t_s = -lead;
+        let kicks: Vec<Kick> = flown
+            .pulses
+            .iter()
+            .map(|p| Kick { t_s: p.t_s, dp_n_s: Vector3::from(p.dp_n_s), dl_n_m_s: Vector3::from(p.dl_n_m_s) })
+            .collect();
+        let t_end = flown.summary.duration_s;
+        let path = PiecewiseFlight::new(inertia, start, &kicks, t_end)?;
+        // The reconstruction must agree with the simulator at every pulse.
+        for (k, p) in flown.pulses.iter().enumerate() {
+            let before = path.state_before_kick(k + 1).ok_or_else(|| SynthError::Flight {
+                flight,
+                message: format!("pulse {} is missing from the reconstruction", k + 1),
+            })?;
+            let dn = (before.pose().axis() - Vector3::from(p.axis)).norm();
+            let dx = (before.com_m - Vector3::from(p.position_m)).norm();
+            if !(dn < 1e-9 && dx < 1e-9) {
+                return Err(SynthError::Flight {
+                    flight,
+                    message: format!(
+                        "the reconstructed pose before pulse {} differs from the simulator's (axis {dn:e}, position {dx:e} m)",
+                        k + 1
+                    ),
+                });
+            }
+        }
+        let n_frames = ((t_end + lead) * config.scene.fps_hz * (1.0 - 1e-12)).ceil().max(0.0) as usize;
+        let mut rr = stream(config.seed, STREAM_RENDER, flight);
+        let obs = render_flight(
+            &config.scene,
+            &cams,
+            &markers,
+            &com_body,
+            flight,
+            FrameClock { t0_s: 0.0, n_frames },
+            |t| path.state_at(t - lead).pose(),
+            &mut rr,
+        );
+        tracks.extend(obs);
+        let mut pulses = Vec::with_capacity(flown.pulses.len());
+        for (k, p) in flown.pulses.iter().enumerate() {
+            let t = round_to(p.t_s + lead, 1e-9);
+            laser.push(crate::ingest::tracks::LaserPulse { flight, t_s: t, energy_j: p.energy_j });
+            let e = p.energy_j;
+            let per = |x: f64| if e > 0.0 { x / e } else { 0.0 };
+            pulses.push(PulseTruth {
+                pulse: k as u64 + 1,
+                t_s: t,
+                energy_j: e,
+                position_m: p.position_m,
+                velocity_m_per_s: p.velocity_m_per_s,
+                axis: p.axis,
+                theta_rad: p.theta_rad,
+                phi_rad: p.phi_rad,
+                theta_x_rad: p.theta_x_rad,
+                theta_y_rad: p.theta_y_rad,
+                offset_m: p.offset_m,
+                r_s_m: p.r_s_m,
+                r_k_m: p.r_k_m,
+                dp_n_s: p.dp_n_s,
+                dl_n_m_s: p.dl_n_m_s,
+                c_m_s: p.c_m_s,
+                c_L_s: p.c_L_s,
+                c_m_k: p.c_m_k,
+                c_L_k: p.c_L_k,
+                c_m_x: per(p.dp_n_s[0]),
+                c_L_x: per(p.dl_n_m_s[1]),
+                c_m_y: per(p.dp_n_s[1]),
+                c_L_y: per(-p.dl_n_m_s[0]),
+                c_m_z: p.c_m_z,
+            });
+        }
+        flights.push(FlightTruth {
+            flight,
+            launch: LaunchTruth {
+                position_m: launch.position_m,
+                velocity_m_per_s: launch.velocity_m_per_s,
+                theta_x_rad: tx,
+                theta_y_rad: ty,
+                theta_rad: att.theta_rad,
+                phi_rad: att.phi_rad,
+                angular_velocity_rad_per_s: launch.angular_velocity_rad_per_s,
+                jitter_seed,
+            },
+            end_reason: flown.summary.reason.as_str().to_string(),
+            duration_s: flown.summary.duration_s,
+            t_end_s: t_end + lead,
+            n_pulses: flown.summary.n_pulses,
+            n_frames,
+            max_altitude_m: flown.summary.max_altitude_m,
+            pulses,
+        });
+    }
+    Ok(Experiment {
+        tracks,
+        dlts,
+        laser,
+        truth: SynthTruth {
+            format: TRUTH_FORMAT.into(),
+            config: config.clone(),
+            coefficients: truth.clone(),
+            craft,
+            cameras: cams,
+            flights,
+        },
+    })
+}
+
+// ---------------------------------------------------------------------------
+// Expected precision (fixture sizing)
+// ---------------------------------------------------------------------------
+
+/// The expected precision of the per-pulse impulses and of the plane-model
+/// slopes, from the scene geometry and the pixel noise alone (a Cramér–Rao
+/// style estimate; see `docs/synthetic.md`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[allow(non_snake_case)]
+pub struct PrecisionEstimate {
+    pub n_pulses: usize,
+    /// Median 1σ of c_m_s and c_L_s of one pulse from the tracking noise.
+    pub sigma_c_m_s: f64,
+    pub sigma_c_L_s: f64,
+    /// rms of θ and r_s over the pulses, rad and m.
+    pub rms_theta_rad: f64,
+    pub rms_r_s_m: f64,
+    /// Covariance of [b_θ^(m,s), b_s^(m,s), b_θ^(L,s), b_s^(L,s)] of a
+    /// weighted linear fit with the truth's widths held fixed.
+    pub slope_covariance: [[f64; 4]; 4],
+    pub slope_stderr: [f64; 4],
+}
+
+/// d(u, v)/d(lab point) of a DLT camera.
+fn dlt_jacobian(d: &Dlt, p: &Vector3<f64>) -> nalgebra::Matrix2x3<f64> {
+    let l = &d.0;
+    let w = l[8] * p.x + l[9] * p.y + l[10] * p.z + 1.0;
+    let (u, v) = d.project(p);
+    nalgebra::Matrix2x3::new(
+        (l[0] - u * l[8]) / w,
+        (l[1] - u * l[9]) / w,
+        (l[2] - u * l[10]) / w,
+        (l[4] - v * l[8]) / w,
+        (l[5] - v * l[9]) / w,
+        (l[6] - v * l[10]) / w,
+    )
+}
+
+/// Expected precision of an experiment's slopes: for each ballistic segment
+/// the Fisher information of the linear and angular velocity from every
+/// visible marker of every frame (pose parameters: centre of mass and a small
+/// rotation; velocities from the lever arm t − t̄ of each frame), the
+/// per-pulse impulse covariance as the sum of the segments before and after
+/// the pulse, and a weighted linear least-squares fit of c_m_s and c_L_s to
+/// (θ, r_s, r_k) with the Lorentz widths of the truth held fixed. Neither the
+/// correlation of neighbouring pulses (they share a segment) nor the errors
+/// of θ and r, nor the fit of the widths are included, so real fits scatter
+/// somewhat more.
+pub fn precision_estimate(truth: &SynthTruth, dlts: &[Dlt]) -> Result<PrecisionEstimate, SynthError> {
+    use nalgebra::{Matrix6, Vector6};
+    let scene = &truth.config.scene;
+    let markers = truth.markers();
+    let com = Vector3::from(truth.craft.com_m);
+    let cams = &truth.cameras;
+    let sig2 = scene.pixel_noise_px.max(1e-12).powi(2);
+    let m = truth.craft.mass_kg;
+    let jt = truth.craft.inertia_transverse_kg_m2;
+    let plane = truth.coefficients.coupling_model().plane.unwrap_or_default();
+    // Rows of the two fits: (jacobian row, value variance).
+    let mut rows_m: Vec<([f64; 2], f64)> = Vec::new();
+    let mut rows_l: Vec<([f64; 2], f64)> = Vec::new();
+    let (mut sm, mut sl) = (Vec::new(), Vec::new());
+    let (mut th2, mut rs2) = (0.0, 0.0);
+    for f in &truth.flights {
+        let path = truth.flight_path(f.flight)?;
+        // Segment boundaries in the files' clock.
+        let mut bounds = vec![0.0];
+        bounds.extend(f.pulses.iter().map(|p| p.t_s));
+        bounds.push(f.t_end_s);
+        let mut seg_cov = Vec::with_capacity(bounds.len() - 1);
+        for w in bounds.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let i0 = (a * scene.fps_hz).ceil() as i64;
+            let i1 = ((b * scene.fps_hz) - 1e-9).ceil() as i64;
+            let times: Vec<f64> = (i0..i1).map(|i| i as f64 / scene.fps_hz).collect();
+            if times.len() < 3 {
+                seg_cov.push(None);
+                continue;
+            }
+            let tbar = times.iter().sum::<f64>() / times.len() as f64;
+            let mut info = Matrix6::<f64>::zeros();
+            for &t in &times {
+                for (j, cam) in cams.iter().enumerate() {
+                    let pose = path.state_at(t + scene.time_offsets_s[j]).pose();
+                    for (mi, _) in visible_markers(cam, &markers, &com, &pose, scene.visibility_cos_min) {
+                        let q = pose.rotation * (markers[mi].body_m - com);
+                        let p = pose.com_m + q;
+                        let jp = dlt_jacobian(&dlts[j], &p);
+                        // d p / d(c, δ) = [I, −[q]×], times the lever arm for velocities.
+                        let qx = q.cross_matrix();
+                        let mut jj = nalgebra::Matrix2x6::<f64>::zeros();
+                        jj.fixed_view_mut::<2, 3>(0, 0).copy_from(&jp);
+                        jj.fixed_view_mut::<2, 3>(0, 3).copy_from(&(-(jp * qx)));
+                        let jj = jj * (t - tbar);
+                        info += jj.transpose() * jj / sig2 * (1.0 - scene.drop_prob);
+                    }
+                }
+            }
+            seg_cov.push(info.try_inverse());
+        }
+        for (k, p) in f.pulses.iter().enumerate() {
+            let (Some(Some(cb)), Some(Some(ca))) = (seg_cov.get(k), seg_cov.get(k + 1)) else { continue };
+            let c: Matrix6<f64> = cb + ca;
+            let (s, kv) = crate::geometry::plane_basis(p.phi_rad);
+            let e = p.energy_j;
+            let vs = Vector6::new(s.x, s.y, s.z, 0.0, 0.0, 0.0);
+            let wk = Vector6::new(0.0, 0.0, 0.0, kv.x, kv.y, kv.z);
+            let var_m = (vs.transpose() * c * vs)[(0, 0)] * (m / e).powi(2);
+            let var_l = (wk.transpose() * c * wk)[(0, 0)] * (jt / e).powi(2);
+            let (th, rs, rk) = (p.theta_rad, p.r_s_m, p.r_k_m);
+            let dm = |f: &crate::coupling::PlaneField| {
+                let d = crate::coupling::lorentz(th, f.sigma_theta)
+                    * crate::coupling::lorentz(rs, f.sigma_s)
+                    * crate::coupling::lorentz(rk, f.sigma_k);
+                [th / d, rs / d]
+            };
+            rows_m.push((dm(&plane.c_m_s), var_m));
+            rows_l.push((dm(&plane.c_L_s), var_l));
+            sm.push(var_m.sqrt());
+            sl.push(var_l.sqrt());
+            th2 += th * th;
+            rs2 += rs * rs;
+        }
+    }
+    let n = rows_m.len();
+    if n < 3 {
+        return Err(invalid("flights", "at least three pulses with recorded segments", n));
+    }
+    let fit_cov = |rows: &[([f64; 2], f64)]| -> Result<nalgebra::Matrix2<f64>, SynthError> {
+        let mut a = nalgebra::Matrix2::<f64>::zeros();
+        for (j, var) in rows {
+            let v = nalgebra::Vector2::new(j[0], j[1]);
+            a += v * v.transpose() / *var;
+        }
+        a.try_inverse().ok_or_else(|| invalid("pulses", "a range of θ and r_s that constrains the slopes", "none"))
+    };
+    let cm = fit_cov(&rows_m)?;
+    let cl = fit_cov(&rows_l)?;
+    let mut cov = [[0.0; 4]; 4];
+    for i in 0..2 {
+        for j in 0..2 {
+            cov[i][j] = cm[(i, j)];
+            cov[2 + i][2 + j] = cl[(i, j)];
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    Ok(PrecisionEstimate {
+        n_pulses: n,
+        sigma_c_m_s: median(&mut sm),
+        sigma_c_L_s: median(&mut sl),
+        rms_theta_rad: (th2 / n as f64).sqrt(),
+        rms_r_s_m: (rs2 / n as f64).sqrt(),
+        slope_covariance: cov,
+        slope_stderr: [cov[0][0].sqrt(), cov[1][1].sqrt(), cov[2][2].sqrt(), cov[3][3].sqrt()],
+    })
 }
 
 #[cfg(test)]

@@ -1,0 +1,248 @@
+//! `fitcoupling synth`: a synthetic experiment from a coefficient file.
+//!
+//! Flies seeded pulsed hover flights of the truth's coupling model and writes
+//! what the experiment would record: `tracks.csv` (tidy 2D marker tracks),
+//! `dlt.csv` (11 rows × one column per camera, no header), `laser.csv` (one
+//! row per pulse), `craft.json`, and `truth.json` (coefficients, scene,
+//! launches and per-pulse truth). See `docs/synthetic.md`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+
+use fitcoupling::io::json::{read_coefficients, write_json};
+use fitcoupling::io::table::write_table;
+use fitcoupling::io::{ensure_not_input, write_atomic};
+use fitcoupling::sim::synth::{Experiment, SynthConfig, generate, precision_estimate};
+use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, UncertaintyOptions, uncertainty};
+use fitcoupling::table::{ColumnData, Table};
+
+/// Generate a synthetic stereo-camera experiment (tracks, DLT, laser log, craft, truth).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Truth coefficient file (fitcoupling-coefficients/1) with craft, laser,
+    /// plane and axial sections.
+    pub truth: PathBuf,
+    /// Number of flights.
+    #[arg(long, default_value_t = 30)]
+    pub flights: u32,
+    /// Seed of every random draw (launches, pulse energies, noise, drops).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out_dir: PathBuf,
+    /// Camera frame rate, Hz.
+    #[arg(long, default_value_t = 500.0)]
+    pub fps: f64,
+    /// Gaussian pixel noise (1σ on u and v), px.
+    #[arg(long, default_value_t = 0.3)]
+    pub pixel_noise_px: f64,
+    /// Probability that a camera drops a frame.
+    #[arg(long, default_value_t = 0.01)]
+    pub drop_prob: f64,
+    /// Exposure offset of camera 2 relative to the frame clock (sub-frame), s.
+    #[arg(long, default_value_t = 2.0e-4, allow_hyphen_values = true)]
+    pub time_offset_s: f64,
+    /// Distance of the cameras from the look-at point, m.
+    #[arg(long, default_value_t = 1.0)]
+    pub camera_distance_m: f64,
+    /// Elevation of the cameras above the horizontal, rad.
+    #[arg(long, default_value_t = 15.0_f64.to_radians(), allow_hyphen_values = true)]
+    pub camera_elevation_rad: f64,
+    /// Focal length, px.
+    #[arg(long, default_value_t = 2500.0)]
+    pub focal_px: f64,
+    /// A marker is seen when cos(outward normal, direction to the camera) exceeds this.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub visibility_cos_min: f64,
+    /// Height of the centre of mass at the pulses of the hover, m.
+    #[arg(long, default_value_t = 0.06)]
+    pub hover_z_m: f64,
+    /// 1σ of the launch offsets x, y, m.
+    #[arg(long, default_value_t = 2.0e-3)]
+    pub launch_sigma_offset_m: f64,
+    /// 1σ of the launch tilts θx, θy, rad.
+    #[arg(long, default_value_t = 0.01)]
+    pub launch_sigma_tilt_rad: f64,
+    /// 1σ of the horizontal launch angular velocity components, rad/s.
+    #[arg(long, default_value_t = 0.0)]
+    pub launch_sigma_rate_rad_per_s: f64,
+    /// Recording before the first pulse, s.
+    #[arg(long, default_value_t = 0.04)]
+    pub lead_in_s: f64,
+    /// Duration limit of a flight, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub duration_s: f64,
+    /// Drop-off radius of the offset from the beam axis, m.
+    #[arg(long, default_value_t = 0.03)]
+    pub beam_radius_m: f64,
+    /// Relative 1σ jitter of the pulse energies.
+    #[arg(long, default_value_t = 0.03)]
+    pub energy_jitter: f64,
+    /// Drop off when c_m_z·P stays below the weight this long, s (default: off).
+    #[arg(long)]
+    pub low_thrust_time_s: Option<f64>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the per-flight summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also print the expected precision of the plane-model slopes and of δ
+    /// from the scene geometry and pixel noise (fixture sizing).
+    #[arg(long)]
+    pub precision: bool,
+}
+
+impl Args {
+    fn config(&self) -> SynthConfig {
+        let mut c = SynthConfig { flights: self.flights, seed: self.seed, ..Default::default() };
+        let s = &mut c.scene;
+        s.fps_hz = self.fps;
+        s.pixel_noise_px = self.pixel_noise_px;
+        s.drop_prob = self.drop_prob;
+        s.time_offsets_s = vec![0.0, self.time_offset_s];
+        s.camera_distance_m = self.camera_distance_m;
+        s.camera_elevation_rad = self.camera_elevation_rad;
+        s.focal_px = self.focal_px;
+        s.visibility_cos_min = self.visibility_cos_min;
+        let l = &mut c.launch;
+        l.hover_z_m = self.hover_z_m;
+        l.sigma_offset_m = self.launch_sigma_offset_m;
+        l.sigma_tilt_rad = self.launch_sigma_tilt_rad;
+        l.sigma_rate_rad_per_s = self.launch_sigma_rate_rad_per_s;
+        l.lead_in_s = self.lead_in_s;
+        let f = &mut c.flight;
+        f.duration_s = self.duration_s;
+        f.beam_radius_m = self.beam_radius_m;
+        f.energy_jitter_rel = self.energy_jitter;
+        f.low_thrust_time_s = self.low_thrust_time_s;
+        c
+    }
+}
+
+fn tracks_table(e: &Experiment) -> anyhow::Result<Table> {
+    let t = &e.tracks;
+    let mut tab = Table::new();
+    tab.push("flight", ColumnData::I64(t.iter().map(|o| o.flight as i64).collect()))?;
+    tab.push("frame", ColumnData::I64(t.iter().map(|o| o.frame).collect()))?;
+    tab.push("t_s", ColumnData::F64(t.iter().map(|o| o.t_s).collect()))?;
+    tab.push("camera", ColumnData::I64(t.iter().map(|o| o.camera as i64).collect()))?;
+    tab.push("marker", ColumnData::Str(t.iter().map(|o| o.marker.clone()).collect()))?;
+    tab.push("u_px", ColumnData::F64(t.iter().map(|o| o.u_px).collect()))?;
+    tab.push("v_px", ColumnData::F64(t.iter().map(|o| o.v_px).collect()))?;
+    Ok(tab)
+}
+
+fn laser_table(e: &Experiment) -> anyhow::Result<Table> {
+    let l = &e.laser;
+    let mut tab = Table::new();
+    tab.push("flight", ColumnData::I64(l.iter().map(|p| p.flight as i64).collect()))?;
+    tab.push("t_s", ColumnData::F64(l.iter().map(|p| p.t_s).collect()))?;
+    tab.push("energy_J", ColumnData::F64(l.iter().map(|p| p.energy_j).collect()))?;
+    Ok(tab)
+}
+
+/// `dlt.csv`: 11 rows (L1..L11), one comma-separated column per camera.
+fn dlt_text(e: &Experiment) -> String {
+    let mut s = String::new();
+    for i in 0..11 {
+        let row: Vec<String> = e.dlts.iter().map(|d| format!("{:e}", d.0[i])).collect();
+        s.push_str(&row.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let truth = read_coefficients(&args.truth)?;
+    let config = args.config();
+    let exp = generate(&truth, &config).with_context(|| format!("{}", args.truth.display()))?;
+    let dir = &args.out_dir;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+    let out = |name: &str| -> anyhow::Result<PathBuf> {
+        let p = dir.join(name);
+        ensure_not_input(&p, &[args.truth.as_path()])?;
+        Ok(p)
+    };
+    if exp.tracks.is_empty() {
+        bail!("no marker was visible in any frame; check the scene parameters");
+    }
+    write_table(&out("tracks.csv")?, &tracks_table(&exp)?)?;
+    write_atomic(&out("dlt.csv")?, dlt_text(&exp).as_bytes())?;
+    write_table(&out("laser.csv")?, &laser_table(&exp)?)?;
+    write_json(&out("craft.json")?, &exp.truth.craft)?;
+    write_json(&out("truth.json")?, &exp.truth)?;
+    if args.json {
+        let flights: Vec<serde_json::Value> = exp
+            .truth
+            .flights
+            .iter()
+            .map(|f| {
+                serde_json::json!({
+                    "flight": f.flight, "duration_s": f.duration_s, "n_pulses": f.n_pulses,
+                    "end_reason": f.end_reason, "launch_offset_m": [f.launch.position_m[0], f.launch.position_m[1]],
+                    "launch_tilt_rad": [f.launch.theta_x_rad, f.launch.theta_y_rad],
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "flights": flights }))?);
+    } else if !args.quiet {
+        print_summary(&exp, dir);
+        if args.precision {
+            print_precision(&exp)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(exp: &Experiment, dir: &Path) {
+    let f = &exp.truth.flights;
+    let d: Vec<f64> = f.iter().map(|x| x.duration_s).collect();
+    let n_pulses: u64 = f.iter().map(|x| x.n_pulses).sum();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let min = d.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = d.iter().copied().fold(0.0, f64::max);
+    println!("synth: {} flights, {} pulses, {} observations → {}", f.len(), n_pulses, exp.tracks.len(), dir.display());
+    println!("flight durations: mean {mean:.3} s, min {min:.3} s, max {max:.3} s");
+    let mut reasons: std::collections::BTreeMap<&str, usize> = Default::default();
+    for x in f {
+        *reasons.entry(x.end_reason.as_str()).or_default() += 1;
+    }
+    let r: Vec<String> = reasons.iter().map(|(k, v)| format!("{k}: {v}")).collect();
+    println!("drop-off: {}", r.join(", "));
+}
+
+fn print_precision(exp: &Experiment) -> anyhow::Result<()> {
+    let est = precision_estimate(&exp.truth, &exp.dlts)?;
+    let c = &exp.truth.coefficients;
+    let craft = c.require_craft("the precision estimate")?;
+    let laser = c.require_laser("the precision estimate")?;
+    let ms = c.require_plane_field("c_m_s", "the precision estimate")?;
+    let ls = c.require_plane_field("c_L_s", "the precision estimate")?;
+    let slopes =
+        PlaneSlopes { b_theta_m: ms.b("b_theta"), b_s_m: ms.b("b_s"), b_theta_l: ls.b("b_theta"), b_s_l: ls.b("b_s") };
+    let drive =
+        Drive { mass_kg: craft.mass_kg, inertia_kg_m2: craft.inertia_transverse_kg_m2, power_w: laser.power_w() };
+    let truth = Analysis::new(&slopes, &drive);
+    let u = uncertainty::propagate(&slopes, est.slope_covariance, &drive, &UncertaintyOptions::default());
+    println!(
+        "expected precision ({} pulses; per pulse σ(c_m_s) = {:.3e} N·s/J, σ(c_L_s) = {:.3e} N·m·s/J; rms θ = {:.4} rad, rms r_s = {:.2e} m):",
+        est.n_pulses, est.sigma_c_m_s, est.sigma_c_L_s, est.rms_theta_rad, est.rms_r_s_m
+    );
+    for (name, v, se) in [
+        ("b_theta c_m_s", slopes.b_theta_m, est.slope_stderr[0]),
+        ("b_s     c_m_s", slopes.b_s_m, est.slope_stderr[1]),
+        ("b_theta c_L_s", slopes.b_theta_l, est.slope_stderr[2]),
+        ("b_s     c_L_s", slopes.b_s_l, est.slope_stderr[3]),
+    ] {
+        println!("  {name}: truth {v:+.4e}, σ {se:.3e} ({:.1}%)", 100.0 * se / v.abs());
+    }
+    println!(
+        "  δ: truth {:+.3e} J⁻²s⁻², σ {:.3e} (delta method), MC std {:.3e}; verdict {}; P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}",
+        truth.delta, u.delta.stderr, u.delta.mc_std, truth.verdict, u.p_beam_riding, u.p_unstable_oscillatory
+    );
+    Ok(())
+}

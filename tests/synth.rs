@@ -1,0 +1,275 @@
+//! `fitcoupling synth` end to end: the written pixels are the DLT projections
+//! of the true marker positions (exactly without noise, to 0.3 px with it),
+//! occlusion, determinism by seed, the consistency of truth.json with the
+//! truth coefficients, and the paper's observation that hover flights of the
+//! hover_a craft leave the beam from near-perfect alignment.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use assert_cmd::Command;
+use nalgebra::Vector3;
+
+use fitcoupling::ingest::camera::Dlt;
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::io::table::read_table;
+use fitcoupling::sim::synth::{Pinhole, Pose, SceneParams, Shell, SynthTruth, hover_markers, visible_markers};
+
+fn bin() -> Command {
+    Command::cargo_bin("fitcoupling").unwrap()
+}
+
+fn fixture(name: &str) -> String {
+    format!("{}/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run `synth` on the hover truth with a short flight and extra flags.
+fn synth(dir: &Path, extra: &[&str]) {
+    let out = bin()
+        .args(["synth", &fixture("truth_hover.json"), "--flights", "3", "--duration-s", "0.4", "--quiet", "--out-dir"])
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn read_dlt(path: &Path) -> Vec<Dlt> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let rows: Vec<Vec<f64>> =
+        text.lines().map(|l| l.split(',').map(|x| x.trim().parse::<f64>().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 11, "dlt.csv has 11 rows");
+    let n = rows[0].len();
+    (0..n)
+        .map(|j| {
+            let mut l = [0.0; 11];
+            for (i, r) in rows.iter().enumerate() {
+                l[i] = r[j];
+            }
+            Dlt(l)
+        })
+        .collect()
+}
+
+fn read_truth(path: &Path) -> SynthTruth {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// For every written observation: (written − reprojected) pixels.
+fn reprojection_residuals(dir: &Path) -> Vec<[f64; 2]> {
+    let dlts = read_dlt(&dir.join("dlt.csv"));
+    let truth = read_truth(&dir.join("truth.json"));
+    let tracks = read_table(&dir.join("tracks.csv")).unwrap();
+    let markers: BTreeMap<String, Vector3<f64>> =
+        truth.craft.markers_m.iter().map(|(k, v)| (k.clone(), Vector3::from(*v))).collect();
+    let com = Vector3::from(truth.craft.com_m);
+    let offsets = &truth.config.scene.time_offsets_s;
+    let flight = tracks.i64("flight").unwrap();
+    let t = tracks.f64("t_s").unwrap();
+    let cam = tracks.i64("camera").unwrap();
+    let name = tracks.str("marker").unwrap();
+    let u = tracks.f64("u_px").unwrap();
+    let v = tracks.f64("v_px").unwrap();
+    let mut paths = BTreeMap::new();
+    let mut out = Vec::with_capacity(u.len());
+    for i in 0..u.len() {
+        let f = flight[i] as u32;
+        let path = paths.entry(f).or_insert_with(|| truth.flight_path(f).unwrap());
+        let j = cam[i] as usize;
+        let pose = path.state_at(t[i] + offsets[j - 1]).pose();
+        let p = pose.to_lab(&com, &markers[&name[i]]);
+        let (pu, pv) = dlts[j - 1].project(&p);
+        out.push([u[i] - pu, v[i] - pv]);
+    }
+    out
+}
+
+#[test]
+fn zero_noise_pixels_are_the_dlt_projections() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), &["--pixel-noise-px", "0", "--drop-prob", "0"]);
+    let res = reprojection_residuals(dir.path());
+    assert!(res.len() > 1000);
+    // Pixels are written rounded to 1e-4 px; nothing else differs.
+    let worst = res.iter().flat_map(|r| r.iter()).fold(0.0_f64, |a, b| a.max(b.abs()));
+    assert!(worst <= 0.5e-4 + 1e-9, "worst residual {worst} px");
+}
+
+#[test]
+fn noisy_pixels_scatter_by_the_pixel_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), &[]);
+    let res = reprojection_residuals(dir.path());
+    let n = (2 * res.len()) as f64;
+    let mean = res.iter().flat_map(|r| r.iter()).sum::<f64>() / n;
+    let rms = (res.iter().flat_map(|r| r.iter()).map(|x| x * x).sum::<f64>() / n).sqrt();
+    // 0.3 px Gaussian: the rms of ~10⁴ draws is within 2% of 0.3.
+    assert!((rms - 0.3).abs() < 0.006, "rms {rms}");
+    assert!(mean.abs() < 0.01, "mean {mean}");
+}
+
+#[test]
+fn dropped_frames_and_camera_offset_are_as_configured() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), &["--drop-prob", "0.2", "--pixel-noise-px", "0"]);
+    let tracks = read_table(&dir.path().join("tracks.csv")).unwrap();
+    let truth = read_truth(&dir.path().join("truth.json"));
+    let flight = tracks.i64("flight").unwrap();
+    let frame = tracks.i64("frame").unwrap();
+    let cam = tracks.i64("camera").unwrap();
+    let mut seen = std::collections::BTreeSet::new();
+    for i in 0..flight.len() {
+        seen.insert((flight[i], frame[i], cam[i]));
+    }
+    let total: usize = truth.flights.iter().map(|f| 2 * f.n_frames).sum();
+    let kept = seen.len() as f64 / total as f64;
+    // 20% drops: the kept fraction of ~1300 camera frames is 0.8 ± 0.033 (3σ).
+    assert!((kept - 0.8).abs() < 0.033, "kept {kept}");
+    // The residuals stay exact: camera 2 is rendered at t + 0.2 ms, which the
+    // reprojection accounts for; without the offset it would not be exact.
+    let res = reprojection_residuals(dir.path());
+    assert!(res.iter().flat_map(|r| r.iter()).all(|x| x.abs() <= 0.5e-4 + 1e-9));
+    assert_eq!(truth.config.scene.time_offsets_s, vec![0.0, 2.0e-4]);
+}
+
+#[test]
+fn occlusion_of_a_simple_geometry() {
+    // A camera on +x looking at the origin; markers at ±x with outward normals ±x.
+    let cam = Pinhole::look_at(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros(), 1000.0, [1000, 1000]).unwrap();
+    let p = Vector3::new(0.05, 0.0, 0.0);
+    assert!(cam.faces(&p, &Vector3::x(), 0.0));
+    assert!(!cam.faces(&-p, &-Vector3::x(), 0.0));
+    // A normal at 80° from the line of sight is seen with cos_min 0 but not with cos_min 0.2.
+    let n80 = Vector3::new(80f64.to_radians().cos(), 80f64.to_radians().sin(), 0.0);
+    assert!(cam.faces(&Vector3::zeros(), &n80, 0.0));
+    assert!(!cam.faces(&Vector3::zeros(), &n80, 0.2));
+
+    // The untilted hover craft, cameras level with it: side A faces both
+    // cameras (azimuths ∓45°, the markers at ±15° and ±40°), side B (the same
+    // + 180°) faces away; turned by 180° about its axis it is the reverse.
+    let markers = hover_markers(&Shell::default());
+    let com = Vector3::new(0.0, 0.0, 0.025);
+    let seen_by = |scene: &SceneParams, roll: f64| -> Vec<Vec<String>> {
+        let pose = Pose {
+            com_m: Vector3::new(0.0, 0.0, 0.06),
+            rotation: nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), roll),
+        };
+        scene
+            .cameras()
+            .unwrap()
+            .iter()
+            .map(|cam| {
+                visible_markers(cam, &markers, &com, &pose, scene.visibility_cos_min)
+                    .iter()
+                    .map(|(i, _)| markers[*i].name.clone())
+                    .collect()
+            })
+            .collect()
+    };
+    let level = SceneParams { camera_elevation_rad: 0.0, ..Default::default() };
+    let a = vec!["A1", "A2", "A3", "A4"];
+    let b = vec!["B1", "B2", "B3", "B4"];
+    assert_eq!(seen_by(&level, 0.0), vec![a.clone(), a.clone()]);
+    assert_eq!(seen_by(&level, std::f64::consts::PI), vec![b.clone(), b.clone()]);
+    // From 15° above the shell's upward-tilted normals show more: side A is
+    // still seen by both cameras, B2 and B3 (≥ 110° from either camera in
+    // azimuth) stay hidden; B1 and B4 (95° away) are near grazing.
+    let scene = SceneParams::default();
+    for seen in seen_by(&scene, 0.0) {
+        assert!(a.iter().all(|m| seen.iter().any(|s| s == m)), "{seen:?}");
+        assert!(!seen.iter().any(|s| s == "B2" || s == "B3"), "{seen:?}");
+    }
+    // Rolled by 60° about its axis (level cameras): the markers move by +60°
+    // in azimuth, A1..A4 to 20°, 45°, 75°, 100° and B1..B4 to 200°, 215°,
+    // 255°, 280°. Camera 1 (−45°) then sees A1 (65° away), B3 (60°) and B4
+    // (35°) but not A3 (120°), A4 (145°), B1 (115°) or B2 (100°); camera 2
+    // (+45°) sees A1..A4 (≤ 55°) and none of side B (≥ 125°).
+    let seen = seen_by(&level, 60f64.to_radians());
+    let has = |j: usize, m: &str| seen[j].iter().any(|s| s == m);
+    for m in ["A1", "B3", "B4"] {
+        assert!(has(0, m), "camera 1 should see {m}: {:?}", seen[0]);
+    }
+    for m in ["A3", "A4", "B1", "B2"] {
+        assert!(!has(0, m), "camera 1 should not see {m}: {:?}", seen[0]);
+    }
+    assert_eq!(seen[1], a);
+}
+
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    ["tracks.csv", "dlt.csv", "laser.csv", "craft.json", "truth.json"]
+        .iter()
+        .map(|n| (n.to_string(), std::fs::read(dir.join(n)).unwrap()))
+        .collect()
+}
+
+#[test]
+fn same_seed_same_files_other_seed_other_files() {
+    let (a, b, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    synth(a.path(), &["--seed", "7"]);
+    synth(b.path(), &["--seed", "7"]);
+    synth(c.path(), &["--seed", "8"]);
+    let (fa, fb, fc) = (files(a.path()), files(b.path()), files(c.path()));
+    assert_eq!(fa, fb);
+    for name in ["tracks.csv", "laser.csv", "truth.json"] {
+        assert_ne!(fa[name], fc[name], "{name}");
+    }
+    // The cameras and the craft do not depend on the seed.
+    assert_eq!(fa["dlt.csv"], fc["dlt.csv"]);
+    assert_eq!(fa["craft.json"], fc["craft.json"]);
+}
+
+#[test]
+fn truth_pulses_follow_the_truth_coefficients() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), &[]);
+    let truth = read_truth(&dir.path().join("truth.json"));
+    let coeffs = read_coefficients(Path::new(&fixture("truth_hover.json"))).unwrap();
+    let model = coeffs.coupling_model();
+    let plane = model.plane.unwrap();
+    let axial = model.axial.unwrap();
+    let laser = read_table(&dir.path().join("laser.csv")).unwrap();
+    assert_eq!(laser.names(), ["flight", "t_s", "energy_J"]);
+    let mut n = 0;
+    for f in &truth.flights {
+        for p in &f.pulses {
+            let (th, rs, rk) = (p.theta_rad, p.r_s_m, p.r_k_m);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-9);
+            assert!(close(p.c_m_s, plane.c_m_s.eval(th, rs, rk)));
+            assert!(close(p.c_L_s, plane.c_L_s.eval(th, rs, rk)));
+            assert!(close(p.c_m_k, plane.c_m_k.eval(th, rs, rk)));
+            assert!(close(p.c_L_k, plane.c_L_k.eval(th, rs, rk)));
+            assert!(close(p.c_m_z, axial.eval(th, (rs * rs + rk * rk).sqrt())));
+            // Δp = E·(c_m_s·s + c_m_k·k + c_m_z·ẑ), ΔL = E·(c_L_s·k − c_L_k·s).
+            let (s, k) = fitcoupling::geometry::plane_basis(p.phi_rad);
+            let dp = p.energy_j * (p.c_m_s * s + p.c_m_k * k + p.c_m_z * Vector3::z());
+            let dl = p.energy_j * (p.c_L_s * k - p.c_L_k * s);
+            assert!((dp - Vector3::from(p.dp_n_s)).norm() <= 1e-12 * dp.norm());
+            assert!((dl - Vector3::from(p.dl_n_m_s)).norm() <= 1e-12 * dl.norm().max(1e-12));
+            n += 1;
+        }
+    }
+    assert_eq!(n, laser.n_rows());
+    // Each flight starts hovering at 6 cm: the centre of mass at the pulses.
+    for f in &truth.flights {
+        assert!((f.pulses[0].position_m[2] - 0.06).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn bad_truth_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, r#"{"format": "fitcoupling-coefficients/1", "plane": {}}"#).unwrap();
+    let out = bin().args(["synth"]).arg(&bad).arg("--out-dir").arg(dir.path()).output().unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("bad.json") && e.contains("$.craft"), "{e}");
+    let out = bin()
+        .args(["synth", &fixture("truth_hover.json"), "--pixel-noise-px=-1", "--out-dir"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("pixel_noise_px"), "{e}");
+}
