@@ -273,3 +273,122 @@ fn bad_truth_is_named() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("pixel_noise_px"), "{e}");
 }
+
+/// Parity with the paper (§3.A.1): "the lightcraft failed to exhibit a
+/// quasi-stable state of dynamic equilibrium in a hovering flight for longer
+/// than 8 pulses, i.e. 0.32 seconds". From near-perfect alignment the
+/// simulated hover flights of the hover_a craft (the fixture's truth and
+/// flight settings, without jitter, a 10 s limit) must leave the beam. The
+/// table it prints (`cargo test --test synth parity -- --nocapture`) is the
+/// one in docs/synthetic.md: flight duration to drop-off, and the number of
+/// pulses before the offset first exceeds 1 mm or the inclination 1°.
+#[test]
+fn parity_near_perfect_alignment_leaves_the_beam() {
+    use fitcoupling::sim::pulsed::FixedBeam;
+    use fitcoupling::sim::synth::{FlightParams, hover_launch, hover_simulator};
+    let truth = read_coefficients(Path::new(&fixture("truth_hover.json"))).unwrap();
+    let params = FlightParams { duration_s: 10.0, energy_jitter_rel: 0.0, ..Default::default() };
+    let sim = hover_simulator(&truth, &params).unwrap();
+    println!(
+        "| launch offset r0 | launch tilt θ0 | duration (s) | pulses | drop-off | quasi-stable pulses (r < 1 mm, θ < 1°) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let mut durations = Vec::new();
+    for (r0, th0) in
+        [(1e-3, 0.0), (1e-4, 0.0), (1e-5, 0.0), (0.0, 1e-2), (0.0, 1e-3), (0.0, 1e-4), (0.0, 1e-5), (1e-5, 1e-5)]
+    {
+        let launch = hover_launch(&sim, &truth, 0.06, [r0, 0.0], [th0, 0.0]);
+        let f = sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None).unwrap();
+        let quasi = f
+            .pulses
+            .iter()
+            .position(|p| p.offset_m[0].hypot(p.offset_m[1]) > 1e-3 || p.theta_rad > 1f64.to_radians())
+            .unwrap_or(f.pulses.len());
+        println!(
+            "| {:.0e} m | {:.0e} rad | {:.2} | {} | {} | {} |",
+            r0, th0, f.summary.duration_s, f.summary.n_pulses, f.summary.reason, quasi
+        );
+        // Every flight drops off before the limit: no beam riding.
+        assert_ne!(f.summary.reason.as_str(), "duration", "r0 {r0}, θ0 {th0}");
+        durations.push((r0, th0, f.summary.duration_s));
+    }
+    // Ten times better alignment buys a constant extra time: the amplitude
+    // grows as exp(κt) with the κ of the linear analysis (Table 1: 0.97 s⁻¹),
+    // so each decade adds ln(10)/κ ≈ 2.4 s. Below 0.1 mm and 1 mrad (the
+    // linear regime; larger launches meet the Lorentz damping early) the
+    // pulsed flights agree within 5%.
+    let kappa = 0.968;
+    for w in durations.windows(2) {
+        let linear = w[0].0 <= 1e-4 && w[0].1 <= 1e-3;
+        if linear && (w[0].0 == 0.0) == (w[1].0 == 0.0) && w[1].0 + w[1].1 > 0.0 {
+            let gain = w[1].2 - w[0].2;
+            let want = 10f64.ln() / kappa;
+            assert!((gain - want).abs() < 0.05 * want, "{w:?}: {gain} s per decade, want {want}");
+        }
+    }
+}
+
+/// The shipped fixtures are what `just fixtures` writes (same commands, byte
+/// for byte), so a change in the simulator or renderer shows up here and the
+/// fixtures are regenerated deliberately.
+#[test]
+fn shipped_fixtures_are_reproducible() {
+    let justfile = std::fs::read_to_string(format!("{}/justfile", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let recipe: Vec<&str> = justfile
+        .lines()
+        .skip_while(|l| !l.starts_with("fixtures:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("    "))
+        .collect();
+    assert_eq!(recipe.len(), 2, "{recipe:?}");
+    let dir = tempfile::tempdir().unwrap();
+    for line in recipe {
+        let args: Vec<&str> = line.split_whitespace().skip_while(|a| *a != "synth").collect();
+        let out_at = args.iter().position(|a| *a == "--out-dir").unwrap();
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join(args[out_at + 1]);
+        let fresh = dir.path().join(args[out_at + 1].replace('/', "_"));
+        let mut cmd = bin();
+        cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+        cmd.args(&args[..out_at]).arg("--quiet").arg("--out-dir").arg(&fresh);
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let (a, b) = (files(&shipped), files(&fresh));
+        for name in a.keys() {
+            assert!(a[name] == b[name], "{}/{name} differs from a fresh `just fixtures`", shipped.display());
+        }
+    }
+}
+
+/// The two truths are what their fixtures stand for: Eq. 19/20 (Table 1:
+/// δ = −1.27e-4 J⁻²s⁻², unstable-oscillatory) with c0·P = m·g, and a
+/// theoretical configuration with δ > 0 and ε < 0 (beam-riding).
+#[test]
+fn truth_files_have_the_intended_verdicts() {
+    use fitcoupling::stability::{Analysis, Drive, PlaneSlopes};
+    for (name, verdict, lift) in
+        [("truth_hover.json", "unstable-oscillatory", 1.0), ("truth_beam_riding.json", "beam-riding", 1.005)]
+    {
+        let c = read_coefficients(Path::new(&fixture(name))).unwrap();
+        let craft = c.craft.as_ref().unwrap();
+        let laser = c.laser.as_ref().unwrap();
+        let p = c.plane.as_ref().unwrap();
+        let (ms, ls) = (p.c_m_s.as_ref().unwrap(), p.c_L_s.as_ref().unwrap());
+        let slopes = PlaneSlopes {
+            b_theta_m: ms.b("b_theta"),
+            b_s_m: ms.b("b_s"),
+            b_theta_l: ls.b("b_theta"),
+            b_s_l: ls.b("b_s"),
+        };
+        let drive =
+            Drive { mass_kg: craft.mass_kg, inertia_kg_m2: craft.inertia_transverse_kg_m2, power_w: laser.power_w() };
+        let an = Analysis::new(&slopes, &drive);
+        assert_eq!(an.verdict.as_str(), verdict, "{name}");
+        let c0 = c.axial.as_ref().unwrap().c_m_z.as_ref().unwrap().b("c0");
+        let weight = craft.mass_kg * fitcoupling::units::G0_M_PER_S2;
+        assert!((c0 * laser.power_w() / weight - lift).abs() < 1e-12, "{name}: c0·P/(m·g)");
+        if name == "truth_hover.json" {
+            assert!((an.delta + 1.27e-4).abs() < 0.005e-4, "{}", an.delta);
+            assert_eq!(c.plane.as_ref().unwrap().c_L_k.as_ref().unwrap().b("b_k"), 4e-5);
+        }
+    }
+}

@@ -879,22 +879,59 @@ fn quat_to_rotation(q: &nalgebra::UnitQuaternion<f64>) -> Rotation3<f64> {
     q.to_rotation_matrix()
 }
 
+/// The pulsed simulator of the truth's craft, laser and coupling model with
+/// the synthetic experiment's flight settings (J_a = 1.2·J_t when the truth
+/// has none; the low-thrust drop-off off unless set).
+pub fn hover_simulator(
+    truth: &crate::coeffs::CoefficientFile,
+    flight: &FlightParams,
+) -> Result<crate::sim::pulsed::PulsedSim, SynthError> {
+    use crate::sim::pulsed::{PulsedConfig, PulsedSim};
+    let sim_err = |e: crate::sim::SimError| invalid("truth", "a coefficient file the pulsed simulator accepts", e);
+    let mut pc = PulsedConfig::from_coefficients(truth).map_err(sim_err)?;
+    let jt = pc.inertia_transverse_kg_m2;
+    pc.inertia_axial_kg_m2 = Some(pc.inertia_axial_kg_m2.unwrap_or(1.2 * jt));
+    pc.duration_s = flight.duration_s;
+    pc.beam_radius_m = flight.beam_radius_m;
+    pc.energy_jitter_rel = flight.energy_jitter_rel;
+    pc.low_thrust_time_s = flight.low_thrust_time_s.unwrap_or(2.0 * flight.duration_s);
+    PulsedSim::new(&truth.coupling_model(), &pc).map_err(sim_err)
+}
+
+/// A launch on the periodic hover orbit: the centre of mass at `hover_z_m`
+/// and at `offset_m` from the beam axis just before the first pulse, moving
+/// down at half the on-axis velocity kick c0·E_L/(2m), the axis tilted by the
+/// projected angles `tilt_rad` = [θx, θy], at rest otherwise.
+pub fn hover_launch(
+    sim: &crate::sim::pulsed::PulsedSim,
+    truth: &crate::coeffs::CoefficientFile,
+    hover_z_m: f64,
+    offset_m: [f64; 2],
+    tilt_rad: [f64; 2],
+) -> crate::sim::pulsed::Launch {
+    let pc = sim.config();
+    let c0 = truth.coupling_model().axial.map_or_else(|| pc.hover_c_m_z(), |a| a.c0);
+    let vz = -0.5 * c0 * pc.pulse_energy_j / pc.mass_kg;
+    let n0 = crate::geometry::Attitude::axis_from_theta_xy(tilt_rad[0], tilt_rad[1]);
+    let att = crate::geometry::Attitude::from_axis(&n0);
+    crate::sim::pulsed::Launch {
+        position_m: [offset_m[0], offset_m[1], hover_z_m],
+        velocity_m_per_s: [0.0, 0.0, vz],
+        theta_rad: att.theta_rad,
+        phi_rad: att.phi_rad,
+        ..Default::default()
+    }
+}
+
 /// Generate a synthetic experiment: fly `config.flights` pulsed flights of
 /// the truth's coupling model with [`crate::sim::pulsed::PulsedSim`], and
 /// render what the cameras and the laser log record.
 pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) -> Result<Experiment, SynthError> {
-    use crate::sim::pulsed::{FixedBeam, Launch, PulsedConfig, PulsedSim};
+    use crate::sim::pulsed::FixedBeam;
     config.validate()?;
     let sim_err = |e: crate::sim::SimError| invalid("truth", "a coefficient file the pulsed simulator accepts", e);
-    let mut pc = PulsedConfig::from_coefficients(truth).map_err(sim_err)?;
-    let craft_section = truth.require_craft("synth").map_err(|e| invalid("truth", "a craft section", e))?;
-    let ja = craft_section.inertia_axial_kg_m2.unwrap_or(1.2 * craft_section.inertia_transverse_kg_m2);
-    pc.inertia_axial_kg_m2 = Some(ja);
-    pc.duration_s = config.flight.duration_s;
-    pc.beam_radius_m = config.flight.beam_radius_m;
-    pc.energy_jitter_rel = config.flight.energy_jitter_rel;
-    pc.low_thrust_time_s = config.flight.low_thrust_time_s.unwrap_or(2.0 * config.flight.duration_s);
-    let sim = PulsedSim::new(&truth.coupling_model(), &pc).map_err(sim_err)?;
+    let sim = hover_simulator(truth, &config.flight)?;
+    let pc = sim.config().clone();
     let mass = sim.mass_properties();
     let inertia = Inertia {
         mass_kg: mass.mass_kg,
@@ -902,7 +939,6 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
         axial_kg_m2: mass.inertia_axial_kg_m2,
         g_m_per_s2: pc.g_m_per_s2,
     };
-    let c0 = truth.coupling_model().axial.map_or_else(|| pc.hover_c_m_z(), |a| a.c0);
 
     let mut craft = hover_craft(&config.shell);
     craft.mass_kg = mass.mass_kg;
@@ -924,20 +960,10 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
         let (ox, oy) = (l.sigma_offset_m * normal(), l.sigma_offset_m * normal());
         let (tx, ty) = (l.sigma_tilt_rad * normal(), l.sigma_tilt_rad * normal());
         let (wx, wy) = (l.sigma_rate_rad_per_s * normal(), l.sigma_rate_rad_per_s * normal());
-        let n0 = crate::geometry::Attitude::axis_from_theta_xy(tx, ty);
-        let att = crate::geometry::Attitude::from_axis(&n0);
         let jitter_seed = stream(config.seed, STREAM_JITTER, flight).random::<u64>();
-        let vz = -0.5 * c0 * pc.pulse_energy_j / mass.mass_kg;
-        let launch = Launch {
-            position_m: [ox, oy, l.hover_z_m],
-            velocity_m_per_s: [0.0, 0.0, vz],
-            theta_rad: att.theta_rad,
-            phi_rad: att.phi_rad,
-            roll_rad: 0.0,
-            angular_velocity_rad_per_s: [wx, wy, 0.0],
-            spin_rad_per_s: 0.0,
-            seed: jitter_seed,
-        };
+        let mut launch = hover_launch(&sim, truth, l.hover_z_m, [ox, oy], [tx, ty]);
+        launch.angular_velocity_rad_per_s = [wx, wy, 0.0];
+        launch.seed = jitter_seed;
         let flown = sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None).map_err(sim_err)?;
         let st0 = sim.initial_state(&launch).map_err(sim_err)?;
         let q0 = crate::sim::state::orientation_from_angles(launch.theta_rad, launch.phi_rad, launch.roll_rad);
@@ -1028,8 +1054,8 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
                 velocity_m_per_s: launch.velocity_m_per_s,
                 theta_x_rad: tx,
                 theta_y_rad: ty,
-                theta_rad: att.theta_rad,
-                phi_rad: att.phi_rad,
+                theta_rad: launch.theta_rad,
+                phi_rad: launch.phi_rad,
                 angular_velocity_rad_per_s: launch.angular_velocity_rad_per_s,
                 jitter_seed,
             },
