@@ -244,5 +244,6 @@ fn print_precision(exp: &Experiment) -> anyhow::Result<()> {
         "  δ: truth {:+.3e} J⁻²s⁻², σ {:.3e} (delta method), MC std {:.3e}; verdict {}; P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}",
         truth.delta, u.delta.stderr, u.delta.mc_std, truth.verdict, u.p_beam_riding, u.p_unstable_oscillatory
     );
+    println!("  ε: truth {:+.3e} J⁻¹s⁻¹, σ {:.3e} (delta method)", truth.epsilon, u.epsilon.stderr);
     Ok(())
 }

@@ -144,7 +144,7 @@ impl Pinhole {
         image_px: [u32; 2],
     ) -> Result<Self, SynthError> {
         let fwd = target - position;
-        if !(fwd.norm() > 0.0) {
+        if fwd.norm().is_nan() || fwd.norm() <= 0.0 {
             return Err(invalid("camera", "a camera apart from its target", "the same point"));
         }
         let fwd = fwd.normalize();
@@ -232,7 +232,7 @@ impl Pinhole {
 pub fn dlt_from_projection(p: &Matrix3x4<f64>, camera: usize) -> Result<Dlt, SynthError> {
     let s = p[(2, 3)];
     let row3_norm = (p[(2, 0)].powi(2) + p[(2, 1)].powi(2) + p[(2, 2)].powi(2)).sqrt();
-    if !(s > 1e-9 * row3_norm) {
+    if s.is_nan() || s <= 1e-9 * row3_norm {
         return Err(SynthError::OriginNotInFront { camera, depth_m: s / row3_norm });
     }
     let q = p / s;
@@ -479,7 +479,7 @@ impl PiecewiseFlight {
         segments.push(start);
         for k in kicks {
             let last = segments[segments.len() - 1];
-            if !(k.t_s >= last.t_s) {
+            if k.t_s.is_nan() || k.t_s < last.t_s {
                 return Err(invalid("kick time", &format!("a time after {} s", last.t_s), k.t_s));
             }
             let mut s = last.advance(&inertia, k.t_s - last.t_s);
@@ -546,7 +546,7 @@ pub struct FrameClock {
 /// double nearest the decimal, so it prints short (512.1234, not
 /// 512.1234000000001).
 fn round_to(x: f64, step: f64) -> f64 {
-    if !(step > 0.0) {
+    if step.is_nan() || step <= 0.0 {
         return x;
     }
     let inv = 1.0 / step;
