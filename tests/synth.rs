@@ -392,3 +392,37 @@ fn truth_files_have_the_intended_verdicts() {
         }
     }
 }
+
+/// The sizing estimate behaves as a Fisher-information estimate must: the
+/// per-pulse and slope errors scale linearly with the pixel noise (the
+/// flights are the same, only the noise differs), and drop as the number of
+/// flights grows (the 12 flights contain the first 4).
+#[test]
+fn precision_estimate_scales_with_noise_and_data() {
+    use fitcoupling::sim::synth::{SynthConfig, generate, precision_estimate};
+    let truth = read_coefficients(Path::new(&fixture("truth_hover.json"))).unwrap();
+    let mut cfg = SynthConfig { flights: 4, ..Default::default() };
+    cfg.flight.duration_s = 1.0;
+    let est = |cfg: &SynthConfig| {
+        let e = generate(&truth, cfg).unwrap();
+        precision_estimate(&e.truth, &e.dlts).unwrap()
+    };
+    let a = est(&cfg);
+    cfg.scene.pixel_noise_px = 0.6;
+    let b = est(&cfg);
+    assert!((b.sigma_c_m_s / a.sigma_c_m_s - 2.0).abs() < 1e-9);
+    assert!((b.sigma_c_L_s / a.sigma_c_L_s - 2.0).abs() < 1e-9);
+    for i in 0..4 {
+        assert!((b.slope_stderr[i] / a.slope_stderr[i] - 2.0).abs() < 1e-9);
+    }
+    cfg.scene.pixel_noise_px = 0.3;
+    cfg.flights = 12;
+    let c = est(&cfg);
+    assert!(c.n_pulses > 2 * a.n_pulses);
+    for i in 0..4 {
+        assert!(c.slope_stderr[i] < a.slope_stderr[i], "{i}");
+    }
+    // Per pulse: a few 1e-6 N·s/J (≈ 1% of c0 = 2.5e-4) and ≈ 5e-8 N·m·s/J.
+    assert!(a.sigma_c_m_s > 3e-7 && a.sigma_c_m_s < 5e-6, "{}", a.sigma_c_m_s);
+    assert!(a.sigma_c_L_s > 1e-8 && a.sigma_c_L_s < 2e-7, "{}", a.sigma_c_L_s);
+}
