@@ -36,8 +36,8 @@ use crate::ingest::tracks::Observation2d;
 pub enum SynthError {
     #[error("{field}: expected {expected}, found {found}")]
     Invalid { field: String, expected: String, found: String },
-    #[error("camera {camera}: the world origin is at depth {depth_m} m; a DLT needs it in front of the camera")]
-    OriginNotInFront { camera: usize, depth_m: f64 },
+    #[error("camera {camera}: {message}")]
+    Camera { camera: usize, message: String },
     #[error("flight {flight}: {message}")]
     Flight { flight: u32, message: String },
 }
@@ -219,36 +219,14 @@ impl Pinhole {
         normal.dot(&to_cam) > cos_min * to_cam.norm() * normal.norm()
     }
 
-    /// The DLT coefficients of this camera, via [`dlt_from_projection`].
+    /// The DLT coefficients of this camera ([`Dlt::from_pinhole`]: P = K·[R | −R·C]
+    /// scaled to P₃₄ = 1, L1..L11 the other entries row-major); `camera`
+    /// (1-based) names it in the error.
     pub fn dlt(&self, camera: usize) -> Result<Dlt, SynthError> {
-        dlt_from_projection(&self.projection(), camera)
+        let r = Rotation3::from_matrix_unchecked(self.rot());
+        Dlt::from_pinhole(self.centre(), r, self.focal_px, self.principal_px)
+            .map_err(|e| SynthError::Camera { camera, message: e.to_string() })
     }
-}
-
-/// The 11 DLT coefficients of a projection matrix: P normalised so that
-/// P₃₄ = 1, L1..L11 are the other entries row-major. `camera` (1-based) is
-/// only for the error, raised when the world origin is not in front of the
-/// camera (P₃₄ ≤ 0 means the normalisation would flip or divide by zero).
-pub fn dlt_from_projection(p: &Matrix3x4<f64>, camera: usize) -> Result<Dlt, SynthError> {
-    let s = p[(2, 3)];
-    let row3_norm = (p[(2, 0)].powi(2) + p[(2, 1)].powi(2) + p[(2, 2)].powi(2)).sqrt();
-    if s.is_nan() || s <= 1e-9 * row3_norm {
-        return Err(SynthError::OriginNotInFront { camera, depth_m: s / row3_norm });
-    }
-    let q = p / s;
-    Ok(Dlt([
-        q[(0, 0)],
-        q[(0, 1)],
-        q[(0, 2)],
-        q[(0, 3)],
-        q[(1, 0)],
-        q[(1, 1)],
-        q[(1, 2)],
-        q[(1, 3)],
-        q[(2, 0)],
-        q[(2, 1)],
-        q[(2, 2)],
-    ]))
 }
 
 // ---------------------------------------------------------------------------
