@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, default_value_t = 15.0_f64.to_radians(), allow_hyphen_values = true)]
     pub camera_elevation_rad: f64,
     /// Focal length, px.
-    #[arg(long, default_value_t = 2500.0)]
+    #[arg(long, default_value_t = 5000.0)]
     pub focal_px: f64,
     /// A marker is seen when cos(outward normal, direction to the camera) exceeds this.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]

@@ -236,8 +236,8 @@ impl Pinhole {
 /// Everything about the cameras and the recording, SI. The defaults are the
 /// scene of `docs/synthetic.md`: two cameras 1 m from the hover point, 90°
 /// apart (azimuths ∓45° about the lab x axis, which body +x, side A, faces
-/// at launch), 15° above the horizontal, 2500 px focal length on a
-/// 1024×1024 sensor (about 0.4 mm per pixel at 1 m), 500 fps.
+/// at launch), 15° above the horizontal, 5000 px focal length on a
+/// 1024×1024 sensor (0.2 mm per pixel at 1 m, a 100 mm lens on 20 µm pixels), 500 fps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneParams {
@@ -273,7 +273,7 @@ impl Default for SceneParams {
             camera_azimuths_rad: vec![-45.0 * deg, 45.0 * deg],
             camera_elevation_rad: 15.0 * deg,
             look_at_m: [0.0, 0.0, 0.065],
-            focal_px: 2500.0,
+            focal_px: 5000.0,
             image_px: [1024, 1024],
             pixel_noise_px: 0.3,
             drop_prob: 0.01,
