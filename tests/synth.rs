@@ -426,3 +426,106 @@ fn precision_estimate_scales_with_noise_and_data() {
     assert!(a.sigma_c_m_s > 3e-7 && a.sigma_c_m_s < 5e-6, "{}", a.sigma_c_m_s);
     assert!(a.sigma_c_L_s > 1e-8 && a.sigma_c_L_s < 2e-7, "{}", a.sigma_c_L_s);
 }
+
+/// Sizing check through the real ingest (ingest-core's pipeline) and a
+/// weighted linear fit of c_m_s and c_L_s with the truth's widths held fixed
+/// (the fitter proper is another module): per-pulse errors, slope errors,
+/// δ ± σ and P(beam-riding) for the two fixtures' settings. Ignored by
+/// default (≈ 30 s in debug); `cargo test --test synth sizing -- --ignored --nocapture`
+/// prints the numbers quoted in docs/synthetic.md.
+#[test]
+#[ignore]
+fn sizing_through_the_ingest() {
+    use fitcoupling::coupling::{PlaneField, lorentz};
+    use fitcoupling::ingest::camera::Rig;
+    use fitcoupling::ingest::pipeline::{IngestConfig, ingest};
+    use fitcoupling::ingest::tracks::{LaserSource, Tracks};
+    use fitcoupling::sim::synth::{SynthConfig, generate, precision_estimate};
+    use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, uncertainty};
+    for (name, seed, flights, off, tilt, verdict) in [
+        ("truth_hover.json", 1, 30, 0.002, 0.01, "unstable-oscillatory"),
+        ("truth_beam_riding.json", 2, 12, 0.003, 0.015, "beam-riding"),
+    ] {
+        let truth = read_coefficients(Path::new(&fixture(name))).unwrap();
+        let mut cfg = SynthConfig { seed, flights, ..Default::default() };
+        cfg.launch.sigma_offset_m = off;
+        cfg.launch.sigma_tilt_rad = tilt;
+        let e = generate(&truth, &cfg).unwrap();
+        let est = precision_estimate(&e.truth, &e.dlts).unwrap();
+        let rig = Rig { cameras: e.dlts.clone() };
+        let out = ingest(
+            &Tracks::Image(e.tracks.clone()),
+            Some(&rig),
+            &e.truth.craft,
+            &LaserSource::Log(e.laser.clone()),
+            &IngestConfig::default(),
+        )
+        .unwrap();
+        let (mut dm, mut dl) = (vec![], vec![]);
+        for p in &out.pulses {
+            let t = &e.truth.flights[(p.flight - 1) as usize].pulses[(p.pulse - 1) as usize];
+            assert!((t.t_s - p.t.value).abs() < 1e-6);
+            dm.push(p.c_m_s.value - t.c_m_s);
+            dl.push(p.c_L_s.value - t.c_L_s);
+        }
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        let plane = truth.coupling_model().plane.unwrap();
+        let fit = |f: &PlaneField, lat: bool| {
+            let mut a = nalgebra::Matrix2::<f64>::zeros();
+            let mut b = nalgebra::Vector2::<f64>::zeros();
+            for p in &out.pulses {
+                let (th, rs, rk) = (p.theta.value, p.r_s.value, p.r_k.value);
+                let d = lorentz(th, f.sigma_theta) * lorentz(rs, f.sigma_s) * lorentz(rk, f.sigma_k);
+                let j = nalgebra::Vector2::new(th / d, rs / d);
+                let y = if lat { p.c_m_s } else { p.c_L_s };
+                a += j * j.transpose() / (y.err * y.err);
+                b += j * y.value / (y.err * y.err);
+            }
+            let c = a.try_inverse().unwrap();
+            (c * b, c)
+        };
+        let (bm, cm) = fit(&plane.c_m_s, true);
+        let (bl, cl) = fit(&plane.c_L_s, false);
+        let slopes = PlaneSlopes { b_theta_m: bm[0], b_s_m: bm[1], b_theta_l: bl[0], b_s_l: bl[1] };
+        let mut cov = [[0.0; 4]; 4];
+        for i in 0..2 {
+            for j in 0..2 {
+                cov[i][j] = cm[(i, j)];
+                cov[2 + i][2 + j] = cl[(i, j)];
+            }
+        }
+        let c = e.truth.coefficients.craft.as_ref().unwrap();
+        let drive = Drive { mass_kg: c.mass_kg, inertia_kg_m2: c.inertia_transverse_kg_m2, power_w: 2750.0 };
+        let an = Analysis::new(&slopes, &drive);
+        let u = uncertainty::propagate(&slopes, cov, &drive, &Default::default());
+        println!("{name}: {} of {} pulses ingested", out.pulses.len(), e.laser.len());
+        println!(
+            "  per pulse: rms error c_m_s {:.3e} (estimate {:.3e}), c_L_s {:.3e} (estimate {:.3e})",
+            rms(&dm),
+            est.sigma_c_m_s,
+            rms(&dl),
+            est.sigma_c_L_s
+        );
+        let truth_b = [plane.c_m_s.b_theta, plane.c_m_s.b_s, plane.c_L_s.b_theta, plane.c_L_s.b_s];
+        for (i, label) in ["b_theta c_m_s", "b_s     c_m_s", "b_theta c_L_s", "b_s     c_L_s"].iter().enumerate() {
+            let v = slopes.to_array()[i];
+            let se = cov[i][i].sqrt();
+            println!(
+                "  {label}: {v:+.4e} ± {se:.2e} (truth {:+.4e}, {:+.1}σ; estimate σ {:.2e})",
+                truth_b[i],
+                (v - truth_b[i]) / se,
+                est.slope_stderr[i]
+            );
+        }
+        println!(
+            "  δ = {:+.3e} ± {:.3e}, ε = {:+.3e} ± {:.3e}, verdict {}, P(beam-riding) = {:.3}",
+            an.delta, u.delta.stderr, an.epsilon, u.epsilon.stderr, an.verdict, u.p_beam_riding
+        );
+        assert_eq!(an.verdict.as_str(), verdict);
+        if verdict == "beam-riding" {
+            assert!(u.p_beam_riding > 0.9);
+        } else {
+            assert!(u.p_beam_riding < 0.1);
+        }
+    }
+}
