@@ -6,6 +6,7 @@
 mod fit;
 mod ingest;
 mod stability;
+mod synth;
 
 use std::process::ExitCode;
 
@@ -27,6 +28,8 @@ pub enum Command {
     Fit(fit::Args),
     /// Marker tracks → poses → laser pulses → the pulse table (Δp, ΔL, coupling coefficients).
     Ingest(ingest::Args),
+    /// Synthetic stereo-camera experiment: tracks, DLT, laser log, craft and truth.
+    Synth(synth::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -34,5 +37,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Stability(a) => stability::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Ingest(a) => ingest::run(a),
+        Command::Synth(a) => synth::run(a),
     }
 }

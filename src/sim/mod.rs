@@ -16,6 +16,7 @@ pub mod ode;
 pub mod pulsed;
 pub mod quasi;
 pub mod state;
+pub mod synth;
 
 pub use ode::OdeError;
 pub use pulsed::{
