@@ -94,7 +94,10 @@ fn fmt_opt(v: Option<f64>) -> String {
     v.map_or_else(|| "∞".to_string(), |x| format!("{x:.5e}"))
 }
 
-fn print_report(r: &FieldReport) {
+/// The lmfit-style report of one field, as text (also used by the main job).
+pub fn render_report(r: &FieldReport) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
     let s = &r.stats;
     let eq = match s.model {
         ModelKind::Plane => "Eq. 18",
@@ -102,21 +105,21 @@ fn print_report(r: &FieldReport) {
         ModelKind::Axial => "axial",
     };
     let n_free = r.params.iter().filter(|p| p.status == ParamStatus::Fitted).count();
-    println!("[[Fit {}]] {} model ({eq})", r.field, s.model.name());
-    println!("    # data points      = {} (excluded: {})", s.n_points, s.n_excluded);
+    let _ = writeln!(o, "[[Fit {}]] {} model ({eq})", r.field, s.model.name());
+    let _ = writeln!(o, "    # data points      = {} (excluded: {})", s.n_points, s.n_excluded);
     for (c, n) in &s.excluded_by_column {
-        println!("      excluded: {n} non-finite in {c}");
+        let _ = writeln!(o, "      excluded: {n} non-finite in {c}");
     }
-    println!("    # variables        = {n_free}");
-    println!("    # evaluations      = {} ({} LM runs, {} grid points)", s.evaluations, s.lm_runs, s.grid_points);
-    println!("    chi-square         = {:.6e}", s.chi2);
-    println!("    reduced chi-square = {:.6e}", s.reduced_chi2);
-    println!("    Akaike info crit   = {:.4}", s.aic);
-    println!("    Bayesian info crit = {:.4}", s.bic);
-    println!("    rank / condition   = {} / {:.3e}", s.rank, s.condition_number);
-    println!("    sigma mode         = {:?}", s.sigma_mode);
-    println!("    termination        = {}", serde_json::to_string(&s.termination).unwrap_or_default());
-    println!("[[Variables]]");
+    let _ = writeln!(o, "    # variables        = {n_free}");
+    let _ = writeln!(o, "    # evaluations      = {} ({} LM runs, {} grid points)", s.evaluations, s.lm_runs, s.grid_points);
+    let _ = writeln!(o, "    chi-square         = {:.6e}", s.chi2);
+    let _ = writeln!(o, "    reduced chi-square = {:.6e}", s.reduced_chi2);
+    let _ = writeln!(o, "    Akaike info crit   = {:.4}", s.aic);
+    let _ = writeln!(o, "    Bayesian info crit = {:.4}", s.bic);
+    let _ = writeln!(o, "    rank / condition   = {} / {:.3e}", s.rank, s.condition_number);
+    let _ = writeln!(o, "    sigma mode         = {:?}", s.sigma_mode);
+    let _ = writeln!(o, "    termination        = {}", serde_json::to_string(&s.termination).unwrap_or_default());
+    let _ = writeln!(o, "[[Variables]]");
     for p in &r.params {
         match p.status {
             ParamStatus::Undamped => {
@@ -129,7 +132,7 @@ fn print_report(r: &FieldReport) {
                         p.paper.unit
                     )
                 });
-                println!("    {:<14} = undamped{b}", p.name);
+                let _ = writeln!(o, "    {:<14} = undamped{b}", p.name);
             }
             ParamStatus::Fitted => {
                 let v = p.value.unwrap_or(f64::NAN);
@@ -140,12 +143,12 @@ fn print_report(r: &FieldReport) {
                 };
                 let pv = p.paper.value.unwrap_or(f64::NAN);
                 let pse = p.paper.stderr.map_or_else(|| "?".to_string(), |e| format!("{e:.4}"));
-                println!(
+                let _ = writeln!(o, 
                     "    {:<14} = {v:+.6e} +/- {se}{rel} {}   = {pv:+.4} +/- {pse} {}",
                     p.name, p.unit, p.paper.unit
                 );
                 if let Some([lo, hi]) = p.interval {
-                    println!(
+                    let _ = writeln!(o, 
                         "    {:<14}   {:.0}% t-interval [{}, {}]",
                         "",
                         100.0 * s.confidence_level,
@@ -154,24 +157,25 @@ fn print_report(r: &FieldReport) {
                     );
                 }
                 if let Some([lo, hi]) = p.profile_interval {
-                    println!("    {:<14}   profile interval [{}, {}]", "", fmt_opt(lo), fmt_opt(hi));
+                    let _ = writeln!(o, "    {:<14}   profile interval [{}, {}]", "", fmt_opt(lo), fmt_opt(hi));
                 }
             }
         }
     }
     if !r.correlations.is_empty() {
-        println!("[[Correlations]] (|ρ| > 0.1)");
+        let _ = writeln!(o, "[[Correlations]] (|ρ| > 0.1)");
         for c in &r.correlations {
-            println!("    C({}, {}) = {:+.4}", c.a, c.b, c.value);
+            let _ = writeln!(o, "    C({}, {}) = {:+.4}", c.a, c.b, c.value);
         }
     }
     if !r.warnings.is_empty() {
-        println!("[[Warnings]]");
+        let _ = writeln!(o, "[[Warnings]]");
         for w in &r.warnings {
-            println!("    {w}");
+            let _ = writeln!(o, "    {w}");
         }
     }
-    println!();
+    let _ = writeln!(o);
+    o
 }
 
 /// SI → paper factor for the printed lower bound of a width.
@@ -256,7 +260,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         for r in &fitted.reports {
-            print_report(r);
+            print!("{}", render_report(r));
         }
         for s in &fitted.skipped {
             println!("skipped {}: {}", s.field, s.reason);

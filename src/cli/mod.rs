@@ -5,6 +5,7 @@
 
 mod fit;
 mod ingest;
+mod run;
 mod stability;
 mod synth;
 
@@ -15,9 +16,15 @@ use clap::{Parser, Subcommand};
 /// Beam-riding diagnostics for laser-propelled vehicles (Scharring, Eckel, Röser).
 #[derive(Debug, Parser)]
 #[command(name = "fitcoupling", version, about, long_about = None)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(after_help = "The main job: `fitcoupling TRACKS [options]` runs ingest → fit → stability and writes \
+coefficients.json, pulses.parquet and report.md.")]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    /// The main job: tracks → coefficients, criteria and a report.
+    #[command(flatten)]
+    pub main_job: run::Args,
 }
 
 #[derive(Debug, Subcommand)]
@@ -33,7 +40,10 @@ pub enum Command {
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return run::run(cli.main_job);
+    };
+    match command {
         Command::Stability(a) => stability::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Ingest(a) => ingest::run(a),

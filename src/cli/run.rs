@@ -1,0 +1,312 @@
+//! The main job, `fitcoupling TRACKS`: ingest → fit (plane, xy, axial) →
+//! stability, from a flight campaign's tracks to `coefficients.json`,
+//! `pulses.parquet` and a report a physicist reads (`report.md`, and
+//! `report.json` for machines).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+
+use fitcoupling::coeffs::{CraftSection, LaserSection};
+use fitcoupling::fit::coupling_fit::{CouplingFitOptions, FieldReport, Selection, fit_table};
+use fitcoupling::fit::pulse_table::PulseTable;
+use fitcoupling::ingest::{IngestConfig, LaserSource, ingest, pose_table, pulse_table};
+use fitcoupling::io::ensure_not_input;
+use fitcoupling::io::json::write_json;
+use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, load_experiment};
+use fitcoupling::io::table::write_table;
+use fitcoupling::io::tracks::parse_marker_map;
+use fitcoupling::io::write_atomic;
+use fitcoupling::stability::{self, Analysis, Uncertainty, UncertaintyOptions};
+
+/// Options of the main job (`fitcoupling TRACKS [options]`).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Tracks of a flight campaign: tidy CSV/Parquet, DLTdv/Argus xypts.csv, or MCAP.
+    /// craft.json, dlt.csv and laser.csv beside it are used unless flags override them.
+    pub tracks: Option<PathBuf>,
+    /// Craft file (default: craft.json beside the tracks).
+    #[arg(long)]
+    pub craft: Option<PathBuf>,
+    /// DLT coefficient file, 11 rows × n_cams (default: dlt.csv beside the tracks).
+    #[arg(long)]
+    pub dlt: Option<PathBuf>,
+    /// Laser log flight,t_s,energy_J (default: laser.csv beside the tracks).
+    #[arg(long, conflicts_with = "rep_rate")]
+    pub laser: Option<PathBuf>,
+    /// Tracks format (default: from the extension and header).
+    #[arg(long, value_enum)]
+    pub format: Option<super::ingest::Format>,
+    /// Frame rate, when the tracks lack t_s or frame.
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Laser repetition rate, Hz, when there is no laser log (the pulse phase is then found from the kinematics).
+    #[arg(long, requires = "energy")]
+    pub rep_rate: Option<f64>,
+    /// Pulse energy, J, with --rep-rate.
+    #[arg(long, requires = "rep_rate")]
+    pub energy: Option<f64>,
+    /// Point-name → marker-name mapping for DLTdv files, e.g. pt1=A1,pt2=A2.
+    #[arg(long)]
+    pub marker_map: Option<String>,
+    /// Output folder (default: TRACKS_STEM.fitcoupling/ next to the tracks).
+    #[arg(long)]
+    pub out_dir: Option<PathBuf>,
+    /// Also write the per-frame poses (poses.parquet).
+    #[arg(long)]
+    pub poses: bool,
+    /// Monte Carlo draws for P(verdict).
+    #[arg(long, default_value_t = 20_000)]
+    pub mc_samples: usize,
+    /// Monte Carlo seed.
+    #[arg(long, default_value_t = 20_111)]
+    pub seed: u64,
+    /// No progress bar and no summary on stdout.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Serialize)]
+struct JsonReport<'a> {
+    format: &'static str,
+    tracks: String,
+    inputs: BTreeMap<&'static str, String>,
+    outputs: BTreeMap<&'static str, String>,
+    ingest: IngestJson,
+    fits: &'a [FieldReport],
+    stability: &'a Analysis,
+    uncertainty: Option<&'a Uncertainty>,
+}
+
+#[derive(Serialize)]
+struct IngestJson {
+    flights: usize,
+    frames: usize,
+    observations: usize,
+    poses: usize,
+    poses_rejected: usize,
+    pulses_kept: usize,
+    pulses_excluded: usize,
+}
+
+/// The default output folder: `<dir>/<stem>.fitcoupling/` next to the tracks.
+fn default_out_dir(tracks: &Path) -> PathBuf {
+    let stem = tracks.file_stem().map_or_else(|| "tracks".into(), |s| s.to_string_lossy().into_owned());
+    tracks.parent().unwrap_or(Path::new(".")).join(format!("{stem}.fitcoupling"))
+}
+
+/// Median spacing of the logged pulses within each flight → rep rate, Hz.
+fn rep_rate_from_log(laser: &LaserSource) -> Option<f64> {
+    match laser {
+        LaserSource::RepRate { rep_rate_hz, .. } => Some(*rep_rate_hz),
+        LaserSource::Log(pulses) => {
+            let mut by_flight: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+            for p in pulses {
+                by_flight.entry(p.flight).or_default().push(p.t_s);
+            }
+            let mut dt: Vec<f64> = Vec::new();
+            for ts in by_flight.values_mut() {
+                ts.sort_by(f64::total_cmp);
+                dt.extend(ts.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0));
+            }
+            dt.sort_by(f64::total_cmp);
+            dt.get(dt.len() / 2).map(|d| 1.0 / d)
+        }
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let Some(tracks) = a.tracks.clone() else {
+        anyhow::bail!("no TRACKS given; see `fitcoupling --help`");
+    };
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::with_draw_target(Some(5), ProgressDrawTarget::stderr()) };
+    bar.set_style(ProgressStyle::with_template("{spinner} [{pos}/{len}] {msg} ({elapsed})").expect("static template"));
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+
+    bar.set_message("reading tracks");
+    let marker_map = match &a.marker_map {
+        Some(s) => parse_marker_map(s)?,
+        None => BTreeMap::new(),
+    };
+    let spec = ExperimentSpec {
+        tracks: tracks.clone(),
+        format: a.format.map(|f| match f {
+            super::ingest::Format::Tidy => TrackFormat::Tidy,
+            super::ingest::Format::Dltdv => TrackFormat::Dltdv,
+            super::ingest::Format::Mcap => TrackFormat::Mcap,
+        }),
+        craft: a.craft.clone(),
+        dlt: a.dlt.clone(),
+        laser: a.laser.clone(),
+        fixed_laser: match (a.rep_rate, a.energy) {
+            (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
+            _ => None,
+        },
+        fps: a.fps,
+        marker_map,
+    };
+    let exp = load_experiment(&spec)?;
+    let out_dir = a.out_dir.clone().unwrap_or_else(|| default_out_dir(&tracks));
+    std::fs::create_dir_all(&out_dir).with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
+    let inputs = exp.paths.inputs();
+    let out = |name: &str| out_dir.join(name);
+    for name in ["coefficients.json", "pulses.parquet", "report.md", "report.json", "poses.parquet"] {
+        ensure_not_input(&out(name), &inputs)?;
+    }
+    bar.inc(1);
+
+    bar.set_message("ingest: triangulation, poses, pulse segments");
+    let mut ing = ingest(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &IngestConfig::default())
+        .with_context(|| format!("{}: ingest", exp.paths.tracks.display()))?;
+    ing.summary.observations += exp.tracks.n_missing;
+    ing.summary.missing_observations += exp.tracks.n_missing;
+    let ptable = pulse_table(&ing.pulses);
+    write_table(&out("pulses.parquet"), &ptable)?;
+    if a.poses {
+        write_table(&out("poses.parquet"), &pose_table(&ing.poses))?;
+    }
+    bar.inc(1);
+
+    bar.set_message("fit: plane, xy and axial models");
+    let table = PulseTable::from_table(out("pulses.parquet").display().to_string(), &ptable)?;
+    let fitted = fit_table(&table, Selection::All, &CouplingFitOptions::default())?;
+    let craft = CraftSection {
+        mass_kg: exp.craft.mass_kg,
+        inertia_transverse_kg_m2: exp.craft.inertia_transverse_kg_m2,
+        inertia_axial_kg_m2: Some(exp.craft.inertia_axial_kg_m2),
+    };
+    let energy = table.median_energy_j();
+    let rep_rate = rep_rate_from_log(&exp.laser);
+    let laser = match (energy, rep_rate) {
+        (Some(e), Some(f)) => Some(LaserSection { pulse_energy_j: e, rep_rate_hz: f }),
+        _ => None,
+    };
+    let coeffs = fitted.coefficient_file(Some(craft), laser);
+    coeffs.validate().context("internal: the fitted coefficient file does not validate")?;
+    write_json(&out("coefficients.json"), &coeffs)?;
+    bar.inc(1);
+
+    bar.set_message("stability: criteria and Monte Carlo");
+    let input = stability::input_from_file(&coeffs).with_context(|| out("coefficients.json").display().to_string())?;
+    let analysis = Analysis::new(&input.slopes, &input.drive);
+    let unc = input.covariance.map(|c| {
+        stability::uncertainty::propagate(
+            &input.slopes,
+            c,
+            &input.drive,
+            &UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
+        )
+    });
+    bar.inc(1);
+
+    bar.set_message("writing the report");
+    let mut paths_in = BTreeMap::new();
+    paths_in.insert("tracks", exp.paths.tracks.display().to_string());
+    paths_in.insert("craft", exp.paths.craft.display().to_string());
+    if let Some(d) = &exp.paths.dlt {
+        paths_in.insert("dlt", d.display().to_string());
+    }
+    if let Some(l) = &exp.paths.laser {
+        paths_in.insert("laser", l.display().to_string());
+    }
+    let mut paths_out = BTreeMap::new();
+    for name in ["coefficients.json", "pulses.parquet", "report.md", "report.json"] {
+        paths_out.insert(name, out(name).display().to_string());
+    }
+    let md = render_markdown(&tracks, &paths_in, &ing.summary, &fitted.reports, &analysis, &input.slopes, unc.as_ref());
+    write_atomic(&out("report.md"), md.as_bytes())?;
+    let s = &ing.summary;
+    let json = JsonReport {
+        format: "fitcoupling-report/1",
+        tracks: tracks.display().to_string(),
+        inputs: paths_in,
+        outputs: paths_out,
+        ingest: IngestJson {
+            flights: s.flights.len(),
+            frames: s.frames,
+            observations: s.observations,
+            poses: s.poses,
+            poses_rejected: s.poses_rejected,
+            pulses_kept: s.pulses_kept,
+            pulses_excluded: s.pulses_excluded,
+        },
+        fits: &fitted.reports,
+        stability: &analysis,
+        uncertainty: unc.as_ref(),
+    };
+    write_json(&out("report.json"), &json)?;
+    bar.inc(1);
+    bar.finish_and_clear();
+
+    if !a.quiet {
+        println!(
+            "{}: {} flights, {} pulses kept ({} excluded)",
+            tracks.display(),
+            s.flights.len(),
+            s.pulses_kept,
+            s.pulses_excluded
+        );
+        match &unc {
+            Some(u) => println!(
+                "verdict: {} (point estimate); P(beam-riding) = {:.3}; δ = {:.3e} ± {:.2e} J⁻²s⁻²",
+                analysis.verdict, u.p_beam_riding, analysis.delta, u.delta.stderr
+            ),
+            None => println!("verdict: {} (no covariance: no probability)", analysis.verdict),
+        }
+        println!("wrote {}", out_dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_markdown(
+    tracks: &Path,
+    inputs: &BTreeMap<&'static str, String>,
+    summary: &fitcoupling::ingest::Summary,
+    fits: &[FieldReport],
+    an: &Analysis,
+    slopes: &stability::PlaneSlopes,
+    unc: Option<&Uncertainty>,
+) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "# fitcoupling report: {}\n", tracks.display());
+    let _ = writeln!(o, "fitcoupling {}\n", env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(o, "## Inputs\n");
+    for (k, v) in inputs {
+        let _ = writeln!(o, "- {k}: `{v}`");
+    }
+    let _ = writeln!(o, "\n## Verdict\n");
+    let _ = writeln!(o, "**{}** (from the point estimate of the plane-of-inclination slopes).\n", an.verdict);
+    if let Some(u) = unc {
+        let _ = writeln!(
+            o,
+            "P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}, P(unstable-divergent) = {:.3} \
+             (Monte Carlo over the fitted covariance, {} draws, seed {}).\n",
+            u.p_beam_riding, u.p_unstable_oscillatory, u.p_unstable_divergent, u.mc_samples, u.mc_seed
+        );
+        let _ = writeln!(
+            o,
+            "δ balances two nearly equal terms, (a−d)² and −4bc: read the verdict with its probability. \
+             δ = {:.3e} ± {:.2e} J⁻²s⁻² (delta method), Monte Carlo 95% [{:.3e}, {:.3e}].\n",
+            an.delta, u.delta.stderr, u.delta.mc_quantiles[0], u.delta.mc_quantiles[4]
+        );
+    }
+    let _ = writeln!(o, "## Beam-riding criteria (paper §2)\n");
+    let _ = writeln!(o, "```text");
+    o.push_str(&super::stability::render_table(an, slopes, None, unc));
+    let _ = writeln!(o, "```\n");
+    let _ = writeln!(o, "## Fits (paper Eqs. 18, 21 and the axial model)\n");
+    let _ = writeln!(o, "```text");
+    for r in fits {
+        o.push_str(&super::fit::render_report(r));
+    }
+    let _ = writeln!(o, "```\n");
+    let _ = writeln!(o, "## Data quality\n");
+    let _ = writeln!(o, "```text\n{summary}```");
+    o
+}
