@@ -11,7 +11,8 @@ use fitcoupling::ingest::{IngestConfig, LaserSource, Tracks, ingest};
 use std::hint::black_box;
 
 fn bench_ingest(c: &mut Criterion) {
-    let sim = flight::simulate(&flight::SimOptions { flights: 4, pulses_per_flight: 25, seed: 1, ..Default::default() });
+    let sim =
+        flight::simulate(&flight::SimOptions { flights: 4, pulses_per_flight: 25, seed: 1, ..Default::default() });
     let tracks = Tracks::Image(sim.tracks.clone());
     let n_obs = sim.tracks.len() as u64;
     let cfg = IngestConfig::default();

@@ -140,11 +140,8 @@ fn pose_round_trip_rotation_error_below_1e_9() {
             .map(|name| {
                 let uv: Vec<(f64, f64)> = (1..=2)
                     .map(|cam| {
-                        let o = sim
-                            .tracks
-                            .iter()
-                            .find(|o| o.t_s == t && o.camera == cam && &&o.marker == name)
-                            .unwrap();
+                        let o =
+                            sim.tracks.iter().find(|o| o.t_s == t && o.camera == cam && &&o.marker == name).unwrap();
                         (o.u_px, o.v_px)
                     })
                     .collect();
@@ -200,6 +197,7 @@ fn impulses_are_recovered_within_their_error_bars() {
     let (in2, n) = coverage(&out, &sim, 2.0);
     let (in1, _) = coverage(&out, &sim, 1.0);
     let (c2, c1) = (in2 as f64 / n as f64, in1 as f64 / n as f64);
+    eprintln!("Δp/ΔL coverage over {n} components: 2σ {c2:.3}, 1σ {c1:.3}");
     assert!(c2 >= 0.93, "2σ coverage {c2}");
     assert!((c1 - 0.683).abs() < 0.05, "1σ coverage {c1}");
     // The errors are not inflated: the relative error of Δp_z is small, and the
@@ -226,7 +224,8 @@ fn impulses_are_recovered_within_their_error_bars() {
 /// the truth within its reported error, and the impulses are still recovered.
 #[test]
 fn pulse_phase_from_the_kinematics() {
-    let sim = simulate(&SimOptions { flights: 3, pulses_per_flight: 10, seed: 5, phase_s: 0.0131, ..Default::default() });
+    let sim =
+        simulate(&SimOptions { flights: 3, pulses_per_flight: 10, seed: 5, phase_s: 0.0131, ..Default::default() });
     let laser = LaserSource::RepRate { rep_rate_hz: 25.0, energy_j: 110.0 };
     let out = run(&sim, &laser, &IngestConfig::default());
     for fl in &out.summary.flights {
@@ -245,10 +244,12 @@ fn pulse_phase_from_the_kinematics() {
 #[test]
 fn camera_time_offset_is_estimated_and_corrected() {
     let lag = 0.3 / 500.0;
-    let sim = simulate(&SimOptions { flights: 1, pulses_per_flight: 15, seed: 9, camera2_lag_s: lag, ..Default::default() });
+    let sim =
+        simulate(&SimOptions { flights: 1, pulses_per_flight: 15, seed: 9, camera2_lag_s: lag, ..Default::default() });
     let cfg = IngestConfig { estimate_time_offsets: true, ..Default::default() };
     let out = run(&sim, &LaserSource::Log(sim.log.clone()), &cfg);
     let off = out.summary.flights[0].time_offsets.as_ref().unwrap();
+    eprintln!("time offsets: {off:?}");
     assert!((off.offsets_s[1] - lag).abs() < 0.06 / 500.0, "offset {} vs {lag}", off.offsets_s[1]);
     assert!((off.offsets_s[1] - lag).abs() < 5.0 * off.errors_s[1] + 1e-6);
     assert!(off.rms_after_px < off.rms_before_px);
@@ -259,8 +260,14 @@ fn small_sim() -> flight::SimFlight {
 }
 
 fn run_err(sim: &flight::SimFlight, tracks: Vec<Observation2d>) -> IngestError {
-    ingest(&Tracks::Image(tracks), Some(&sim.rig), &sim.craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default())
-        .unwrap_err()
+    ingest(
+        &Tracks::Image(tracks),
+        Some(&sim.rig),
+        &sim.craft,
+        &LaserSource::Log(sim.log.clone()),
+        &IngestConfig::default(),
+    )
+    .unwrap_err()
 }
 
 #[test]
@@ -323,7 +330,11 @@ fn single_camera_markers_and_sparse_frames_are_counted_exclusions() {
     for o in t.iter_mut().filter(|o| o.frame == 13 && o.camera == 2 && o.marker == "B4") {
         o.u_px = f64::NAN;
     }
-    let out = run(&flight::SimFlight { tracks: t, ..small_sim() }, &LaserSource::Log(sim.log.clone()), &IngestConfig::default());
+    let out = run(
+        &flight::SimFlight { tracks: t, ..small_sim() },
+        &LaserSource::Log(sim.log.clone()),
+        &IngestConfig::default(),
+    );
     let s = &out.summary;
     assert_eq!(s.single_camera_markers, 6 + 1);
     assert_eq!(s.missing_observations, 1);
@@ -350,13 +361,19 @@ fn label_swaps_and_outliers_are_repaired_and_counted() {
     for o in t.iter_mut().filter(|o| o.frame == 30 && o.marker == "A2") {
         o.u_px += 25.0;
     }
-    let out = run(&flight::SimFlight { tracks: t, ..small_sim() }, &LaserSource::Log(sim.log.clone()), &IngestConfig::default());
+    let out = run(
+        &flight::SimFlight { tracks: t, ..small_sim() },
+        &LaserSource::Log(sim.log.clone()),
+        &IngestConfig::default(),
+    );
     assert_eq!(out.summary.label_swaps, 1, "{}", out.summary);
     assert_eq!(out.summary.outlier_markers, 1, "{}", out.summary);
     let p30 = out.poses.iter().find(|p| p.frame == 30).unwrap();
     assert_eq!(p30.n_markers, 7);
     let (_, _, r, _) = sim.states[30];
-    assert!(rotation_angle_between(&p30.rotation, &r) < 2e-3);
+    // Seven markers at 0.3 px noise: the attitude is good to ~1.5 mrad (1σ).
+    assert!(rotation_angle_between(&p30.rotation, &r) < 1e-2);
+    assert!(p30.rms_residual_m < 3.0 * out.summary.median_pose_rms_m);
 }
 
 /// A pulse without enough frames on one side is flagged, excluded and counted.
@@ -366,8 +383,14 @@ fn short_segments_exclude_the_pulse() {
     let mut log = sim.log.clone();
     // A spurious pulse 4 ms after the second: the segment between has 1 frame.
     log.insert(2, LaserPulse { flight: 1, t_s: sim.log[1].t_s + 0.004, energy_j: 110.0 });
-    let out = ingest(&Tracks::Image(sim.tracks.clone()), Some(&sim.rig), &sim.craft, &LaserSource::Log(log), &IngestConfig::default())
-        .unwrap();
+    let out = ingest(
+        &Tracks::Image(sim.tracks.clone()),
+        Some(&sim.rig),
+        &sim.craft,
+        &LaserSource::Log(log),
+        &IngestConfig::default(),
+    )
+    .unwrap();
     assert_eq!(out.summary.pulses_excluded, 2, "{}", out.summary);
     assert!(matches!(out.summary.excluded[0].reason, Exclusion::TooFewFramesAfter { .. }));
     assert!(matches!(out.summary.excluded[1].reason, Exclusion::TooFewFramesBefore { .. }));
@@ -387,13 +410,21 @@ fn laser_log_and_craft_problems_are_errors() {
     assert_eq!(e, IngestError::NoCalibration);
     let mut craft = Craft::paper_hover();
     craft.markers_m.retain(|k, _| k == "A1" || k == "A2");
-    let e = ingest(&tr, Some(&sim.rig), &craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default()).unwrap_err();
+    let e =
+        ingest(&tr, Some(&sim.rig), &craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default()).unwrap_err();
     assert_eq!(e, IngestError::TemplateTooSmall { found: 2 });
-    let e = ingest(&tr, Some(&sim.rig), &sim.craft, &LaserSource::RepRate { rep_rate_hz: 0.0, energy_j: 1.0 }, &IngestConfig::default())
-        .unwrap_err();
+    let e = ingest(
+        &tr,
+        Some(&sim.rig),
+        &sim.craft,
+        &LaserSource::RepRate { rep_rate_hz: 0.0, energy_j: 1.0 },
+        &IngestConfig::default(),
+    )
+    .unwrap_err();
     assert!(matches!(e, IngestError::RepRate { .. }));
-    let e = ingest(&Tracks::Image(vec![]), Some(&sim.rig), &sim.craft, &LaserSource::Log(vec![]), &IngestConfig::default())
-        .unwrap_err();
+    let e =
+        ingest(&Tracks::Image(vec![]), Some(&sim.rig), &sim.craft, &LaserSource::Log(vec![]), &IngestConfig::default())
+            .unwrap_err();
     assert_eq!(e, IngestError::NoTracks);
 }
 
@@ -406,12 +437,22 @@ fn lab_tracks_give_the_same_poses() {
     for (i, &(flight, t, r, x)) in sim.states.iter().enumerate() {
         for (name, b) in &craft.markers_m {
             let p = r * (Vector3::from(*b) - Vector3::from(craft.com_m)) + x;
-            obs.push(Observation3d { flight, frame: i as i64, t_s: t, marker: name.clone(), x_m: p.x, y_m: p.y, z_m: p.z });
+            obs.push(Observation3d {
+                flight,
+                frame: i as i64,
+                t_s: t,
+                marker: name.clone(),
+                x_m: p.x,
+                y_m: p.y,
+                z_m: p.z,
+            });
         }
     }
     // Frame 5 loses all but two markers.
-    obs.retain(|o| !(o.frame == 5 && !["A1", "B1"].contains(&o.marker.as_str())));
-    let out = ingest(&Tracks::Lab(obs.clone()), None, craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default()).unwrap();
+    obs.retain(|o| o.frame != 5 || ["A1", "B1"].contains(&o.marker.as_str()));
+    let out =
+        ingest(&Tracks::Lab(obs.clone()), None, craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default())
+            .unwrap();
     assert_eq!(out.summary.frames_too_few_markers, 1);
     for p in &out.poses {
         let (_, _, r, x) = sim.states[p.frame as usize];
@@ -426,7 +467,8 @@ fn lab_tracks_give_the_same_poses() {
         }
     }
     obs[0].marker = "nope".into();
-    let e = ingest(&Tracks::Lab(obs), None, craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default()).unwrap_err();
+    let e = ingest(&Tracks::Lab(obs), None, craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default())
+        .unwrap_err();
     assert!(matches!(e, IngestError::UnknownMarker { .. }));
 }
 
@@ -437,8 +479,23 @@ fn tables_have_the_documented_columns() {
     let pt = pulse_table(&out.pulses);
     assert_eq!(pt.n_rows(), out.pulses.len());
     for name in [
-        "flight", "pulse", "t_s", "energy_J", "x_m", "y_m", "z_m", "dp_x_Ns", "dp_y_Ns", "dp_z_Ns", "dL_x_Nms", "dL_y_Nms",
-        "dL_z_Nms", "n_frames_before", "n_frames_after", "rms_before_m", "rms_after_m",
+        "flight",
+        "pulse",
+        "t_s",
+        "energy_J",
+        "x_m",
+        "y_m",
+        "z_m",
+        "dp_x_Ns",
+        "dp_y_Ns",
+        "dp_z_Ns",
+        "dL_x_Nms",
+        "dL_y_Nms",
+        "dL_z_Nms",
+        "n_frames_before",
+        "n_frames_after",
+        "rms_before_m",
+        "rms_after_m",
     ] {
         assert!(pt.has(name), "missing {name}");
     }
@@ -471,7 +528,13 @@ fn nothing_panics_on_random_garbage() {
                 _ => {}
             }
         }
-        let _ = ingest(&Tracks::Image(t), Some(&sim.rig), &sim.craft, &LaserSource::Log(sim.log.clone()), &IngestConfig::default());
+        let _ = ingest(
+            &Tracks::Image(t),
+            Some(&sim.rig),
+            &sim.craft,
+            &LaserSource::Log(sim.log.clone()),
+            &IngestConfig::default(),
+        );
     }
     let _ = Rotation3::<f64>::identity();
 }

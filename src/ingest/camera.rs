@@ -184,6 +184,7 @@ impl Rig {
             }
         }
         let mut cameras = Vec::with_capacity(n);
+        #[allow(clippy::needless_range_loop)]
         for j in 0..n {
             let mut l = [0.0; 11];
             for (i, li) in l.iter_mut().enumerate() {
@@ -226,7 +227,8 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences() {
-        let dlt = Dlt::look_at(Vector3::new(0.0, -1.0, 0.1), Vector3::zeros(), Vector3::z(), 1500.0, [0.0, 0.0]).unwrap();
+        let dlt =
+            Dlt::look_at(Vector3::new(0.0, -1.0, 0.1), Vector3::zeros(), Vector3::z(), 1500.0, [0.0, 0.0]).unwrap();
         let p = Vector3::new(0.03, 0.01, -0.02);
         let j = dlt.project_jacobian(&p);
         let h = 1e-6;

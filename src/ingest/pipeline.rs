@@ -37,7 +37,7 @@
 use std::collections::HashMap;
 use std::fmt;
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::camera::Rig;
 use super::pose::{self, MAX_MARKERS, Pose, PoseError};
@@ -116,7 +116,9 @@ pub enum IngestError {
     NoCalibration,
     #[error("flight {flight}, frame {frame}: unknown marker {marker:?}; the craft has {known}")]
     UnknownMarker { flight: u32, frame: i64, marker: String, known: String },
-    #[error("flight {flight}, frame {frame}, marker {marker:?}: camera {camera} is not in the rig (cameras 1..={n_cameras})")]
+    #[error(
+        "flight {flight}, frame {frame}, marker {marker:?}: camera {camera} is not in the rig (cameras 1..={n_cameras})"
+    )]
     CameraMissing { flight: u32, frame: i64, marker: String, camera: u32, n_cameras: usize },
     #[error("flight {flight}, frame {frame}: time t_s = {t_s} is not finite")]
     NonFiniteTime { flight: u32, frame: i64, t_s: f64 },
@@ -211,7 +213,9 @@ impl fmt::Display for Exclusion {
         match self {
             Exclusion::TooFewFramesBefore { found, needed } => write!(f, "{found} frames before (need {needed})"),
             Exclusion::TooFewFramesAfter { found, needed } => write!(f, "{found} frames after (need {needed})"),
-            Exclusion::PoorBefore { rms_m, limit_m } => write!(f, "segment before: RMS {rms_m:.3e} m > {limit_m:.3e} m"),
+            Exclusion::PoorBefore { rms_m, limit_m } => {
+                write!(f, "segment before: RMS {rms_m:.3e} m > {limit_m:.3e} m")
+            }
             Exclusion::PoorAfter { rms_m, limit_m } => write!(f, "segment after: RMS {rms_m:.3e} m > {limit_m:.3e} m"),
             Exclusion::FitFailed { what } => write!(f, "fit failed: {what}"),
         }
@@ -289,7 +293,14 @@ pub struct Summary {
 
 impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "flights: {}, frames: {}, observations: {} ({} missing)", self.flights.len(), self.frames, self.observations, self.missing_observations)?;
+        writeln!(
+            f,
+            "flights: {}, frames: {}, observations: {} ({} missing)",
+            self.flights.len(),
+            self.frames,
+            self.observations,
+            self.missing_observations
+        )?;
         writeln!(
             f,
             "poses: {} kept, {} rejected ({} with < 3 markers, {} collinear, {} inconsistent); {} outlier markers dropped, {} label swaps repaired",
@@ -306,7 +317,11 @@ impl fmt::Display for Summary {
             "markers not triangulated: {} seen by one camera, {} degenerate, {} reprojection outliers",
             self.single_camera_markers, self.triangulation_failures, self.reprojection_outliers
         )?;
-        writeln!(f, "pulses: {} kept, {} excluded; {} frames in guard windows", self.pulses_kept, self.pulses_excluded, self.frames_in_guard)?;
+        writeln!(
+            f,
+            "pulses: {} kept, {} excluded; {} frames in guard windows",
+            self.pulses_kept, self.pulses_excluded, self.frames_in_guard
+        )?;
         for e in &self.excluded {
             writeln!(f, "  excluded: flight {}, pulse {} (t = {:.6} s): {}", e.flight, e.pulse, e.t_s, e.reason)?;
         }
@@ -460,7 +475,15 @@ pub fn ingest(
             .iter()
             .map(|s| {
                 (s.len() >= cfg.min_frames_per_segment.max(3))
-                    .then(|| segment::fit_segment(&poses[s.clone()], cfg.gravity_m_s2, craft.inertia_transverse_kg_m2, craft.inertia_axial_kg_m2).ok())
+                    .then(|| {
+                        segment::fit_segment(
+                            &poses[s.clone()],
+                            cfg.gravity_m_s2,
+                            craft.inertia_transverse_kg_m2,
+                            craft.inertia_axial_kg_m2,
+                        )
+                        .ok()
+                    })
                     .flatten()
             })
             .collect();
@@ -471,11 +494,12 @@ pub fn ingest(
         // Pooled variances and the quality limit.
         let (pool_all, _) = pooled(fits.iter().flatten());
         let rms_pool = (pool_all.0.sum()).sqrt();
-        let mut limit = cfg.max_segment_rms_ratio * rms_pool;
+        // A 1 nm floor keeps noise-free data (rounding-level residuals) from being flagged.
+        let mut limit = (cfg.max_segment_rms_ratio * rms_pool).max(1e-9);
         if let Some(abs) = cfg.max_segment_rms_m {
             limit = limit.min(abs);
         }
-        if !(limit > 0.0) {
+        if limit.is_nan() || limit <= 0.0 {
             limit = cfg.max_segment_rms_m.unwrap_or(f64::INFINITY);
         }
         let good = |f: &SegmentFit| f.rms_m <= limit;
@@ -542,7 +566,7 @@ fn check_config(cfg: &IngestConfig) -> Result<(), IngestError> {
     if !(cfg.outlier_factor.is_finite() && cfg.outlier_factor > 0.0) {
         return bad(format!("outlier factor {} must be positive", cfg.outlier_factor));
     }
-    if !(cfg.max_segment_rms_ratio > 0.0) {
+    if cfg.max_segment_rms_ratio.is_nan() || cfg.max_segment_rms_ratio <= 0.0 {
         return bad(format!("segment RMS ratio {} must be positive", cfg.max_segment_rms_ratio));
     }
     if !(cfg.beam_xy_m[0].is_finite() && cfg.beam_xy_m[1].is_finite()) {
@@ -598,6 +622,9 @@ fn flight_pulses(flight: u32, log: &[LaserPulse]) -> Result<(Vec<f64>, Vec<f64>)
     Ok((t, e))
 }
 
+/// (flight, frame, t_s) of observation i.
+type KeyFn<'a> = Box<dyn Fn(usize) -> (u32, i64, f64) + 'a>;
+
 /// Group the observations by flight and frame, with the checks of step 1.
 fn group(
     tracks: &Tracks,
@@ -609,7 +636,7 @@ fn group(
     let known = || names.join(", ");
     let nm = names.len();
     // (flight, frame, t_s) of observation i, and a sorted order.
-    let (n, key): (usize, Box<dyn Fn(usize) -> (u32, i64, f64)>) = match tracks {
+    let (n, key): (usize, KeyFn) = match tracks {
         Tracks::Image(o) => (o.len(), Box::new(|i| (o[i].flight, o[i].frame, o[i].t_s))),
         Tracks::Lab(o) => (o.len(), Box::new(|i| (o[i].flight, o[i].frame, o[i].t_s))),
     };
@@ -651,7 +678,13 @@ fn group(
                 return Err(IngestError::DuplicateFrame { flight, frame, previous_frame: pf, t_s: t0 });
             }
             if t0 < pt {
-                return Err(IngestError::TimeBackwards { flight, frame, t_s: t0, previous_frame: pf, previous_t_s: pt });
+                return Err(IngestError::TimeBackwards {
+                    flight,
+                    frame,
+                    t_s: t0,
+                    previous_frame: pf,
+                    previous_t_s: pt,
+                });
             }
         }
         let fi = fl.frames.len();
@@ -667,7 +700,12 @@ fn group(
                     let o = &obs[oi as usize];
                     check_time(flight, frame, t0, o.t_s)?;
                     let Some(&m) = index.get(o.marker.as_str()) else {
-                        return Err(IngestError::UnknownMarker { flight, frame, marker: o.marker.clone(), known: known() });
+                        return Err(IngestError::UnknownMarker {
+                            flight,
+                            frame,
+                            marker: o.marker.clone(),
+                            known: known(),
+                        });
                     };
                     if rig.camera(o.camera).is_none() {
                         return Err(IngestError::CameraMissing {
@@ -700,7 +738,12 @@ fn group(
                     let o = &obs[oi as usize];
                     check_time(flight, frame, t0, o.t_s)?;
                     let Some(&m) = index.get(o.marker.as_str()) else {
-                        return Err(IngestError::UnknownMarker { flight, frame, marker: o.marker.clone(), known: known() });
+                        return Err(IngestError::UnknownMarker {
+                            flight,
+                            frame,
+                            marker: o.marker.clone(),
+                            known: known(),
+                        });
                     };
                     let p = Vector3::new(o.x_m, o.y_m, o.z_m);
                     if !p.iter().all(|v| v.is_finite()) {
@@ -709,7 +752,12 @@ fn group(
                     }
                     let k = fi * nm + m;
                     if fl.lab[k].x.is_finite() {
-                        return Err(IngestError::DuplicateObservation { flight, frame, marker: o.marker.clone(), camera: None });
+                        return Err(IngestError::DuplicateObservation {
+                            flight,
+                            frame,
+                            marker: o.marker.clone(),
+                            camera: None,
+                        });
                     }
                     fl.lab[k] = p;
                 }
@@ -755,7 +803,7 @@ fn triangulate_grid(
                 1 => summary.single_camera_markers += 1,
                 _ => match triangulate::triangulate(&sights) {
                     Ok(t) => {
-                        if cfg.max_reprojection_px.is_some_and(|mx| !(t.residual_px <= mx)) {
+                        if cfg.max_reprojection_px.is_some_and(|mx| t.residual_px.is_nan() || t.residual_px > mx) {
                             summary.reprojection_outliers += 1;
                         } else {
                             reproj.push(t.residual_px);
@@ -845,12 +893,27 @@ fn pulse_record(
     let dp = dv * m;
     let dw = after.omega_rad_s - before.omega_rad_s;
     let dl = dw * jt;
-    let mut dp_var = Vector3::zeros();
-    let mut dl_var = Vector3::zeros();
+    let mut dp_cov = Matrix3::zeros();
     for j in 0..3 {
-        dp_var[j] = m * m * (var_a.0[j] * after.com[j].var_rate_unscaled() + var_b.0[j] * before.com[j].var_rate_unscaled());
-        dl_var[j] = jt * jt * (var_a.1[j] * after.att[j].var_rate_unscaled() + var_b.1[j] * before.att[j].var_rate_unscaled());
+        dp_cov[(j, j)] =
+            m * m * (var_a.0[j] * after.com[j].var_rate_unscaled() + var_b.0[j] * before.com[j].var_rate_unscaled());
     }
+    // The fitted rates measure the total angular velocity ω; Ω = L/J_t has
+    // the transverse part of ω and (J_a/J_t)·(ω·n) along n (the fixed point
+    // of the spin iteration): Cov(Ω) = M·diag(var ω)·Mᵀ, M = I + (J_a/J_t − 1)·n·nᵀ.
+    let omega_cov = |f: &SegmentFit, var: &Vector3<f64>| {
+        let n = f.axis(f.t_ref_s);
+        let mm = Matrix3::identity() + (craft.inertia_axial_kg_m2 / jt - 1.0) * n * n.transpose();
+        let d = Matrix3::from_diagonal(&Vector3::new(
+            var[0] * f.att[0].var_rate_unscaled(),
+            var[1] * f.att[1].var_rate_unscaled(),
+            var[2] * f.att[2].var_rate_unscaled(),
+        ));
+        mm * d * mm.transpose()
+    };
+    let dl_cov = (omega_cov(after, &var_a.1) + omega_cov(before, &var_b.1)) * (jt * jt);
+    let dp_var = dp_cov.diagonal();
+    let dl_var = dl_cov.diagonal();
     // State just before the pulse.
     let pos = before.position(tp);
     let vel = before.velocity(tp);
@@ -877,19 +940,20 @@ fn pulse_record(
     let (s, k) = plane_basis(phi);
     let r = Vector3::new(pos.x - beam_xy_m[0], pos.y - beam_xy_m[1], 0.0);
     // A projection q = w·s (or w·k) with var(w_x), var(w_y) and var(φ): ds/dφ = k, dk/dφ = −s.
-    let proj = |w: &Vector3<f64>, wv: &Vector3<f64>, e: &Vector3<f64>, de: &Vector3<f64>| {
+    let proj = |w: &Vector3<f64>, wc: &Matrix3<f64>, e: &Vector3<f64>, de: &Vector3<f64>| {
         let value = w.dot(e);
-        let var = e.x * e.x * wv.x + e.y * e.y * wv.y + w.dot(de).powi(2) * var_phi;
+        let var = (e.transpose() * wc * e)[(0, 0)] + w.dot(de).powi(2) * var_phi;
         (value, var)
     };
+    let pos_cov = Matrix3::from_diagonal(&pos_var);
     let ms = |(v, var): (f64, f64), scale: f64| Measured::new(v * scale, var.sqrt() * scale.abs());
     let e = energy_j;
-    let r_s = ms(proj(&r, &pos_var, &s, &k), 1.0);
-    let r_k = ms(proj(&r, &pos_var, &k, &(-s)), 1.0);
-    let c_m_s = ms(proj(&dp, &dp_var, &s, &k), 1.0 / e);
-    let c_m_k = ms(proj(&dp, &dp_var, &k, &(-s)), 1.0 / e);
-    let c_l_s = ms(proj(&dl, &dl_var, &k, &(-s)), 1.0 / e);
-    let c_l_k = ms(proj(&dl, &dl_var, &s, &k), -1.0 / e);
+    let r_s = ms(proj(&r, &pos_cov, &s, &k), 1.0);
+    let r_k = ms(proj(&r, &pos_cov, &k, &(-s)), 1.0);
+    let c_m_s = ms(proj(&dp, &dp_cov, &s, &k), 1.0 / e);
+    let c_m_k = ms(proj(&dp, &dp_cov, &k, &(-s)), 1.0 / e);
+    let c_l_s = ms(proj(&dl, &dl_cov, &k, &(-s)), 1.0 / e);
+    let c_l_k = ms(proj(&dl, &dl_cov, &s, &k), -1.0 / e);
     let mv = |v: f64, var: f64| Measured::new(v, var.sqrt());
     PulseRecord {
         flight,

@@ -249,7 +249,14 @@ pub struct Pose {
 
 impl Pose {
     /// A pose from a rigid fit and the body-frame centre of mass.
-    pub fn from_fit(flight: u32, frame: i64, t_s: f64, fit: &RigidFit, com_body_m: &Vector3<f64>, repairs: Repairs) -> Pose {
+    pub fn from_fit(
+        flight: u32,
+        frame: i64,
+        t_s: f64,
+        fit: &RigidFit,
+        com_body_m: &Vector3<f64>,
+        repairs: Repairs,
+    ) -> Pose {
         let com = fit.rotation * com_body_m + fit.translation_m;
         let axis = fit.rotation * Vector3::z();
         Pose {
@@ -267,9 +274,29 @@ impl Pose {
     }
 }
 
-/// The angle of the rotation a·bᵀ (the rotation error between two rotations), rad.
+/// The angle of the rotation a·bᵀ (the rotation error between two rotations), rad,
+/// accurate to rounding also near zero (see [`log_rotation`]).
 pub fn rotation_angle_between(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    (a * b.inverse()).angle()
+    log_rotation(&(a * b.inverse())).norm()
+}
+
+/// The rotation vector (axis × angle, angle in [0, π]) of `r`, accurate to
+/// rounding for small angles: nalgebra's `scaled_axis` goes through
+/// acos((tr R − 1)/2), which loses half the digits near the identity
+/// (errors ~1e-8 rad). Here: the unit quaternion (w, v) with w ≥ 0 and
+/// θ = 2·atan2(|v|, w).
+pub fn log_rotation(r: &Rotation3<f64>) -> Vector3<f64> {
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(r);
+    let (mut w, mut v) = (q.w, q.imag());
+    if w < 0.0 {
+        w = -w;
+        v = -v;
+    }
+    let s = v.norm();
+    if s == 0.0 {
+        return Vector3::zeros();
+    }
+    v * (2.0 * s.atan2(w) / s)
 }
 
 #[cfg(test)]
@@ -335,7 +362,8 @@ mod tests {
         let f = fit_robust(&b, &bad, 1e-4).unwrap();
         assert_eq!(f.repairs.outliers, 2);
         // Hopeless: everything scrambled.
-        let junk: Vec<_> = (0..8).map(|i| Vector3::new((i * i) as f64 * 0.01, (i % 3) as f64 * 0.02, i as f64 * 0.003)).collect();
+        let junk: Vec<_> =
+            (0..8).map(|i| Vector3::new((i * i) as f64 * 0.01, (i % 3) as f64 * 0.02, i as f64 * 0.003)).collect();
         assert!(matches!(fit_robust(&b, &junk, 1e-5), Err(PoseError::Inconsistent { .. })));
     }
 }

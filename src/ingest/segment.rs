@@ -26,7 +26,7 @@
 
 use nalgebra::{Matrix2, Rotation3, Vector2, Vector3};
 
-use super::pose::Pose;
+use super::pose::{Pose, log_rotation};
 
 /// Why a segment cannot be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -69,7 +69,7 @@ impl LineFit {
         }
         let s0 = n as f64;
         let det = s0 * s2 - s1 * s1;
-        if !(det > 1e-14 * s0 * s2.max(f64::MIN_POSITIVE)) {
+        if det.is_nan() || det <= 1e-14 * s0 * s2.max(f64::MIN_POSITIVE) {
             return None;
         }
         let value = (s2 * sy - s1 * sty) / det;
@@ -170,13 +170,21 @@ impl SegmentFit {
     /// Per-axis unscaled variance of the position at `t_s` (multiply by σ²_j).
     pub fn position_var_unscaled(&self, t_s: f64) -> Vector3<f64> {
         let tau = self.tau(t_s);
-        Vector3::new(self.com[0].var_at_unscaled(tau), self.com[1].var_at_unscaled(tau), self.com[2].var_at_unscaled(tau))
+        Vector3::new(
+            self.com[0].var_at_unscaled(tau),
+            self.com[1].var_at_unscaled(tau),
+            self.com[2].var_at_unscaled(tau),
+        )
     }
 
     /// Per-axis unscaled variance of the rotation vector (lab, left perturbation) at `t_s`.
     pub fn rotation_var_unscaled(&self, t_s: f64) -> Vector3<f64> {
         let tau = self.tau(t_s);
-        Vector3::new(self.att[0].var_at_unscaled(tau), self.att[1].var_at_unscaled(tau), self.att[2].var_at_unscaled(tau))
+        Vector3::new(
+            self.att[0].var_at_unscaled(tau),
+            self.att[1].var_at_unscaled(tau),
+            self.att[2].var_at_unscaled(tau),
+        )
     }
 
     /// Per-axis residual variances (σ² estimates, dof n − 2) of the
@@ -209,7 +217,7 @@ pub fn fit_com(poses: &[Pose], t_ref_s: f64, gravity_m_s2: f64) -> Option<[LineF
     }
     let s0 = n as f64;
     let det = s0 * s2 - s1 * s1;
-    if n < 2 || !(det > 1e-14 * s0 * s2.max(f64::MIN_POSITIVE)) {
+    if n < 2 || det.is_nan() || det <= 1e-14 * s0 * s2.max(f64::MIN_POSITIVE) {
         return None;
     }
     let cov = Matrix2::new(s2, -s1, -s1, s0) / det;
@@ -280,6 +288,32 @@ pub fn fit_segment(poses: &[Pose], gravity_m_s2: f64, j_t: f64, j_a: f64) -> Res
     })
 }
 
+/// A segment fit of the centre of mass only (the attitude left at identity,
+/// Ω = 0): what the phase search needs, at a fraction of the cost.
+fn fit_segment_com(poses: &[Pose], gravity_m_s2: f64) -> Option<SegmentFit> {
+    let n = poses.len();
+    if n < 3 {
+        return None;
+    }
+    let t_ref = poses.iter().map(|p| p.t_s).sum::<f64>() / n as f64;
+    let com = fit_com(poses, t_ref, gravity_m_s2)?;
+    let zero = LineFit { value: 0.0, rate: 0.0, cov_unscaled: com[0].cov_unscaled, rss: 0.0, n };
+    Some(SegmentFit {
+        t_ref_s: t_ref,
+        t_first_s: poses[0].t_s,
+        t_last_s: poses[n - 1].t_s,
+        n_frames: n,
+        gravity_m_s2,
+        com,
+        rotation_ref: Rotation3::identity(),
+        att: [zero; 3],
+        omega_rad_s: Vector3::zeros(),
+        spin_rel_rad_s: 0.0,
+        rms_m: ((com[0].rss + com[1].rss + com[2].rss) / n as f64).sqrt(),
+        rms_rad: 0.0,
+    })
+}
+
 fn fit_rotation_vectors(
     poses: &[Pose],
     t_ref: f64,
@@ -295,7 +329,7 @@ fn fit_rotation_vectors(
     let rho_of = |p: &Pose| {
         let tau = p.t_s - t_ref;
         let derot = Rotation3::from_axis_angle(&Vector3::z_axis(), -lambda * tau);
-        (tau, (p.rotation * derot * inv).scaled_axis())
+        (tau, log_rotation(&(p.rotation * derot * inv)))
     };
     for p in poses {
         let (tau, rho) = rho_of(p);
@@ -308,7 +342,7 @@ fn fit_rotation_vectors(
     }
     let s0 = n as f64;
     let det = s0 * s2 - s1 * s1;
-    if !(det > 0.0) {
+    if det.is_nan() || det <= 0.0 {
         return Err(SegmentError::Degenerate);
     }
     let mut out = [LineFit { value: 0.0, rate: 0.0, cov_unscaled: cov, rss: 0.0, n }; 3];
@@ -500,7 +534,7 @@ pub fn estimate_phase(poses: &[Pose], opts: &PhaseOptions) -> Result<PhaseEstima
         let (segs, _) = split(poses, &pulses, opts.guard_s);
         let fits: Vec<Option<SegmentFit>> = segs
             .iter()
-            .map(|s| (s.len() >= min_frames).then(|| fit_segment(&poses[s.clone()], opts.gravity_m_s2, 1.0, 1.0).ok()).flatten())
+            .map(|s| (s.len() >= min_frames).then(|| fit_segment_com(&poses[s.clone()], opts.gravity_m_s2)).flatten())
             .collect();
         // Pooled per-axis variance.
         let (mut rss, mut dof) = (Vector3::zeros(), 0usize);
@@ -567,8 +601,11 @@ mod tests {
     fn ballistic_constant_omega_segment_is_recovered_exactly() {
         let g = 9.80665;
         let (x0, v0) = (Vector3::new(0.01, -0.02, 0.06), Vector3::new(0.1, -0.05, 0.4));
-        let w = Vector3::new(1.5, -0.7, 0.0);
         let r0 = Rotation3::from_scaled_axis(Vector3::new(0.05, 0.02, 0.3));
+        // Non-spinning: ω ⊥ n (otherwise J_a ≠ J_t makes ω precess).
+        let n0 = r0 * Vector3::z();
+        let w = Vector3::new(1.5, -0.7, 0.0);
+        let w = w - n0 * w.dot(&n0);
         let poses: Vec<Pose> = (0..20)
             .map(|i| {
                 let t = 0.1 + i as f64 * 0.002;
@@ -582,7 +619,7 @@ mod tests {
         assert!((f.position(0.1) - x0).norm() < 1e-12);
         assert!((f.omega_rad_s - w).norm() < 1e-9, "{}", f.omega_rad_s);
         assert!(f.spin_rel_rad_s.abs() < 1e-9);
-        assert!((f.rotation(0.1).inverse() * r0).angle() < 1e-12);
+        assert!(crate::ingest::pose::rotation_angle_between(&f.rotation(0.1), &r0) < 1e-12);
         assert!(f.rms_m < 1e-12 && f.rms_rad < 1e-12);
     }
 

@@ -87,6 +87,7 @@ impl Lsq3 {
             let h = rkk.hypot(a[k]);
             let (c, s) = (rkk / h, a[k] / h);
             self.r[k][k] = h;
+            #[allow(clippy::needless_range_loop)]
             for j in k + 1..3 {
                 let rkj = self.r[k][j];
                 self.r[k][j] = c * rkj + s * a[j];
@@ -113,7 +114,12 @@ impl Lsq3 {
     /// rank-deficient (a diagonal of R below 1e-10 of the largest coefficient).
     pub fn solve(&self) -> Option<Vector3<f64>> {
         let tol = 1e-10 * self.scale;
-        if self.rows < 3 || (0..3).any(|k| !(self.r[k][k].abs() > tol)) {
+        if self.rows < 3
+            || (0..3).any(|k| {
+                let d = self.r[k][k].abs();
+                d.is_nan() || d <= tol
+            })
+        {
             return None;
         }
         let r = &self.r;
@@ -175,27 +181,42 @@ pub fn triangulate_linear(sights: &[Sight]) -> Result<Vector3<f64>, TriangulateE
 /// that the least squares is over pixel residuals. Also returns the RMS
 /// reprojection residual and the covariance per unit pixel variance.
 pub fn triangulate(sights: &[Sight]) -> Result<Triangulated, TriangulateError> {
+    triangulate_weighted(sights, |_| 1.0).map(|(t, _)| t)
+}
+
+/// [`triangulate`] with relative pixel variances `kappa(i)` for sight i (the
+/// refined solve weights its rows by 1/√κ); also returns the weighted sum of
+/// squared pixel residuals Σ(δu²+δv²)/κ. `residual_px` stays unweighted and
+/// the covariance is per unit variance of a κ = 1 pixel.
+pub fn triangulate_weighted(
+    sights: &[Sight],
+    kappa: impl Fn(usize) -> f64,
+) -> Result<(Triangulated, f64), TriangulateError> {
     let x0 = triangulate_linear(sights)?;
     let mut lsq = Lsq3::new();
-    for s in sights {
+    for (i, s) in sights.iter().enumerate() {
         let w = s.camera.w(&x0);
-        if !(w.is_finite() && w != 0.0) {
+        let k = kappa(i);
+        if !(w.is_finite() && w != 0.0 && k > 0.0) {
             return Err(TriangulateError::Degenerate);
         }
-        add_sight(&mut lsq, s, 1.0 / w.abs());
+        add_sight(&mut lsq, s, 1.0 / (w.abs() * k.sqrt()));
     }
     let x = lsq.solve().ok_or(TriangulateError::Degenerate)?;
-    let mut ss = 0.0;
-    for s in sights {
+    let (mut ss, mut wss) = (0.0, 0.0);
+    for (i, s) in sights.iter().enumerate() {
         let (u, v) = s.camera.project(&x);
-        ss += (u - s.u_px).powi(2) + (v - s.v_px).powi(2);
+        let r2 = (u - s.u_px).powi(2) + (v - s.v_px).powi(2);
+        ss += r2;
+        wss += r2 / kappa(i);
     }
-    Ok(Triangulated {
+    let t = Triangulated {
         position_m: x,
         residual_px: (ss / sights.len() as f64).sqrt(),
         n_cameras: sights.len(),
         cov_m2_per_px2: lsq.cov_unscaled(),
-    })
+    };
+    Ok((t, wss))
 }
 
 /// Dense 2D tracks of one flight: the observation of marker m by camera c
@@ -244,7 +265,8 @@ impl ImageGrid {
         for m in 0..self.n_markers {
             for i in 0..n {
                 let t = self.times_s[i] - offset_s; // wanted sample, in this camera's own (nominal) time
-                let (a, b) = if offset_s > 0.0 { (i.checked_sub(1), Some(i)) } else { (Some(i), (i + 1 < n).then_some(i + 1)) };
+                let (a, b) =
+                    if offset_s > 0.0 { (i.checked_sub(1), Some(i)) } else { (Some(i), (i + 1 < n).then_some(i + 1)) };
                 let pick = |k: Option<usize>| k.map(|k| (self.times_s[k], self.get(k, m, camera)));
                 let va = pick(a).filter(|(_, p)| p[0].is_finite());
                 let vb = pick(b).filter(|(_, p)| p[0].is_finite());
@@ -272,21 +294,30 @@ impl ImageGrid {
     /// Sum of squared pixel reprojection residuals over every marker seen by
     /// two or more cameras, and the number of residual components.
     pub fn reprojection_cost(&self, rig: &Rig) -> (f64, usize) {
+        self.reprojection_cost_weighted(rig, &vec![1.0; self.n_cameras])
+    }
+
+    /// [`ImageGrid::reprojection_cost`] with camera c's squared residuals
+    /// divided by its relative pixel variance `kappa[c]`.
+    pub fn reprojection_cost_weighted(&self, rig: &Rig, kappa: &[f64]) -> (f64, usize) {
         let mut sights: Vec<Sight> = Vec::with_capacity(self.n_cameras);
+        let mut cams: Vec<usize> = Vec::with_capacity(self.n_cameras);
         let (mut cost, mut n) = (0.0, 0);
         for i in 0..self.n_frames() {
             for m in 0..self.n_markers {
                 sights.clear();
+                cams.clear();
                 for (c, cam) in rig.cameras.iter().enumerate().take(self.n_cameras) {
                     let p = self.get(i, m, c);
                     if p[0].is_finite() && p[1].is_finite() {
                         sights.push(Sight { camera: cam, u_px: p[0], v_px: p[1] });
+                        cams.push(c);
                     }
                 }
                 if sights.len() >= 2
-                    && let Ok(t) = triangulate(&sights)
+                    && let Ok((_, wss)) = triangulate_weighted(&sights, |k| kappa.get(cams[k]).copied().unwrap_or(1.0))
                 {
-                    cost += t.residual_px.powi(2) * sights.len() as f64;
+                    cost += wss;
                     n += 2 * sights.len() - 3;
                 }
             }
@@ -304,14 +335,17 @@ pub struct TimeOffsets {
     /// 1σ of each offset, s, from the curvature of the reprojection cost
     /// (residual-scaled); 0 for camera 1.
     pub errors_s: Vec<f64>,
-    /// RMS reprojection residual per component before and after, px.
+    /// RMS reprojection residual per degree of freedom before and after, px
+    /// (after: each interpolated camera's residuals divided by √κ, see
+    /// [`estimate_time_offsets`]).
     pub rms_before_px: f64,
     pub rms_after_px: f64,
 }
 
-/// Estimate each camera's constant sub-frame time offset (relative to camera
-/// 1) by minimising the total reprojection error, with the camera's tracks
-/// interpolated in time ([`ImageGrid::shifted`]); golden-section search over
+/// Estimate each camera's constant sub-frame time offset (relative to the
+/// first camera) by minimising the total reprojection error, with the camera's tracks
+/// interpolated in time ([`ImageGrid::shifted`]) and its residuals weighted by
+/// the interpolation's noise factor κ = (1−f)² + f²; golden-section search over
 /// ±`max_offset_frames` frame intervals, camera by camera, two sweeps.
 pub fn estimate_time_offsets(
     grid: &ImageGrid,
@@ -338,12 +372,19 @@ pub fn estimate_time_offsets(
         return Err(TriangulateError::Offsets { what: "no marker is seen by two cameras".into() });
     }
     let mut offsets = vec![0.0; grid.n_cameras];
-    let apply = |offs: &[f64]| {
+    // Interpolating a camera's noisy track at the fraction f between two
+    // frames scales its pixel noise variance by κ = (1−f)² + f² (smallest at
+    // half a frame): the cost divides each camera's residuals by its κ, or the
+    // minimum would be pulled towards ±½ frame.
+    let cost_of = |offs: &[f64]| {
         let mut g = grid.clone();
+        let mut kappa = vec![1.0; grid.n_cameras];
         for (c, o) in offs.iter().enumerate().skip(1) {
             g = g.shifted(c, *o);
+            let f = (o.abs() / dt).min(1.0);
+            kappa[c] = (1.0 - f).powi(2) + f * f;
         }
-        g
+        g.reprojection_cost_weighted(rig, &kappa)
     };
     let half = max_offset_frames.abs().min(1.0) * dt;
     let sweeps = if grid.n_cameras > 2 { 2 } else { 1 };
@@ -352,13 +393,12 @@ pub fn estimate_time_offsets(
             let cost = |o: f64| {
                 let mut offs = offsets.clone();
                 offs[c] = o;
-                apply(&offs).reprojection_cost(rig).0
+                cost_of(&offs).0
             };
             offsets[c] = golden_min(cost, -half, half, 1e-6 * dt);
         }
     }
-    let best = apply(&offsets);
-    let (c1, n1) = best.reprojection_cost(rig);
+    let (c1, n1) = cost_of(&offsets);
     let s2 = c1 / n1.max(1) as f64;
     let mut errors = vec![0.0; grid.n_cameras];
     for c in 1..grid.n_cameras {
@@ -366,7 +406,7 @@ pub fn estimate_time_offsets(
         let at = |o: f64| {
             let mut offs = offsets.clone();
             offs[c] = o;
-            apply(&offs).reprojection_cost(rig).0
+            cost_of(&offs).0
         };
         let curv = (at(offsets[c] + h) - 2.0 * c1 + at(offsets[c] - h)) / (h * h);
         errors[c] = if curv > 0.0 { (2.0 * s2 / curv).sqrt() } else { f64::INFINITY };

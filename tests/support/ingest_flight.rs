@@ -99,11 +99,8 @@ pub fn simulate(o: &SimOptions) -> SimFlight {
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
     let unit = Normal::new(0.0, 1.0).unwrap();
     let noise = Normal::new(0.0, o.noise_px.max(1e-300)).unwrap();
-    let body: Vec<(String, Vector3<f64>)> = craft
-        .markers_m
-        .iter()
-        .map(|(k, v)| (k.clone(), Vector3::from(*v) - Vector3::from(craft.com_m)))
-        .collect();
+    let body: Vec<(String, Vector3<f64>)> =
+        craft.markers_m.iter().map(|(k, v)| (k.clone(), Vector3::from(*v) - Vector3::from(craft.com_m))).collect();
     let (m, jt) = (craft.mass_kg, craft.inertia_transverse_kg_m2);
     let period = 1.0 / o.rep_rate_hz;
     let mut tracks = Vec::new();
@@ -112,7 +109,8 @@ pub fn simulate(o: &SimOptions) -> SimFlight {
     let mut states = Vec::new();
     for flight in 1..=o.flights {
         // Initial state: near the beam axis, slightly tilted, ω ⊥ n.
-        let r0 = Rotation3::from_scaled_axis(Vector3::new(0.02 * unit.sample(&mut rng), 0.02 * unit.sample(&mut rng), 0.5));
+        let r0 =
+            Rotation3::from_scaled_axis(Vector3::new(0.02 * unit.sample(&mut rng), 0.02 * unit.sample(&mut rng), 0.5));
         let n0 = r0 * Vector3::z();
         let w0 = Vector3::new(0.5 * unit.sample(&mut rng), 0.5 * unit.sample(&mut rng), 0.0);
         let mut segs = vec![Segment {
@@ -134,7 +132,8 @@ pub fn simulate(o: &SimOptions) -> SimFlight {
                 -0.5 * v.y - 5.0 * x.y + 0.02 * unit.sample(&mut rng),
                 0.2 - v.z + 0.01 * unit.sample(&mut rng),
             );
-            let dw_wanted = -0.5 * s.w + Vector3::new(unit.sample(&mut rng), unit.sample(&mut rng), unit.sample(&mut rng));
+            let dw_wanted =
+                -0.5 * s.w + Vector3::new(unit.sample(&mut rng), unit.sample(&mut rng), unit.sample(&mut rng));
             let dw = dw_wanted - n * dw_wanted.dot(&n); // transverse only: no spin
             let dp = dv * m;
             let dl = dw * jt;
