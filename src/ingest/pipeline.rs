@@ -579,9 +579,10 @@ fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
-    v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    let (lo, mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let mid = *mid;
+    if n % 2 == 1 { mid } else { 0.5 * (lo.iter().copied().fold(f64::NEG_INFINITY, f64::max) + mid) }
 }
 
 /// Pooled per-axis residual variances (centre of mass m², rotation rad²) and their dof.

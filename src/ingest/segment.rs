@@ -255,20 +255,24 @@ pub fn fit_segment(poses: &[Pose], gravity_m_s2: f64, j_t: f64, j_a: f64) -> Res
         .map_or(0, |(i, _)| i);
     let mut r_ref = poses[mid].rotation;
     let mut lambda = 0.0;
-    let mut att = [LineFit { value: 0.0, rate: 0.0, cov_unscaled: com[0].cov_unscaled, rss: 0.0, n }; 3];
+    let cov = com[0].cov_unscaled;
+    let tau_max = poses.iter().map(|p| (p.t_s - t_ref).abs()).fold(0.0, f64::max);
     for _ in 0..50 {
-        att = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, com[0].cov_unscaled)?;
+        let (att, rss_approx) = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, cov, false)?;
         let a = Vector3::new(att[0].value, att[1].value, att[2].value);
         let omega = Vector3::new(att[0].rate, att[1].rate, att[2].rate);
-        let new_ref = Rotation3::from_scaled_axis(a) * r_ref;
-        let new_lambda = kfac * omega.dot(&(new_ref * Vector3::z()));
-        let done = a.norm() < 1e-14 && (new_lambda - lambda).abs() <= 1e-12 * (1.0 + lambda.abs());
-        if done {
+        r_ref = Rotation3::from_scaled_axis(a) * r_ref;
+        // Newton step on F(λ) = k·Ω(λ)·n − λ, with dΩ·n/dλ ≈ −1 (derotating by
+        // λ about n removes λ from the rate along n): exact for the linear model.
+        let step = (kfac * omega.dot(&(r_ref * Vector3::z())) - lambda) / (1.0 + kfac);
+        lambda += step;
+        // Converged far below the noise (or to rounding for exact data).
+        let tol = 1e-15 + 1e-7 * (rss_approx.max(0.0) / n as f64).sqrt();
+        if a.norm() <= tol && step.abs() * tau_max <= tol {
             break;
         }
-        r_ref = new_ref;
-        lambda = new_lambda;
     }
+    let (att, _) = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, cov, true)?;
     let omega = Vector3::new(att[0].rate, att[1].rate, att[2].rate);
     let rms_m = ((com[0].rss + com[1].rss + com[2].rss) / n as f64).sqrt();
     let rms_rad = ((att[0].rss + att[1].rss + att[2].rss) / n as f64).sqrt();
@@ -320,14 +324,19 @@ fn fit_rotation_vectors(
     r_ref: &Rotation3<f64>,
     lambda: f64,
     cov: Matrix2<f64>,
-) -> Result<[LineFit; 3], SegmentError> {
+    exact_rss: bool,
+) -> Result<([LineFit; 3], f64), SegmentError> {
     let n = poses.len();
     let (mut s1, mut s2) = (0.0, 0.0);
     let mut sy = [0.0; 3];
     let mut sty = [0.0; 3];
+    let mut syy = 0.0;
     let inv = r_ref.inverse();
     let rho_of = |p: &Pose| {
         let tau = p.t_s - t_ref;
+        if lambda == 0.0 {
+            return (tau, log_rotation(&(p.rotation * inv)));
+        }
         let derot = Rotation3::from_axis_angle(&Vector3::z_axis(), -lambda * tau);
         (tau, log_rotation(&(p.rotation * derot * inv)))
     };
@@ -335,6 +344,7 @@ fn fit_rotation_vectors(
         let (tau, rho) = rho_of(p);
         s1 += tau;
         s2 += tau * tau;
+        syy += rho.norm_squared();
         for j in 0..3 {
             sy[j] += rho[j];
             sty[j] += tau * rho[j];
@@ -350,13 +360,22 @@ fn fit_rotation_vectors(
         out[j].value = (s2 * sy[j] - s1 * sty[j]) / det;
         out[j].rate = (s0 * sty[j] - s1 * sy[j]) / det;
     }
-    for p in poses {
-        let (tau, rho) = rho_of(p);
-        for j in 0..3 {
-            out[j].rss += (rho[j] - out[j].value - out[j].rate * tau).powi(2);
-        }
+    // Σ residual² from the sums (cancellation-prone, enough for a convergence scale) …
+    let mut rss = syy;
+    for j in 0..3 {
+        rss -= out[j].value * sy[j] + out[j].rate * sty[j];
     }
-    Ok(out)
+    // … or exactly, in a second pass.
+    if exact_rss {
+        for p in poses {
+            let (tau, rho) = rho_of(p);
+            for j in 0..3 {
+                out[j].rss += (rho[j] - out[j].value - out[j].rate * tau).powi(2);
+            }
+        }
+        rss = out[0].rss + out[1].rss + out[2].rss;
+    }
+    Ok((out, rss))
 }
 
 /// The time at which the before- and after-pulse centre-of-mass fits meet
@@ -627,7 +646,14 @@ mod tests {
     /// frame ω and the rotation), against the closed-form model of the fit.
     #[test]
     fn spinning_axisymmetric_segment_matches_eulers_equations() {
-        let (jt, ja) = (1.0e-4, 1.6e-4);
+        // Oblate (J_a > J_t) and strongly prolate (J_a < J_t/2, where a plain
+        // fixed-point iteration on λ would diverge).
+        for (jt, ja) in [(1.0e-4, 1.6e-4), (1.0e-4, 0.3e-4)] {
+            spinning_case(jt, ja);
+        }
+    }
+
+    fn spinning_case(jt: f64, ja: f64) {
         let mut wb = Vector3::new(2.0, -1.0, 25.0); // body ω: fast spin about the axis
         let mut r = Rotation3::from_scaled_axis(Vector3::new(0.1, -0.05, 0.0));
         let dt = 1e-5;

@@ -84,7 +84,9 @@ impl Lsq3 {
                 continue;
             }
             let rkk = self.r[k][k];
-            let h = rkk.hypot(a[k]);
+            // sqrt(x² + y²) rather than hypot: 3× faster, and pixel-scale
+            // coefficients are far from overflow (garbage overflows to NaN → Degenerate).
+            let h = (rkk * rkk + a[k] * a[k]).sqrt();
             let (c, s) = (rkk / h, a[k] / h);
             self.r[k][k] = h;
             #[allow(clippy::needless_range_loop)]
