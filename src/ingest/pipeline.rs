@@ -790,6 +790,8 @@ fn triangulate_grid(
     let (nf, nm) = (grid.n_frames(), grid.n_markers);
     let mut lab = vec![Vector3::from_element(f64::NAN); nf * nm];
     let mut sights: Vec<Sight> = Vec::with_capacity(grid.n_cameras);
+    // Each marker's last triangulated position seeds the next frame's weights.
+    let mut seed = vec![Vector3::from_element(f64::NAN); nm];
     for i in 0..nf {
         for m in 0..nm {
             sights.clear();
@@ -802,13 +804,14 @@ fn triangulate_grid(
             match sights.len() {
                 0 => {}
                 1 => summary.single_camera_markers += 1,
-                _ => match triangulate::triangulate(&sights) {
+                _ => match triangulate::triangulate_seeded(&sights, |_| 1.0, Some(&seed[m])).map(|(t, _)| t) {
                     Ok(t) => {
                         if cfg.max_reprojection_px.is_some_and(|mx| t.residual_px.is_nan() || t.residual_px > mx) {
                             summary.reprojection_outliers += 1;
                         } else {
                             reproj.push(t.residual_px);
                             lab[i * nm + m] = t.position_m;
+                            seed[m] = t.position_m;
                         }
                     }
                     Err(_) => summary.triangulation_failures += 1,

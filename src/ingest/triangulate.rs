@@ -194,7 +194,26 @@ pub fn triangulate_weighted(
     sights: &[Sight],
     kappa: impl Fn(usize) -> f64,
 ) -> Result<(Triangulated, f64), TriangulateError> {
-    let x0 = triangulate_linear(sights)?;
+    triangulate_seeded(sights, kappa, None)
+}
+
+/// [`triangulate_weighted`], with the cameras' denominators w taken at
+/// `seed` (e.g. the marker's position in the previous frame) when it is
+/// given and finite, which skips the unweighted first pass. The weights only
+/// need to be approximate: a seed off by δ changes w by ~|L9..11|·δ, a
+/// second-order effect on the solution; exact data are still solved exactly.
+pub fn triangulate_seeded(
+    sights: &[Sight],
+    kappa: impl Fn(usize) -> f64,
+    seed: Option<&Vector3<f64>>,
+) -> Result<(Triangulated, f64), TriangulateError> {
+    let x0 = match seed {
+        Some(s) if s.iter().all(|v| v.is_finite()) => {
+            check(sights)?;
+            *s
+        }
+        _ => triangulate_linear(sights)?,
+    };
     let mut lsq = Lsq3::new();
     for (i, s) in sights.iter().enumerate() {
         let w = s.camera.w(&x0);
