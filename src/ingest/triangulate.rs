@@ -506,6 +506,34 @@ mod tests {
     }
 
     #[test]
+    fn seeded_triangulation_is_exact_and_close_to_unseeded() {
+        let r = rig();
+        let p = Vector3::new(0.01, -0.03, 0.09);
+        let exact: Vec<Sight> = r
+            .cameras
+            .iter()
+            .map(|c| {
+                let (u, v) = c.project(&p);
+                Sight { camera: c, u_px: u, v_px: v }
+            })
+            .collect();
+        // A seed 5 cm off: exact data are still solved exactly.
+        let seed = p + Vector3::new(0.05, 0.0, -0.02);
+        let (t, _) = triangulate_seeded(&exact, |_| 1.0, Some(&seed)).unwrap();
+        assert!((t.position_m - p).norm() < 1e-12);
+        // Noisy data: a seed 1 cm off changes the answer by far less than the noise (~1e-4 m).
+        let mut noisy = exact.clone();
+        noisy[0].u_px += 0.7;
+        noisy[1].v_px -= 0.4;
+        let a = triangulate(&noisy).unwrap().position_m;
+        let (b, _) = triangulate_seeded(&noisy, |_| 1.0, Some(&(a + Vector3::new(0.01, 0.0, 0.0)))).unwrap();
+        assert!((a - b.position_m).norm() < 1e-6, "{}", (a - b.position_m).norm());
+        // A non-finite seed falls back to the linear first pass.
+        let (c, _) = triangulate_seeded(&noisy, |_| 1.0, Some(&Vector3::from_element(f64::NAN))).unwrap();
+        assert_eq!(c.position_m, a);
+    }
+
+    #[test]
     fn shifted_grid_interpolates_linearly() {
         let mut g = ImageGrid::new(vec![0.0, 1.0, 2.0], 1, 2);
         for i in 0..3 {
