@@ -16,8 +16,9 @@
 //!   exp([Ω]×τ)·n₀ precesses about L at |L|/J_t. The fit removes the body
 //!   spin λτ, takes the rotation vectors ρᵢ = log(Rᵢ·Rz(−λτᵢ)·R₀⁻¹), fits
 //!   ρ = a + Ω·τ per component by linear least squares, moves R₀ ← exp(a)·R₀
-//!   and repeats until a = 0 and λ is consistent (fixed point; for
-//!   J_a > J_t/2 it contracts). Valid while |Ω|·(segment half length) < π.
+//!   and repeats until a = 0 and λ is consistent (a Newton step on λ, so
+//!   that prolate bodies converge too). Valid while |Ω|·(segment half
+//!   length) < π.
 //!
 //! Then ΔL = J_t·(Ω_after − Ω_before), the full vector (axial part included).
 //!
