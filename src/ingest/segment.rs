@@ -16,8 +16,9 @@
 //!   exp([Ω]×τ)·n₀ precesses about L at |L|/J_t. The fit removes the body
 //!   spin λτ, takes the rotation vectors ρᵢ = log(Rᵢ·Rz(−λτᵢ)·R₀⁻¹), fits
 //!   ρ = a + Ω·τ per component by linear least squares, moves R₀ ← exp(a)·R₀
-//!   and repeats until a = 0 and λ is consistent (fixed point; for
-//!   J_a > J_t/2 it contracts). Valid while |Ω|·(segment half length) < π.
+//!   and repeats until a = 0 and λ is consistent (a Newton step on λ, so
+//!   that prolate bodies converge too). Valid while |Ω|·(segment half
+//!   length) < π.
 //!
 //! Then ΔL = J_t·(Ω_after − Ω_before), the full vector (axial part included).
 //!
@@ -26,7 +27,7 @@
 
 use nalgebra::{Matrix2, Rotation3, Vector2, Vector3};
 
-use super::pose::Pose;
+use super::pose::{Pose, log_rotation};
 
 /// Why a segment cannot be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -69,7 +70,7 @@ impl LineFit {
         }
         let s0 = n as f64;
         let det = s0 * s2 - s1 * s1;
-        if !(det > 1e-14 * s0 * s2.max(f64::MIN_POSITIVE)) {
+        if det.is_nan() || det <= 1e-14 * s0 * s2.max(f64::MIN_POSITIVE) {
             return None;
         }
         let value = (s2 * sy - s1 * sty) / det;
@@ -170,13 +171,21 @@ impl SegmentFit {
     /// Per-axis unscaled variance of the position at `t_s` (multiply by σ²_j).
     pub fn position_var_unscaled(&self, t_s: f64) -> Vector3<f64> {
         let tau = self.tau(t_s);
-        Vector3::new(self.com[0].var_at_unscaled(tau), self.com[1].var_at_unscaled(tau), self.com[2].var_at_unscaled(tau))
+        Vector3::new(
+            self.com[0].var_at_unscaled(tau),
+            self.com[1].var_at_unscaled(tau),
+            self.com[2].var_at_unscaled(tau),
+        )
     }
 
     /// Per-axis unscaled variance of the rotation vector (lab, left perturbation) at `t_s`.
     pub fn rotation_var_unscaled(&self, t_s: f64) -> Vector3<f64> {
         let tau = self.tau(t_s);
-        Vector3::new(self.att[0].var_at_unscaled(tau), self.att[1].var_at_unscaled(tau), self.att[2].var_at_unscaled(tau))
+        Vector3::new(
+            self.att[0].var_at_unscaled(tau),
+            self.att[1].var_at_unscaled(tau),
+            self.att[2].var_at_unscaled(tau),
+        )
     }
 
     /// Per-axis residual variances (σ² estimates, dof n − 2) of the
@@ -209,7 +218,7 @@ pub fn fit_com(poses: &[Pose], t_ref_s: f64, gravity_m_s2: f64) -> Option<[LineF
     }
     let s0 = n as f64;
     let det = s0 * s2 - s1 * s1;
-    if n < 2 || !(det > 1e-14 * s0 * s2.max(f64::MIN_POSITIVE)) {
+    if n < 2 || det.is_nan() || det <= 1e-14 * s0 * s2.max(f64::MIN_POSITIVE) {
         return None;
     }
     let cov = Matrix2::new(s2, -s1, -s1, s0) / det;
@@ -247,20 +256,24 @@ pub fn fit_segment(poses: &[Pose], gravity_m_s2: f64, j_t: f64, j_a: f64) -> Res
         .map_or(0, |(i, _)| i);
     let mut r_ref = poses[mid].rotation;
     let mut lambda = 0.0;
-    let mut att = [LineFit { value: 0.0, rate: 0.0, cov_unscaled: com[0].cov_unscaled, rss: 0.0, n }; 3];
+    let cov = com[0].cov_unscaled;
+    let tau_max = poses.iter().map(|p| (p.t_s - t_ref).abs()).fold(0.0, f64::max);
     for _ in 0..50 {
-        att = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, com[0].cov_unscaled)?;
+        let (att, rss_approx) = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, cov, false)?;
         let a = Vector3::new(att[0].value, att[1].value, att[2].value);
         let omega = Vector3::new(att[0].rate, att[1].rate, att[2].rate);
-        let new_ref = Rotation3::from_scaled_axis(a) * r_ref;
-        let new_lambda = kfac * omega.dot(&(new_ref * Vector3::z()));
-        let done = a.norm() < 1e-14 && (new_lambda - lambda).abs() <= 1e-12 * (1.0 + lambda.abs());
-        if done {
+        r_ref = Rotation3::from_scaled_axis(a) * r_ref;
+        // Newton step on F(λ) = k·Ω(λ)·n − λ, with dΩ·n/dλ ≈ −1 (derotating by
+        // λ about n removes λ from the rate along n): exact for the linear model.
+        let step = (kfac * omega.dot(&(r_ref * Vector3::z())) - lambda) / (1.0 + kfac);
+        lambda += step;
+        // Converged far below the noise (or to rounding for exact data).
+        let tol = 1e-15 + 1e-7 * (rss_approx.max(0.0) / n as f64).sqrt();
+        if a.norm() <= tol && step.abs() * tau_max <= tol {
             break;
         }
-        r_ref = new_ref;
-        lambda = new_lambda;
     }
+    let (att, _) = fit_rotation_vectors(poses, t_ref, &r_ref, lambda, cov, true)?;
     let omega = Vector3::new(att[0].rate, att[1].rate, att[2].rate);
     let rms_m = ((com[0].rss + com[1].rss + com[2].rss) / n as f64).sqrt();
     let rms_rad = ((att[0].rss + att[1].rss + att[2].rss) / n as f64).sqrt();
@@ -280,27 +293,59 @@ pub fn fit_segment(poses: &[Pose], gravity_m_s2: f64, j_t: f64, j_a: f64) -> Res
     })
 }
 
+/// A segment fit of the centre of mass only (the attitude left at identity,
+/// Ω = 0): what the phase search needs, at a fraction of the cost.
+fn fit_segment_com(poses: &[Pose], gravity_m_s2: f64) -> Option<SegmentFit> {
+    let n = poses.len();
+    if n < 3 {
+        return None;
+    }
+    let t_ref = poses.iter().map(|p| p.t_s).sum::<f64>() / n as f64;
+    let com = fit_com(poses, t_ref, gravity_m_s2)?;
+    let zero = LineFit { value: 0.0, rate: 0.0, cov_unscaled: com[0].cov_unscaled, rss: 0.0, n };
+    Some(SegmentFit {
+        t_ref_s: t_ref,
+        t_first_s: poses[0].t_s,
+        t_last_s: poses[n - 1].t_s,
+        n_frames: n,
+        gravity_m_s2,
+        com,
+        rotation_ref: Rotation3::identity(),
+        att: [zero; 3],
+        omega_rad_s: Vector3::zeros(),
+        spin_rel_rad_s: 0.0,
+        rms_m: ((com[0].rss + com[1].rss + com[2].rss) / n as f64).sqrt(),
+        rms_rad: 0.0,
+    })
+}
+
 fn fit_rotation_vectors(
     poses: &[Pose],
     t_ref: f64,
     r_ref: &Rotation3<f64>,
     lambda: f64,
     cov: Matrix2<f64>,
-) -> Result<[LineFit; 3], SegmentError> {
+    exact_rss: bool,
+) -> Result<([LineFit; 3], f64), SegmentError> {
     let n = poses.len();
     let (mut s1, mut s2) = (0.0, 0.0);
     let mut sy = [0.0; 3];
     let mut sty = [0.0; 3];
+    let mut syy = 0.0;
     let inv = r_ref.inverse();
     let rho_of = |p: &Pose| {
         let tau = p.t_s - t_ref;
+        if lambda == 0.0 {
+            return (tau, log_rotation(&(p.rotation * inv)));
+        }
         let derot = Rotation3::from_axis_angle(&Vector3::z_axis(), -lambda * tau);
-        (tau, (p.rotation * derot * inv).scaled_axis())
+        (tau, log_rotation(&(p.rotation * derot * inv)))
     };
     for p in poses {
         let (tau, rho) = rho_of(p);
         s1 += tau;
         s2 += tau * tau;
+        syy += rho.norm_squared();
         for j in 0..3 {
             sy[j] += rho[j];
             sty[j] += tau * rho[j];
@@ -308,7 +353,7 @@ fn fit_rotation_vectors(
     }
     let s0 = n as f64;
     let det = s0 * s2 - s1 * s1;
-    if !(det > 0.0) {
+    if det.is_nan() || det <= 0.0 {
         return Err(SegmentError::Degenerate);
     }
     let mut out = [LineFit { value: 0.0, rate: 0.0, cov_unscaled: cov, rss: 0.0, n }; 3];
@@ -316,13 +361,22 @@ fn fit_rotation_vectors(
         out[j].value = (s2 * sy[j] - s1 * sty[j]) / det;
         out[j].rate = (s0 * sty[j] - s1 * sy[j]) / det;
     }
-    for p in poses {
-        let (tau, rho) = rho_of(p);
-        for j in 0..3 {
-            out[j].rss += (rho[j] - out[j].value - out[j].rate * tau).powi(2);
-        }
+    // Σ residual² from the sums (cancellation-prone, enough for a convergence scale) …
+    let mut rss = syy;
+    for j in 0..3 {
+        rss -= out[j].value * sy[j] + out[j].rate * sty[j];
     }
-    Ok(out)
+    // … or exactly, in a second pass.
+    if exact_rss {
+        for p in poses {
+            let (tau, rho) = rho_of(p);
+            for j in 0..3 {
+                out[j].rss += (rho[j] - out[j].value - out[j].rate * tau).powi(2);
+            }
+        }
+        rss = out[0].rss + out[1].rss + out[2].rss;
+    }
+    Ok((out, rss))
 }
 
 /// The time at which the before- and after-pulse centre-of-mass fits meet
@@ -500,7 +554,7 @@ pub fn estimate_phase(poses: &[Pose], opts: &PhaseOptions) -> Result<PhaseEstima
         let (segs, _) = split(poses, &pulses, opts.guard_s);
         let fits: Vec<Option<SegmentFit>> = segs
             .iter()
-            .map(|s| (s.len() >= min_frames).then(|| fit_segment(&poses[s.clone()], opts.gravity_m_s2, 1.0, 1.0).ok()).flatten())
+            .map(|s| (s.len() >= min_frames).then(|| fit_segment_com(&poses[s.clone()], opts.gravity_m_s2)).flatten())
             .collect();
         // Pooled per-axis variance.
         let (mut rss, mut dof) = (Vector3::zeros(), 0usize);
@@ -567,8 +621,11 @@ mod tests {
     fn ballistic_constant_omega_segment_is_recovered_exactly() {
         let g = 9.80665;
         let (x0, v0) = (Vector3::new(0.01, -0.02, 0.06), Vector3::new(0.1, -0.05, 0.4));
-        let w = Vector3::new(1.5, -0.7, 0.0);
         let r0 = Rotation3::from_scaled_axis(Vector3::new(0.05, 0.02, 0.3));
+        // Non-spinning: ω ⊥ n (otherwise J_a ≠ J_t makes ω precess).
+        let n0 = r0 * Vector3::z();
+        let w = Vector3::new(1.5, -0.7, 0.0);
+        let w = w - n0 * w.dot(&n0);
         let poses: Vec<Pose> = (0..20)
             .map(|i| {
                 let t = 0.1 + i as f64 * 0.002;
@@ -582,7 +639,7 @@ mod tests {
         assert!((f.position(0.1) - x0).norm() < 1e-12);
         assert!((f.omega_rad_s - w).norm() < 1e-9, "{}", f.omega_rad_s);
         assert!(f.spin_rel_rad_s.abs() < 1e-9);
-        assert!((f.rotation(0.1).inverse() * r0).angle() < 1e-12);
+        assert!(crate::ingest::pose::rotation_angle_between(&f.rotation(0.1), &r0) < 1e-12);
         assert!(f.rms_m < 1e-12 && f.rms_rad < 1e-12);
     }
 
@@ -590,7 +647,14 @@ mod tests {
     /// frame ω and the rotation), against the closed-form model of the fit.
     #[test]
     fn spinning_axisymmetric_segment_matches_eulers_equations() {
-        let (jt, ja) = (1.0e-4, 1.6e-4);
+        // Oblate (J_a > J_t) and strongly prolate (J_a < J_t/2, where a plain
+        // fixed-point iteration on λ would diverge).
+        for (jt, ja) in [(1.0e-4, 1.6e-4), (1.0e-4, 0.3e-4)] {
+            spinning_case(jt, ja);
+        }
+    }
+
+    fn spinning_case(jt: f64, ja: f64) {
         let mut wb = Vector3::new(2.0, -1.0, 25.0); // body ω: fast spin about the axis
         let mut r = Rotation3::from_scaled_axis(Vector3::new(0.1, -0.05, 0.0));
         let dt = 1e-5;
