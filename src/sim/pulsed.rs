@@ -567,7 +567,12 @@ struct PlaneKernel {
 fn theta_and_s(n: &Vector3<f64>) -> (f64, [f64; 2]) {
     let rho = (n.x * n.x + n.y * n.y).sqrt();
     let theta = rho.atan2(n.z);
-    let s = if rho > 0.0 { [n.x / rho, n.y / rho] } else { [1.0, 0.0] };
+    let s = if rho > 0.0 {
+        let inv = 1.0 / rho;
+        [n.x * inv, n.y * inv]
+    } else {
+        [1.0, 0.0]
+    };
     (theta, s)
 }
 

@@ -101,7 +101,7 @@ pub fn precess_axis(n: &Vector3<f64>, l: &Vector3<f64>, dt_over_jt: f64) -> Vect
     }
     let lnorm = l2.sqrt();
     let (s, c) = (lnorm * dt_over_jt).sin_cos();
-    let u = l / lnorm;
+    let u = l * (1.0 / lnorm);
     n * c + u.cross(n) * s + u * (u.dot(n) * (1.0 - c))
 }
 
