@@ -16,3 +16,7 @@ bench:
 lint:
     cargo fmt --all -- --check
     cargo clippy --locked --all-targets -- -D warnings
+
+# Pulsed-simulator benchmark (flight_summary; see docs/performance.md).
+bench-pulsed:
+    cargo bench --locked --bench pulsed

@@ -551,3 +551,23 @@ fn bad_settings_name_the_field() {
     let e = PulsedSim::from_coefficients(&file).unwrap_err().to_string();
     assert!(e.contains("$.laser"), "{e}");
 }
+
+#[test]
+fn runs_on_the_shipped_eq19_file_without_axial_inertia() {
+    // fixtures/paper_eq19.json has no J_a and no axial field: J_a is not
+    // needed without spin, c_m_z is the hover value, and from near-perfect
+    // alignment the unstable craft leaves the beam (paper §3.B.1).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/paper_eq19.json");
+    let file = fitcoupling::io::json::read_coefficients(&path).unwrap();
+    let mut sim_cfg = PulsedConfig::from_coefficients(&file).unwrap();
+    assert_eq!(sim_cfg.inertia_axial_kg_m2, None);
+    assert!((sim_cfg.power_w() - 2750.0).abs() < 1e-9);
+    sim_cfg.duration_s = 30.0;
+    let sim = PulsedSim::new(&file.coupling_model(), &sim_cfg).unwrap();
+    let r = sim.flight_summary(&Launch::at_rest([1e-4, 0.0, 0.06], 0.0, 0.0)).unwrap();
+    assert_eq!(r.reason, DropReason::OffBeam);
+    assert!(r.duration_s > 1.0 && r.duration_s < 30.0, "{r:?}");
+    // Spin needs J_a.
+    let e = sim.flight_summary(&Launch { spin_rad_per_s: 5.0, ..Default::default() }).unwrap_err();
+    assert!(matches!(e, SimError::Missing { .. }));
+}

@@ -846,7 +846,8 @@ impl PulsedSim {
                 if low_since.is_nan() {
                     low_since = t_k;
                 }
-                if t_k - low_since >= cfg.low_thrust_time_s {
+                // (a rounding allowance of 1e-9 period on the pulse times)
+                if t_k - low_since >= cfg.low_thrust_time_s - 1e-9 * self.period_s {
                     break DropReason::LowThrust;
                 }
             } else {
@@ -1105,4 +1106,40 @@ pub fn frames_table(frames: &[Frame]) -> Table {
         ],
     );
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ground_time_is_the_root_of_the_parabola() {
+        for (z, vz, g, dt) in
+            [(0.3, 2.0, 9.8, 1.0), (0.3, -2.0, 9.8, 1.0), (1e-3, -1e-4, 9.8, 0.04), (0.5, -1.0, 0.0, 1.0)]
+        {
+            let tau = ground_time(z, vz, g, dt);
+            let at = z + vz * tau - 0.5 * g * tau * tau;
+            assert!(at.abs() < 1e-15, "z({tau}) = {at}");
+            assert!(tau > 0.0 && tau <= dt);
+        }
+    }
+
+    #[test]
+    fn schedule_cursor_survives_going_back_in_time() {
+        let mut s = BeamSchedule::new(vec![[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 2.0]]).unwrap();
+        assert_eq!(s.at(1.5), [1.0, 1.0]);
+        assert_eq!(s.at(0.5), [0.5, 0.0]);
+        assert_eq!(s.at(-1.0), [0.0, 0.0]);
+        assert_eq!(s.at(1.75), [1.0, 1.5]);
+        assert!(matches!(BeamSchedule::new(vec![]), Err(SimError::Schedule { row: 0, .. })));
+        assert!(matches!(BeamSchedule::new(vec![[0.0, f64::NAN, 0.0]]), Err(SimError::Schedule { row: 0, .. })));
+    }
+
+    #[test]
+    fn drop_reasons_serialise_in_kebab_case() {
+        for r in DropReason::ALL {
+            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::Value::String(r.as_str().into()));
+        }
+        assert_eq!(DropReason::LowThrust.as_str(), "low-thrust");
+    }
 }
