@@ -384,6 +384,16 @@ fn hover_default_lifts_by_half_g_t_squared_per_pulse() {
         assert!((r.position_m[2] - want).abs() < 1e-12);
         assert!((r.dp_n_s[2] - 0.070 * G0_M_PER_S2 * t).abs() < 1e-15);
     }
+    // Launched at v_z = −g·T/2 the sawtooth is symmetric: a true hover, the
+    // same height before every pulse, and the apex g·T²/8 above it.
+    let launch =
+        Launch { velocity_m_per_s: [0.0, 0.0, -0.5 * G0_M_PER_S2 * t], ..Launch::at_rest([0.0, 0.0, 0.06], 0.0, 0.0) };
+    let f = s.simulate(&launch, &mut FixedBeam([0.0; 2]), None).unwrap();
+    assert_eq!(f.summary.reason, DropReason::Duration);
+    for r in &f.pulses {
+        assert!((r.position_m[2] - 0.06).abs() < 1e-12);
+    }
+    assert!((f.summary.max_altitude_m - (0.06 + G0_M_PER_S2 * t * t / 8.0)).abs() < 1e-12);
 }
 
 #[test]
