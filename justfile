@@ -35,3 +35,6 @@ fuzz:
 fixtures:
     cargo run --locked --quiet -- synth fixtures/truth_hover.json --flights 30 --seed 1 --out-dir fixtures/hover_a
     cargo run --locked --quiet -- synth fixtures/truth_beam_riding.json --flights 12 --seed 2 --launch-sigma-offset-m 0.003 --launch-sigma-tilt-rad 0.015 --out-dir fixtures/beam_riding
+# Pulsed-simulator benchmark (flight_summary; see docs/performance.md).
+bench-pulsed:
+    cargo bench --locked --bench pulsed

@@ -384,6 +384,16 @@ fn hover_default_lifts_by_half_g_t_squared_per_pulse() {
         assert!((r.position_m[2] - want).abs() < 1e-12);
         assert!((r.dp_n_s[2] - 0.070 * G0_M_PER_S2 * t).abs() < 1e-15);
     }
+    // Launched at v_z = −g·T/2 the sawtooth is symmetric: a true hover, the
+    // same height before every pulse, and the apex g·T²/8 above it.
+    let launch =
+        Launch { velocity_m_per_s: [0.0, 0.0, -0.5 * G0_M_PER_S2 * t], ..Launch::at_rest([0.0, 0.0, 0.06], 0.0, 0.0) };
+    let f = s.simulate(&launch, &mut FixedBeam([0.0; 2]), None).unwrap();
+    assert_eq!(f.summary.reason, DropReason::Duration);
+    for r in &f.pulses {
+        assert!((r.position_m[2] - 0.06).abs() < 1e-12);
+    }
+    assert!((f.summary.max_altitude_m - (0.06 + G0_M_PER_S2 * t * t / 8.0)).abs() < 1e-12);
 }
 
 #[test]
@@ -550,4 +560,24 @@ fn bad_settings_name_the_field() {
     });
     let e = PulsedSim::from_coefficients(&file).unwrap_err().to_string();
     assert!(e.contains("$.laser"), "{e}");
+}
+
+#[test]
+fn runs_on_the_shipped_eq19_file_without_axial_inertia() {
+    // fixtures/paper_eq19.json has no J_a and no axial field: J_a is not
+    // needed without spin, c_m_z is the hover value, and from near-perfect
+    // alignment the unstable craft leaves the beam (paper §3.B.1).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/paper_eq19.json");
+    let file = fitcoupling::io::json::read_coefficients(&path).unwrap();
+    let mut sim_cfg = PulsedConfig::from_coefficients(&file).unwrap();
+    assert_eq!(sim_cfg.inertia_axial_kg_m2, None);
+    assert!((sim_cfg.power_w() - 2750.0).abs() < 1e-9);
+    sim_cfg.duration_s = 30.0;
+    let sim = PulsedSim::new(&file.coupling_model(), &sim_cfg).unwrap();
+    let r = sim.flight_summary(&Launch::at_rest([1e-4, 0.0, 0.06], 0.0, 0.0)).unwrap();
+    assert_eq!(r.reason, DropReason::OffBeam);
+    assert!(r.duration_s > 1.0 && r.duration_s < 30.0, "{r:?}");
+    // Spin needs J_a.
+    let e = sim.flight_summary(&Launch { spin_rad_per_s: 5.0, ..Default::default() }).unwrap_err();
+    assert!(matches!(e, SimError::Missing { .. }));
 }
