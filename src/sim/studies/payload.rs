@@ -1,0 +1,392 @@
+//! Payload and centre-of-mass study (paper §3.B.2, Fig. 4).
+//!
+//! A payload moves the centre of mass (CoM) along the symmetry axis by d
+//! (body +z, towards the apex). The laser–matter interaction is unchanged, so
+//! the impulses Δp, ΔL of a pulse are the same physical vectors; only the
+//! reference point of the pose and of the angular impulse moves
+//! (derivation: `docs/payload.md`):
+//!
+//! * the new CoM sits at old + d·n, so its offset is r′ = r + d·sin θ along s
+//!   (r_k and θ are unchanged): a field c(θ, r_s, r_k) of the old craft is
+//!   c(θ, r′_s − d·sin θ, r_k) in the new coordinates;
+//! * ΔL′ = ΔL − (d·n) × Δp about the new CoM, which with n = sin θ·s + cos θ·ẑ
+//!   gives c_L_s′ = c_L_s − d·(cos θ·c_m_s − sin θ·c_m_z) and
+//!   c_L_k′ = c_L_k − d·cos θ·c_m_k;
+//! * m′ = m + M and, by the parallel-axis theorem,
+//!   J′ = J + m·d² + J_p + M·(z_p − z_c − d)², with d = M·(z_p − z_c)/(m + M).
+//!
+//! Linearised at the origin (sin θ ≈ θ, cos θ ≈ 1, c_m_z ≈ c0):
+//!
+//! ```text
+//!   b_θ^(m,s)′ = b_θ^(m,s) − d·b_s^(m,s)          b_s^(m,s)′ = b_s^(m,s)
+//!   b_θ^(L,s)′ = b_θ^(L,s) − d·b_s^(L,s) − d·b_θ^(m,s) + d²·b_s^(m,s) + d·c0
+//!   b_s^(L,s)′ = b_s^(L,s) − d·b_s^(m,s)
+//! ```
+//!
+//! This is linear in (b, c0), so the slope covariance propagates exactly as
+//! J·Σ·Jᵀ; δ and ε then get their uncertainties from
+//! [`crate::stability::uncertainty::propagate`].
+
+use super::{StudiesError, StudySetup, positive};
+use crate::coupling::{AxialField, PlaneModel};
+use crate::stability::uncertainty::{self, UncertaintyOptions};
+use crate::stability::{Analysis, Drive, PlaneSlopes, Verdict};
+
+/// Density of aluminium, kg/m³ (the paper's payload cylinder, Fig. 4).
+pub const ALUMINIUM_KG_M3: f64 = 2700.0;
+
+/// A rigid body on the symmetry axis: mass, transverse inertia about its own
+/// CoM, and the CoM's height z above the aperture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxialBody {
+    pub mass_kg: f64,
+    pub inertia_kg_m2: f64,
+    pub com_z_m: f64,
+}
+
+impl AxialBody {
+    /// A point mass at height z.
+    pub fn point(mass_kg: f64, z_m: f64) -> Self {
+        AxialBody { mass_kg, inertia_kg_m2: 0.0, com_z_m: z_m }
+    }
+
+    /// A solid cylinder of mass M and diameter D standing on a platform at
+    /// z: height h = M/(ρ·π·D²/4), CoM at z + h/2, J = M·(3R² + h²)/12.
+    pub fn cylinder(mass_kg: f64, diameter_m: f64, platform_z_m: f64, density_kg_m3: f64) -> Self {
+        let r = 0.5 * diameter_m;
+        let h = mass_kg / (density_kg_m3 * std::f64::consts::PI * r * r);
+        AxialBody { mass_kg, inertia_kg_m2: mass_kg * (3.0 * r * r + h * h) / 12.0, com_z_m: platform_z_m + 0.5 * h }
+    }
+}
+
+/// The craft with a payload.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Combined {
+    pub body: AxialBody,
+    /// CoM shift d = M·(z_p − z_c)/(m + M), m; exactly 0 for M = 0.
+    pub shift_m: f64,
+}
+
+/// Combine a craft and a payload (parallel-axis theorem).
+pub fn combine(craft: &AxialBody, payload: &AxialBody) -> Combined {
+    let (m, mp) = (craft.mass_kg, payload.mass_kg);
+    let dz = payload.com_z_m - craft.com_z_m;
+    let d = mp * dz / (m + mp);
+    let j = craft.inertia_kg_m2 + m * d * d + payload.inertia_kg_m2 + mp * (dz - d) * (dz - d);
+    Combined { body: AxialBody { mass_kg: m + mp, inertia_kg_m2: j, com_z_m: craft.com_z_m + d }, shift_m: d }
+}
+
+/// The four plane coefficients c_m_s, c_L_s, c_m_k, c_L_k at one pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_snake_case)]
+pub struct PlaneCoefficients {
+    pub c_m_s: f64,
+    pub c_L_s: f64,
+    pub c_m_k: f64,
+    pub c_L_k: f64,
+}
+
+/// The exact transformed fields at the pose (θ, r′_s, r′_k) of the new CoM,
+/// for a CoM shift d along the axis.
+pub fn transformed_fields(
+    plane: &PlaneModel,
+    axial: &AxialField,
+    shift_m: f64,
+    theta_rad: f64,
+    r_s_m: f64,
+    r_k_m: f64,
+) -> PlaneCoefficients {
+    let (st, ct) = theta_rad.sin_cos();
+    let r_old = r_s_m - shift_m * st;
+    let r_abs = r_old.hypot(r_k_m);
+    let cms = plane.c_m_s.eval(theta_rad, r_old, r_k_m);
+    let cls = plane.c_L_s.eval(theta_rad, r_old, r_k_m);
+    let cmk = plane.c_m_k.eval(theta_rad, r_old, r_k_m);
+    let clk = plane.c_L_k.eval(theta_rad, r_old, r_k_m);
+    let cmz = axial.eval(theta_rad, r_abs);
+    PlaneCoefficients {
+        c_m_s: cms,
+        c_L_s: cls - shift_m * (ct * cms - st * cmz),
+        c_m_k: cmk,
+        c_L_k: clk - shift_m * ct * cmk,
+    }
+}
+
+/// ∂b′/∂[b_θ^(m,s), b_s^(m,s), b_θ^(L,s), b_s^(L,s), c0] for a shift d.
+pub fn slope_jacobian(d: f64) -> [[f64; 5]; 4] {
+    [[1.0, -d, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0], [-d, d * d, 1.0, -d, d], [0.0, -d, 0.0, 1.0, 0.0]]
+}
+
+/// The linearised slopes about a CoM shifted by d (module docs).
+pub fn transform_slopes(s: &PlaneSlopes, c0: f64, d: f64) -> PlaneSlopes {
+    if d == 0.0 {
+        return *s;
+    }
+    PlaneSlopes {
+        b_theta_m: s.b_theta_m - d * s.b_s_m,
+        b_s_m: s.b_s_m,
+        b_theta_l: s.b_theta_l - d * s.b_s_l - d * s.b_theta_m + d * d * s.b_s_m + d * c0,
+        b_s_l: s.b_s_l - d * s.b_s_m,
+    }
+}
+
+/// Σ′ = J·Σ·Jᵀ for the 5 inputs (4 slopes and c0).
+pub fn transform_covariance(cov5: &[[f64; 5]; 5], d: f64) -> [[f64; 4]; 4] {
+    let j = slope_jacobian(d);
+    let mut out = [[0.0; 4]; 4];
+    for (a, row) in out.iter_mut().enumerate() {
+        for (b, v) in row.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for (k, jak) in j[a].iter().enumerate() {
+                for (l, jbl) in j[b].iter().enumerate() {
+                    acc += jak * cov5[k][l] * jbl;
+                }
+            }
+            *v = acc;
+        }
+    }
+    out
+}
+
+/// The payload study's inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PayloadStudy {
+    /// Height of the bare craft's CoM above the aperture, m.
+    pub craft_com_z_m: f64,
+    pub platform_z_m: f64,
+    pub diameter_m: f64,
+    pub density_kg_m3: f64,
+    /// Monte Carlo draws per payload mass for P(beam-riding).
+    pub mc_samples: usize,
+    pub seed: u64,
+}
+
+/// One payload mass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PayloadRow {
+    pub payload_kg: f64,
+    pub mass_kg: f64,
+    pub inertia_kg_m2: f64,
+    pub com_z_m: f64,
+    pub shift_m: f64,
+    pub slopes: PlaneSlopes,
+    /// 1σ of the slopes, in the order of [`PlaneSlopes::to_array`].
+    pub slopes_stderr: [f64; 4],
+    pub delta: f64,
+    pub delta_stderr: f64,
+    pub epsilon: f64,
+    pub epsilon_stderr: f64,
+    /// Mean power that hovers the loaded craft, P′ = m′·g/c0, W.
+    pub hover_power_w: f64,
+    /// κ at the hover power, s⁻¹.
+    pub kappa_per_s: f64,
+    pub verdict: Verdict,
+    /// P(beam-riding) from the propagated covariance (NaN without one).
+    pub p_beam_riding: f64,
+}
+
+/// The 5×5 input covariance: the file's slope covariance and c0's variance
+/// (zeros where the file gives none).
+pub fn input_covariance(setup: &StudySetup) -> Option<[[f64; 5]; 5]> {
+    if setup.covariance.is_none() && setup.c0_stderr.is_none() {
+        return None;
+    }
+    let mut c = [[0.0; 5]; 5];
+    if let Some(s) = setup.covariance {
+        for i in 0..4 {
+            c[i][..4].copy_from_slice(&s[i]);
+        }
+    }
+    if let Some(se) = setup.c0_stderr {
+        c[4][4] = se * se;
+    }
+    Some(c)
+}
+
+/// Run the study for each payload mass.
+pub fn study(
+    setup: &StudySetup,
+    cfg: &PayloadStudy,
+    masses_kg: &[f64],
+    cov5: Option<[[f64; 5]; 5]>,
+) -> Result<Vec<PayloadRow>, StudiesError> {
+    positive("--diameter-m", cfg.diameter_m)?;
+    positive("--density-kg-m3", cfg.density_kg_m3)?;
+    let c0 = setup.c0();
+    positive("axial c_m_z c0 (hover needs thrust)", c0)?;
+    let craft = AxialBody {
+        mass_kg: setup.drive.mass_kg,
+        inertia_kg_m2: setup.drive.inertia_kg_m2,
+        com_z_m: cfg.craft_com_z_m,
+    };
+    let mut rows = Vec::with_capacity(masses_kg.len());
+    for &mp in masses_kg {
+        if !(mp.is_finite() && mp >= 0.0) {
+            return Err(super::invalid("--mass-kg", "finite non-negative payload masses", mp));
+        }
+        let comb = if mp == 0.0 {
+            Combined { body: craft, shift_m: 0.0 }
+        } else {
+            combine(&craft, &AxialBody::cylinder(mp, cfg.diameter_m, cfg.platform_z_m, cfg.density_kg_m3))
+        };
+        let d = comb.shift_m;
+        let slopes = transform_slopes(&setup.slopes, c0, d);
+        let hover_power_w = comb.body.mass_kg * crate::units::G0_M_PER_S2 / c0;
+        let drive =
+            Drive { mass_kg: comb.body.mass_kg, inertia_kg_m2: comb.body.inertia_kg_m2, power_w: hover_power_w };
+        let an = Analysis::new(&slopes, &drive);
+        let (mut se, mut dse, mut ese, mut p) = ([0.0; 4], 0.0, 0.0, f64::NAN);
+        if let Some(c5) = &cov5 {
+            let c4 = transform_covariance(c5, d);
+            for (i, s) in se.iter_mut().enumerate() {
+                *s = c4[i][i].max(0.0).sqrt();
+            }
+            let u = uncertainty::propagate(
+                &slopes,
+                c4,
+                &drive,
+                &UncertaintyOptions { samples: cfg.mc_samples, seed: cfg.seed },
+            );
+            dse = u.delta.stderr;
+            ese = u.epsilon.stderr;
+            p = u.p_beam_riding;
+        }
+        rows.push(PayloadRow {
+            payload_kg: mp,
+            mass_kg: comb.body.mass_kg,
+            inertia_kg_m2: comb.body.inertia_kg_m2,
+            com_z_m: comb.body.com_z_m,
+            shift_m: d,
+            slopes,
+            slopes_stderr: se,
+            delta: an.delta,
+            delta_stderr: dse,
+            epsilon: an.epsilon,
+            epsilon_stderr: ese,
+            hover_power_w,
+            kappa_per_s: an.kappa_per_s,
+            verdict: an.verdict,
+            p_beam_riding: p,
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::PlaneField;
+    use crate::geometry::plane_basis;
+    use nalgebra::Vector3;
+
+    fn paper_slopes() -> PlaneSlopes {
+        PlaneSlopes {
+            b_theta_m: -1.1459155902616463e-4,
+            b_s_m: -4.0e-4,
+            b_theta_l: -4.010704565915763e-6,
+            b_s_l: 2.0e-5,
+        }
+    }
+
+    #[test]
+    fn point_mass_matches_hand_derivation() {
+        // Craft m = 70 g, J = 0.1 g·m², CoM at 25 mm; a 70 g point mass at
+        // 75 mm. By hand: d = 0.07·0.05/0.14 = 25 mm; the new CoM is at 50 mm;
+        // J′ = 1e-4 + 0.07·0.025² + 0.07·0.025² = 1.875e-4 kg·m².
+        let c =
+            combine(&AxialBody { mass_kg: 0.07, inertia_kg_m2: 1e-4, com_z_m: 0.025 }, &AxialBody::point(0.07, 0.075));
+        assert!((c.shift_m - 0.025).abs() < 1e-15);
+        assert!((c.body.com_z_m - 0.05).abs() < 1e-15);
+        assert!((c.body.inertia_kg_m2 - 1.875e-4).abs() < 1e-18);
+        assert_eq!(c.body.mass_kg, 0.14);
+        // Angular coupling by hand, d = 0.025 m, c0 = 2.4962e-4 N·s/J (hover at 2.75 kW):
+        //   b_θ^(L)′ = b_θ^(L) − d·b_s^(L) − d·b_θ^(m) + d²·b_s^(m) + d·c0
+        //            = −4.0107e-6 − 5.0e-7 + 2.8648e-6 − 2.5e-7 + 6.2405e-6 = 4.3446e-6
+        //   b_s^(L)′ = 2e-5 − 0.025·(−4e-4) = 3.0e-5
+        //   b_θ^(m)′ = −1.1459e-4 − 0.025·(−4e-4) = −1.0459e-4
+        let c0 = 0.07 * 9.80665 / 2750.0;
+        let t = transform_slopes(&paper_slopes(), c0, 0.025);
+        assert!((t.b_theta_l - 4.3446e-6).abs() < 0.0001e-6, "{}", t.b_theta_l);
+        assert!((t.b_s_l - 3.0e-5).abs() < 1e-18);
+        assert!((t.b_theta_m + 1.0459e-4).abs() < 0.0001e-4);
+        assert_eq!(t.b_s_m, -4.0e-4);
+    }
+
+    #[test]
+    fn zero_shift_is_exactly_the_original() {
+        let s = paper_slopes();
+        assert_eq!(transform_slopes(&s, 2.5e-4, 0.0), s);
+        let craft = AxialBody { mass_kg: 0.07, inertia_kg_m2: 1e-4, com_z_m: 0.025 };
+        let c = combine(&craft, &AxialBody::cylinder(0.0, 0.02, 0.07, ALUMINIUM_KG_M3));
+        assert_eq!(c.shift_m, 0.0);
+        assert_eq!(c.body, craft);
+    }
+
+    /// The scalar transform agrees with the 3D vectors ΔL′ = ΔL − (d·n) × Δp,
+    /// and its slopes at the origin are the linearised ones.
+    #[test]
+    fn exact_fields_agree_with_vector_algebra_and_linearisation() {
+        let plane = PlaneModel {
+            c_m_s: PlaneField {
+                b_theta: -1.1e-4,
+                b_s: -4e-4,
+                sigma_theta: Some(0.2),
+                sigma_s: Some(0.01),
+                ..Default::default()
+            },
+            c_L_s: PlaneField { b_theta: -4e-6, b_s: 2e-5, sigma_s: Some(0.015), ..Default::default() },
+            c_m_k: PlaneField { b_k: -4e-4, ..Default::default() },
+            c_L_k: PlaneField { b_k: 4e-5, ..Default::default() },
+        };
+        let axial = AxialField { c0: 2.5e-4, sigma_theta: Some(0.3), sigma_r: Some(0.02) };
+        let d = 0.031;
+        let (theta, rs, rk, phi) = (0.17, 0.004, -0.002, 0.6);
+        let got = transformed_fields(&plane, &axial, d, theta, rs, rk);
+        // Vector path: old pose, old impulses, moved reference point.
+        let (s, k) = plane_basis(phi);
+        let n = theta.sin() * s + theta.cos() * Vector3::z();
+        let r_old = rs - d * theta.sin();
+        let cms = plane.c_m_s.eval(theta, r_old, rk);
+        let dp = cms * s + plane.c_m_k.eval(theta, r_old, rk) * k + axial.eval(theta, r_old.hypot(rk)) * Vector3::z();
+        let dl = plane.c_L_s.eval(theta, r_old, rk) * k - plane.c_L_k.eval(theta, r_old, rk) * s;
+        let dl_new = dl - (d * n).cross(&dp);
+        assert!((got.c_L_s - dl_new.dot(&k)).abs() < 1e-18);
+        assert!((got.c_L_k + dl_new.dot(&s)).abs() < 1e-18);
+        assert_eq!(got.c_m_s, cms);
+        // Slopes at the origin by central differences.
+        let h = 1e-7;
+        let f = |th: f64, r: f64| transformed_fields(&plane, &axial, d, th, r, 0.0);
+        let s0 = PlaneSlopes {
+            b_theta_m: plane.c_m_s.b_theta,
+            b_s_m: plane.c_m_s.b_s,
+            b_theta_l: plane.c_L_s.b_theta,
+            b_s_l: plane.c_L_s.b_s,
+        };
+        let lin = transform_slopes(&s0, axial.c0, d);
+        let num_th_l = (f(h, 0.0).c_L_s - f(-h, 0.0).c_L_s) / (2.0 * h);
+        let num_s_l = (f(0.0, h).c_L_s - f(0.0, -h).c_L_s) / (2.0 * h);
+        let num_th_m = (f(h, 0.0).c_m_s - f(-h, 0.0).c_m_s) / (2.0 * h);
+        assert!((num_th_l - lin.b_theta_l).abs() < 1e-9 * lin.b_theta_l.abs().max(1e-6));
+        assert!((num_s_l - lin.b_s_l).abs() < 1e-9 * lin.b_s_l.abs());
+        assert!((num_th_m - lin.b_theta_m).abs() < 1e-9 * lin.b_theta_m.abs());
+    }
+
+    #[test]
+    fn covariance_transform_is_exact_for_linear_map() {
+        // With d = 0 the covariance is unchanged; with only c0 uncertain,
+        // Var b_θ^(L)′ = d²·Var c0.
+        let mut c5 = [[0.0; 5]; 5];
+        c5[4][4] = 4e-10;
+        let c4 = transform_covariance(&c5, 0.02);
+        assert!((c4[2][2] - 0.02 * 0.02 * 4e-10).abs() < 1e-25);
+        assert_eq!(c4[0][0], 0.0);
+        let mut e = [[0.0; 5]; 5];
+        for (i, row) in e.iter_mut().enumerate().take(4) {
+            row[i] = (i + 1) as f64;
+        }
+        let c4 = transform_covariance(&e, 0.0);
+        for (i, row) in c4.iter().enumerate() {
+            assert_eq!(row[i], (i + 1) as f64);
+        }
+    }
+}
