@@ -3,6 +3,11 @@
 //! Each subcommand lives in its own file with its `clap` arguments and its
 //! `run` function; this file only lists them.
 
+mod alignment;
+mod map;
+mod merge;
+mod payload;
+mod simulate;
 mod stability;
 
 use std::process::ExitCode;
@@ -21,10 +26,25 @@ pub struct Cli {
 pub enum Command {
     /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
     Stability(stability::Args),
+    /// Trajectories (quasi-continuous or pulsed) with phase portraits and time courses.
+    Simulate(simulate::Args),
+    /// Time until drop-off vs launch offset and inclination (Fig. 3).
+    Alignment(alignment::Args),
+    /// Coefficients and criteria vs payload mass and centre-of-mass position (Fig. 4).
+    Payload(payload::Args),
+    /// Launch map of flight duration and altitude over (r0, θ0) (Fig. 6).
+    Map(map::Args),
+    /// Merge launch-map shards into one map.
+    Merge(merge::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stability(a) => stability::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Alignment(a) => alignment::run(a),
+        Command::Payload(a) => payload::run(a),
+        Command::Map(a) => map::run(a),
+        Command::Merge(a) => merge::run(a),
     }
 }

@@ -1,0 +1,283 @@
+//! `fitcoupling payload`: the coefficients b and the criteria δ, ε against
+//! payload mass and centre-of-mass position (paper §3.B.2, Fig. 4).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::io::table::write_table;
+use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::sim::studies::StudySetup;
+use fitcoupling::sim::studies::alignment::logspace;
+use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::payload::{ALUMINIUM_KG_M3, PayloadRow, PayloadStudy, input_covariance, study};
+use fitcoupling::table::{ColumnData, Table};
+use fitcoupling::units;
+
+/// Payload study: a solid cylinder (diameter --diameter-m, density
+/// --density-kg-m3) on a platform at --z-m moves the centre of mass along the
+/// axis; the coupling fields are re-referenced to the new CoM (ΔL′ = ΔL −
+/// d × Δp, r′ = r + d·sin θ), m and J follow the parallel-axis theorem, and
+/// the linearised matrix gives δ and ε with their uncertainties (derivation:
+/// docs/payload.md).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Coefficient file (fitcoupling-coefficients/1).
+    pub coeffs: PathBuf,
+    /// Payload masses, kg: A:B:N (linear; with --log, log-spaced, A > 0).
+    #[arg(long, default_value = "0:0.2:41")]
+    pub mass_kg: String,
+    /// Log-space the payload masses.
+    #[arg(long)]
+    pub log: bool,
+    /// Height of the payload platform above the aperture, m (Fig. 4: 70 mm).
+    #[arg(long, default_value_t = 0.070)]
+    pub z_m: f64,
+    /// Payload cylinder diameter, m (Fig. 4: 16–22 mm).
+    #[arg(long, default_value_t = 0.020)]
+    pub diameter_m: f64,
+    /// Payload density, kg/m³ (aluminium).
+    #[arg(long, default_value_t = ALUMINIUM_KG_M3)]
+    pub density_kg_m3: f64,
+    /// Height of the bare craft's centre of mass above the aperture, m
+    /// (not in the paper; the hover craft's 25 mm, see Craft::paper_hover).
+    #[arg(long, default_value_t = 0.025)]
+    pub com_z_m: f64,
+    /// Assume this relative 1σ error on each of the four slopes when the file
+    /// has no covariance (an illustration, stated in the output; 0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    pub assume_rel_stderr: f64,
+    /// Monte Carlo draws per mass for P(beam-riding).
+    #[arg(long, default_value_t = 2000)]
+    pub mc_samples: usize,
+    #[arg(long, default_value_t = 20_111)]
+    pub seed: u64,
+    /// Data out (CSV or Parquet by extension).
+    #[arg(long, default_value = "payload.csv")]
+    pub out: PathBuf,
+    /// Figure out (SVG, or PNG for .png).
+    #[arg(long, default_value = "payload.svg")]
+    pub plot: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let file = read_coefficients(&a.coeffs)?;
+    let setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
+    let (lo, hi, n) = parse_range("--mass-kg", &a.mass_kg)?;
+    anyhow::ensure!(lo >= 0.0 && hi >= 0.0, "--mass-kg: payload masses must be non-negative, found {}", a.mass_kg);
+    let masses = if a.log {
+        anyhow::ensure!(lo > 0.0, "--mass-kg with --log: A must be positive, found {lo}");
+        logspace(lo, hi, n)
+    } else {
+        Axis::new(lo, hi, n)?.values()
+    };
+    anyhow::ensure!(
+        a.assume_rel_stderr.is_finite() && a.assume_rel_stderr >= 0.0,
+        "--assume-rel-stderr: expected a finite non-negative number, found {}",
+        a.assume_rel_stderr
+    );
+    for (name, v) in [("z-m", a.z_m), ("com-z-m", a.com_z_m)] {
+        anyhow::ensure!(v.is_finite(), "--{name}: expected a finite number, found {v}");
+    }
+    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
+    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
+    let mut cov5 = input_covariance(&setup);
+    let assumed = cov5.is_none() && a.assume_rel_stderr > 0.0;
+    if assumed {
+        let x = setup.slopes.to_array();
+        let mut c = [[0.0; 5]; 5];
+        for i in 0..4 {
+            c[i][i] = (a.assume_rel_stderr * x[i]).powi(2);
+        }
+        cov5 = Some(c);
+    }
+    let cfg = PayloadStudy {
+        craft_com_z_m: a.com_z_m,
+        platform_z_m: a.z_m,
+        diameter_m: a.diameter_m,
+        density_kg_m3: a.density_kg_m3,
+        mc_samples: a.mc_samples,
+        seed: a.seed,
+    };
+    let rows = study(&setup, &cfg, &masses, cov5)?;
+    write_table(&a.out, &rows_table(&rows)?)?;
+    write_figure(&a.plot, &figure(&rows))?;
+
+    println!("Payload study (paper §3.B.2, Fig. 4): cylinder Ø {} m on a platform at z = {} m", a.diameter_m, a.z_m);
+    if setup.axial_defaulted {
+        println!("  c_m_z: not in the file; hover default c0 = m·g/P = {:.4e} N·s/J", setup.c0());
+    }
+    match (&cov5, assumed) {
+        (None, _) => println!("  no covariance in the file: no error bands (see --assume-rel-stderr)"),
+        (Some(_), true) => {
+            println!("  ASSUMED {}% relative 1σ on each slope (no covariance in the file)", 100.0 * a.assume_rel_stderr)
+        }
+        (Some(_), false) => println!("  uncertainties propagated from the file's covariance"),
+    }
+    println!(
+        "{:>10} {:>9} {:>12} {:>12} {:>12} {:>12} {:>21}",
+        "payload/kg", "z_CoM/mm", "δ/J⁻²s⁻²", "σ(δ)", "ε/J⁻¹s⁻¹", "σ(ε)", "verdict"
+    );
+    let step = (rows.len() / 12).max(1);
+    for r in rows.iter().step_by(step) {
+        println!(
+            "{:>10.4} {:>9.2} {:>12.4e} {:>12.2e} {:>12.4e} {:>12.2e} {:>21}",
+            r.payload_kg,
+            1e3 * r.com_z_m,
+            r.delta,
+            r.delta_stderr,
+            r.epsilon,
+            r.epsilon_stderr,
+            r.verdict.as_str()
+        );
+    }
+    println!("wrote {} and {}", a.out.display(), a.plot.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn rows_table(rows: &[PayloadRow]) -> anyhow::Result<Table> {
+    let mut t = Table::new();
+    let mut f = |name: &str, g: &dyn Fn(&PayloadRow) -> f64| {
+        t.push(name, ColumnData::F64(rows.iter().map(g).collect())).map(|_| ())
+    };
+    f("payload_kg", &|r| r.payload_kg)?;
+    f("mass_kg", &|r| r.mass_kg)?;
+    f("inertia_kg_m2", &|r| r.inertia_kg_m2)?;
+    f("com_z_m", &|r| r.com_z_m)?;
+    f("com_shift_m", &|r| r.shift_m)?;
+    f("b_theta_m_s_per_J_rad", &|r| r.slopes.b_theta_m)?;
+    f("b_s_m_s_per_J_m", &|r| r.slopes.b_s_m)?;
+    f("b_theta_L_m_s_per_J_rad", &|r| r.slopes.b_theta_l)?;
+    f("b_s_L_s_per_J", &|r| r.slopes.b_s_l)?;
+    f("b_theta_m_stderr", &|r| r.slopes_stderr[0])?;
+    f("b_s_m_stderr", &|r| r.slopes_stderr[1])?;
+    f("b_theta_L_stderr", &|r| r.slopes_stderr[2])?;
+    f("b_s_L_stderr", &|r| r.slopes_stderr[3])?;
+    f("delta_per_J2_s2", &|r| r.delta)?;
+    f("delta_stderr", &|r| r.delta_stderr)?;
+    f("epsilon_per_J_s", &|r| r.epsilon)?;
+    f("epsilon_stderr", &|r| r.epsilon_stderr)?;
+    f("hover_power_W", &|r| r.hover_power_w)?;
+    f("kappa_per_s", &|r| r.kappa_per_s)?;
+    f("p_beam_riding", &|r| r.p_beam_riding)?;
+    t.push("verdict", ColumnData::Str(rows.iter().map(|r| r.verdict.as_str().to_string()).collect()))?;
+    Ok(t)
+}
+
+fn figure(rows: &[PayloadRow]) -> Figure {
+    let x: Vec<f64> = rows.iter().map(|r| r.payload_kg * 1e3).collect();
+    let banded = |label: &str, v: &dyn Fn(&PayloadRow) -> (f64, f64), color: usize| {
+        let (y, s): (Vec<f64>, Vec<f64>) = rows.iter().map(v).unzip();
+        let lo = y.iter().zip(&s).map(|(a, b)| a - b).collect();
+        let hi = y.iter().zip(&s).map(|(a, b)| a + b).collect();
+        let mut series = Series::line(label, x.clone(), y).with_color(color);
+        if s.iter().any(|v| *v > 0.0) {
+            series = series.with_band(lo, hi);
+        }
+        series
+    };
+    let xl = "payload mass / g";
+    let panel = |title: &str, yl: &str, series: Vec<Series>, zero: bool| Panel {
+        title: title.into(),
+        x_label: xl.into(),
+        y_label: yl.into(),
+        series,
+        hlines: if zero { vec![(0.0, "0".into())] } else { vec![] },
+        ..Default::default()
+    };
+    Figure::new(
+        vec![
+            panel(
+                "lateral coupling slopes",
+                "b^(m,s): N/(MW·deg), N/(MW·mm)",
+                vec![
+                    banded(
+                        "b_θ^(m,s) / N/(MW·deg)",
+                        &|r| {
+                            (
+                                units::si_to_n_per_mw_deg(r.slopes.b_theta_m),
+                                units::si_to_n_per_mw_deg(r.slopes_stderr[0]),
+                            )
+                        },
+                        0,
+                    ),
+                    banded(
+                        "b_s^(m,s) / N/(MW·mm)",
+                        &|r| (units::si_to_n_per_mw_mm(r.slopes.b_s_m), units::si_to_n_per_mw_mm(r.slopes_stderr[1])),
+                        1,
+                    ),
+                ],
+                true,
+            ),
+            panel(
+                "angular coupling slopes",
+                "b^(L,s): mN·m/(MW·deg), mN·m/(MW·mm)",
+                vec![
+                    banded(
+                        "b_θ^(L,s) / mN·m/(MW·deg)",
+                        &|r| {
+                            (
+                                units::si_to_mnm_per_mw_deg(r.slopes.b_theta_l),
+                                units::si_to_mnm_per_mw_deg(r.slopes_stderr[2]),
+                            )
+                        },
+                        2,
+                    ),
+                    banded(
+                        "b_s^(L,s) / mN·m/(MW·mm)",
+                        &|r| {
+                            (units::si_to_mnm_per_mw_mm(r.slopes.b_s_l), units::si_to_mnm_per_mw_mm(r.slopes_stderr[3]))
+                        },
+                        3,
+                    ),
+                ],
+                true,
+            ),
+            panel(
+                "discriminant δ (Eq. 8), ±1σ",
+                "δ / J⁻²s⁻²",
+                vec![banded("δ", &|r| (r.delta, r.delta_stderr), 4)],
+                true,
+            ),
+            panel(
+                "criterion ε (Eq. 15), ±1σ",
+                "ε / J⁻¹s⁻¹",
+                vec![banded("ε", &|r| (r.epsilon, r.epsilon_stderr), 5)],
+                true,
+            ),
+            panel(
+                "centre-of-mass height",
+                "z_CoM / mm",
+                vec![
+                    Series::line("z_CoM", x.clone(), rows.iter().map(|r| r.com_z_m * 1e3).collect())
+                        .with_mark(Mark::Line),
+                ],
+                false,
+            ),
+            Panel {
+                title: "criteria vs centre-of-mass height".into(),
+                x_label: "z_CoM / mm".into(),
+                y_label: "sign-preserving: δ·1e4, ε·1e2".into(),
+                series: vec![
+                    Series::line(
+                        "δ·1e4",
+                        rows.iter().map(|r| r.com_z_m * 1e3).collect(),
+                        rows.iter().map(|r| r.delta * 1e4).collect(),
+                    )
+                    .with_color(4),
+                    Series::line(
+                        "ε·1e2",
+                        rows.iter().map(|r| r.com_z_m * 1e3).collect(),
+                        rows.iter().map(|r| r.epsilon * 1e2).collect(),
+                    )
+                    .with_color(5),
+                ],
+                hlines: vec![(0.0, "0".into())],
+                ..Default::default()
+            },
+        ],
+        2,
+    )
+}

@@ -1,0 +1,247 @@
+//! `fitcoupling simulate`: trajectories from one or more launch conditions,
+//! with phase portraits θ(r) (Figs. 1/2) and time courses (Fig. 3).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::io::table::write_table;
+use fitcoupling::plot::{Figure, Panel, Series, write_figure};
+use fitcoupling::sim::studies::StudySetup;
+use fitcoupling::table::{ColumnData, Table};
+
+/// Simulate flights in the plane of inclination and plot them.
+///
+/// Several launch conditions go in one run: --r0 and --theta0 take
+/// comma-separated lists, paired element by element (a single value is
+/// repeated). The quasi mode is the exact closed form of Eq. 4 (zero initial
+/// rates); each trajectory stops at drop-off (|r| > --beam-radius-m or
+/// |θ| > --theta-max-rad).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Coefficient file (fitcoupling-coefficients/1).
+    pub coeffs: PathBuf,
+    /// Flight model.
+    #[arg(long, value_enum, default_value_t = Mode::Quasi)]
+    pub mode: Mode,
+    /// Launch offsets r0, m (comma-separated).
+    #[arg(long, default_value = "0.001", allow_hyphen_values = true)]
+    pub r0: String,
+    /// Launch inclinations θ0, rad (comma-separated).
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
+    pub theta0: String,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 3.0)]
+    pub duration: f64,
+    /// Output sample step, s.
+    #[arg(long, default_value_t = 0.002)]
+    pub dt_s: f64,
+    /// Mean laser power, W (default: the file's E_L·f).
+    #[arg(long = "power-W", alias = "power-w")]
+    pub power_w: Option<f64>,
+    /// Drop-off radius, m.
+    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
+    pub beam_radius_m: f64,
+    /// Axial spin rate at launch, rpm (pulsed mode).
+    #[arg(long, default_value_t = 0.0)]
+    pub spin_rpm: f64,
+    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
+    #[arg(long)]
+    pub inertia_axial_kg_m2: Option<f64>,
+    /// Launch altitude, m (pulsed mode; the hover experiment's 6 cm).
+    #[arg(long, default_value_t = 0.06)]
+    pub z0_m: f64,
+    /// Drop-off inclination, rad.
+    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_THETA_MAX_RAD)]
+    pub theta_max_rad: f64,
+    /// Trajectory out (CSV or Parquet by extension).
+    #[arg(long, default_value = "traj.csv")]
+    pub out: PathBuf,
+    /// Figure out (SVG, or PNG for .png).
+    #[arg(long, default_value = "traj.svg")]
+    pub plot: PathBuf,
+}
+
+/// Flight model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// Quasi-continuous, linear closed form of Eq. 4.
+    Quasi,
+}
+
+pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
+    s.split(',')
+        .map(|p| {
+            let v: f64 = p.trim().parse().with_context(|| format!("--{name}: {p:?} is not a number"))?;
+            anyhow::ensure!(v.is_finite(), "--{name}: expected finite numbers, found {v}");
+            Ok(v)
+        })
+        .collect()
+}
+
+/// Pair two lists element by element, repeating a single value.
+pub(crate) fn pair(a: &[f64], b: &[f64]) -> anyhow::Result<Vec<(f64, f64)>> {
+    let n = a.len().max(b.len());
+    anyhow::ensure!(
+        a.len() == n || a.len() == 1,
+        "--r0 has {} values and --theta0 {}: give equal counts or one value",
+        a.len(),
+        b.len()
+    );
+    anyhow::ensure!(
+        b.len() == n || b.len() == 1,
+        "--r0 has {} values and --theta0 {}: give equal counts or one value",
+        a.len(),
+        b.len()
+    );
+    Ok((0..n).map(|i| (a[i.min(a.len() - 1)], b[i.min(b.len() - 1)])).collect())
+}
+
+/// One trajectory, sampled.
+pub(crate) struct Track {
+    pub r0_m: f64,
+    pub theta0_rad: f64,
+    pub t_s: Vec<f64>,
+    pub r_m: Vec<f64>,
+    pub theta_rad: Vec<f64>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let file = read_coefficients(&a.coeffs)?;
+    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
+    if let Some(ja) = a.inertia_axial_kg_m2 {
+        anyhow::ensure!(
+            ja.is_finite() && ja > 0.0,
+            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
+        );
+        setup.inertia_axial_kg_m2 = ja;
+    }
+    let launches = pair(&parse_list("r0", &a.r0)?, &parse_list("theta0", &a.theta0)?)?;
+    for (name, v) in [
+        ("duration", a.duration),
+        ("dt-s", a.dt_s),
+        ("beam-radius-m", a.beam_radius_m),
+        ("theta-max-rad", a.theta_max_rad),
+    ] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
+    }
+    let power = a.power_w.unwrap_or(setup.drive.power_w);
+    anyhow::ensure!(power.is_finite() && power > 0.0, "--power-W: expected a finite positive number, found {power}");
+    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
+    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
+
+    let mut tracks = Vec::new();
+    let mut table = TableBuilder::default();
+    let model_name = "quasi-continuous, linear (Eq. 4)";
+    let limits = fitcoupling::sim::studies::DropLimits { r_max_m: a.beam_radius_m, theta_max_rad: a.theta_max_rad };
+    let m = fitcoupling::stability::FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
+    let q = fitcoupling::sim::studies::quasi::QuasiLinear::new(&m, power, limits, a.duration);
+    for (run, &(r0, th0)) in launches.iter().enumerate() {
+        let mut tr = Track { r0_m: r0, theta0_rad: th0, t_s: vec![], r_m: vec![], theta_rad: vec![] };
+        let drop = q.drop(r0, th0);
+        let n = (drop.t_s / a.dt_s).floor() as usize;
+        for i in 0..=n + 1 {
+            let t = (i as f64 * a.dt_s).min(drop.t_s);
+            let st = q.solution.state(r0, th0, t);
+            table.push(run, r0, th0, t, st.r_m, st.theta_rad, st.r_dot_m_per_s, st.theta_dot_rad_per_s);
+            tr.t_s.push(t);
+            tr.r_m.push(st.r_m);
+            tr.theta_rad.push(st.theta_rad);
+            if t >= drop.t_s {
+                break;
+            }
+        }
+        let (end_t, reason) = (drop.t_s, drop.reason.as_str());
+        println!("launch {run}: r0 = {r0} m, θ0 = {th0} rad → {reason} after {end_t:.3} s");
+        tracks.push(tr);
+    }
+    write_table(&a.out, &table.finish()?)?;
+    write_figure(&a.plot, &figure(&tracks, model_name))?;
+    println!("wrote {} and {}", a.out.display(), a.plot.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Default)]
+struct TableBuilder {
+    run: Vec<i64>,
+    cols: [Vec<f64>; 7],
+    /// Pulsed mode: x, y, z, r_y, θy at each pulse.
+    cols3d: [Vec<f64>; 5],
+}
+
+impl TableBuilder {
+    #[allow(clippy::too_many_arguments)]
+    fn push(&mut self, run: usize, r0: f64, th0: f64, t: f64, r: f64, th: f64, rd: f64, thd: f64) {
+        self.run.push(run as i64);
+        for (c, v) in self.cols.iter_mut().zip([r0, th0, t, r, th, rd, thd]) {
+            c.push(v);
+        }
+    }
+
+    fn push_3d(&mut self, pos: [f64; 3], r_y: f64, theta_y: f64) {
+        for (c, v) in self.cols3d.iter_mut().zip([pos[0], pos[1], pos[2], r_y, theta_y]) {
+            c.push(v);
+        }
+    }
+
+    fn finish(self) -> anyhow::Result<Table> {
+        let mut t = Table::new();
+        let pulsed = !self.cols3d[0].is_empty();
+        t.push("run", ColumnData::I64(self.run))?;
+        let names = if pulsed {
+            ["r0_m", "theta0_rad", "t_s", "r_x_m", "theta_x_rad", "v_x_m_per_s", "unused"]
+        } else {
+            ["r0_m", "theta0_rad", "t_s", "r_m", "theta_rad", "r_dot_m_per_s", "theta_dot_rad_per_s"]
+        };
+        for (name, c) in names.iter().zip(self.cols) {
+            if *name != "unused" {
+                t.push(*name, ColumnData::F64(c))?;
+            }
+        }
+        if pulsed {
+            for (name, c) in ["x_m", "y_m", "z_m", "r_y_m", "theta_y_rad"].iter().zip(self.cols3d) {
+                t.push(*name, ColumnData::F64(c))?;
+            }
+        }
+        Ok(t)
+    }
+}
+
+pub(crate) fn figure(tracks: &[Track], model: &str) -> Figure {
+    let label = |t: &Track| format!("r0 = {:.3} mm, θ0 = {:.3}°", t.r0_m * 1e3, t.theta0_rad.to_degrees());
+    let phase = Panel {
+        title: format!("phase portrait θ(r), {model}"),
+        x_label: "lateral offset r / mm".into(),
+        y_label: "inclination θ / deg".into(),
+        quadrants: true,
+        series: tracks
+            .iter()
+            .map(|t| {
+                Series::line(
+                    label(t),
+                    t.r_m.iter().map(|v| v * 1e3).collect(),
+                    t.theta_rad.iter().map(|v| v.to_degrees()).collect(),
+                )
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let course = |title: &str, yl: &str, f: &dyn Fn(&Track) -> Vec<f64>| Panel {
+        title: title.into(),
+        x_label: "time t / s".into(),
+        y_label: yl.into(),
+        series: tracks.iter().map(|t| Series::line(label(t), t.t_s.clone(), f(t))).collect(),
+        hlines: vec![(0.0, String::new())],
+        ..Default::default()
+    };
+    Figure::new(
+        vec![
+            phase,
+            course("lateral offset r(t)", "r / mm", &|t| t.r_m.iter().map(|v| v * 1e3).collect()),
+            course("inclination θ(t)", "θ / deg", &|t| t.theta_rad.iter().map(|v| v.to_degrees()).collect()),
+        ],
+        3,
+    )
+}

@@ -1,0 +1,199 @@
+//! The study commands end to end on `fixtures/paper_eq19.json`: each writes
+//! its data and its figure, and the key numbers are checked against the
+//! linear theory and hand derivations.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+use fitcoupling::io::table::read_table;
+
+fn bin() -> Command {
+    Command::cargo_bin("fitcoupling").unwrap()
+}
+
+fn fixture() -> String {
+    format!("{}/fixtures/paper_eq19.json", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let out = bin().args(args).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn p(dir: &Path, name: &str) -> PathBuf {
+    dir.join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn assert_svg(path: &Path, needles: &[&str]) {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(text.starts_with("<svg") || text.contains("<svg"), "{} is not SVG", path.display());
+    for n in needles {
+        assert!(text.contains(n), "{} lacks {n:?}", path.display());
+    }
+}
+
+fn assert_png(path: &Path) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{} is not PNG", path.display());
+}
+
+/// Paper Table 1: κ = 0.968 s⁻¹, so ln(10)/κ = 2.379 s per decade.
+const LN10_OVER_KAPPA: f64 = 2.3787;
+
+#[test]
+fn simulate_quasi_several_launches() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "traj.csv"), p(d.path(), "traj.svg"));
+    let out = run_ok(&[
+        "simulate",
+        &fixture(),
+        "--mode",
+        "quasi",
+        "--r0",
+        "0.001,0,-0.0005",
+        "--theta0",
+        "0,0.01,0.005",
+        "--duration",
+        "4",
+        "--out",
+        s(&csv),
+        "--plot",
+        s(&svg),
+    ]);
+    assert_eq!(out.matches("launch ").count(), 3, "{out}");
+    let t = read_table(&csv).unwrap();
+    let run = t.i64("run").unwrap();
+    assert_eq!(*run.iter().max().unwrap(), 2);
+    // Launch values at t = 0, at rest.
+    let (r, th, ts) = (t.f64("r_m").unwrap(), t.f64("theta_rad").unwrap(), t.f64("t_s").unwrap());
+    assert_eq!((ts[0], r[0], th[0]), (0.0, 0.001, 0.0));
+    // The paper's craft is unstable (δ < 0): every launch drops off within 4 s.
+    assert!(out.matches("off-beam").count() + out.matches("tilted").count() == 3, "{out}");
+    assert_svg(&svg, &["phase portrait", "\nII\n</text>", "\nIV\n</text>", "lateral offset r(t)"]);
+}
+
+#[test]
+fn alignment_gain_per_decade_is_ln10_over_kappa() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "a.csv"), p(d.path(), "a.svg"));
+    // The linear regime: launch errors far below the drop-off limits.
+    let out = run_ok(&[
+        "alignment",
+        &fixture(),
+        "--offset-m",
+        "1e-10:1e-5:31",
+        "--inclination-rad",
+        "1e-9:1e-4:31",
+        "--duration-s",
+        "40",
+        "--out",
+        s(&csv),
+        "--plot",
+        s(&svg),
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let v = &report["quasi"];
+    let theory = v["linear_theory_gain_s_per_decade"].as_f64().unwrap();
+    assert!((theory - LN10_OVER_KAPPA).abs() < 1e-3, "{theory}");
+    for key in ["offset_gain_s_per_decade", "inclination_gain_s_per_decade"] {
+        let g = v[key].as_f64().unwrap();
+        assert!((g / theory - 1.0).abs() < 0.05, "{key}: {g} vs {theory}");
+    }
+    let t = read_table(&csv).unwrap();
+    assert_eq!(t.n_rows(), 62);
+    assert!(t.str("reason").unwrap().iter().all(|r| r != "duration"));
+    assert_svg(&svg, &["Drop-off vs launch offset", "ln(10)/κ per decade"]);
+}
+
+#[test]
+fn payload_zero_mass_is_the_original_and_bands_are_drawn() {
+    let d = tempfile::tempdir().unwrap();
+    let (pq, svg) = (p(d.path(), "p.parquet"), p(d.path(), "p.svg"));
+    let out = run_ok(&[
+        "payload",
+        &fixture(),
+        "--mass-kg",
+        "0:0.1:11",
+        "--z-m",
+        "0.07",
+        "--diameter-m",
+        "0.02",
+        "--assume-rel-stderr",
+        "0.1",
+        "--mc-samples",
+        "200",
+        "--out",
+        s(&pq),
+        "--plot",
+        s(&svg),
+    ]);
+    assert!(out.contains("ASSUMED 10%"), "{out}");
+    let t = read_table(&pq).unwrap();
+    assert_eq!(t.n_rows(), 11);
+    let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
+    let plane = file.plane.unwrap();
+    let b = |f: &Option<fitcoupling::coeffs::Field>, n: &str| f.as_ref().unwrap().b(n);
+    // Zero payload: bit-identical slopes, mass and inertia.
+    assert_eq!(t.f64("b_theta_m_s_per_J_rad").unwrap()[0], b(&plane.c_m_s, "b_theta"));
+    assert_eq!(t.f64("b_s_m_s_per_J_m").unwrap()[0], b(&plane.c_m_s, "b_s"));
+    assert_eq!(t.f64("b_theta_L_m_s_per_J_rad").unwrap()[0], b(&plane.c_L_s, "b_theta"));
+    assert_eq!(t.f64("b_s_L_s_per_J").unwrap()[0], b(&plane.c_L_s, "b_s"));
+    assert_eq!(t.f64("mass_kg").unwrap()[0], 0.07);
+    assert_eq!(t.f64("inertia_kg_m2").unwrap()[0], 1e-4);
+    // and Table 1's δ.
+    let delta = t.f64("delta_per_J2_s2").unwrap();
+    assert!((delta[0] + 1.2676e-4).abs() < 0.0005e-4, "{}", delta[0]);
+    // The CoM rises monotonically with the payload; b_s^(m) never changes.
+    let z = t.f64("com_z_m").unwrap();
+    assert!(z.windows(2).all(|w| w[1] > w[0]));
+    assert!(t.f64("b_s_m_s_per_J_m").unwrap().iter().all(|v| *v == b(&plane.c_m_s, "b_s")));
+    // Assumed errors give non-zero bands.
+    assert!(t.f64("delta_stderr").unwrap().iter().all(|v| *v > 0.0));
+    assert_svg(&svg, &["discriminant δ", "payload mass / g"]);
+}
+
+#[test]
+fn map_is_deterministic_across_threads_and_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let grid = ["--r0", "-0.002:0.002:9", "--theta0", "-0.02:0.02:7", "--duration-s", "3", "--quiet"];
+    let f = fixture();
+    let map = |extra: &[&str]| {
+        let mut a: Vec<&str> = vec!["map", &f];
+        a.extend_from_slice(&grid);
+        a.extend_from_slice(extra);
+        run_ok(&a)
+    };
+    let (one, two, merged) = (p(d.path(), "one.parquet"), p(d.path(), "two.parquet"), p(d.path(), "m.parquet"));
+    let png = p(d.path(), "map.png");
+    let out = map(&["--threads", "1", "--out", s(&one), "--plot", s(&png), "--json"]);
+    map(&["--threads", "2", "--out", s(&two)]);
+    assert_eq!(std::fs::read(&one).unwrap(), std::fs::read(&two).unwrap(), "1 vs 2 threads differ");
+    let mut shards = Vec::new();
+    for i in [2, 0, 1] {
+        let sp = p(d.path(), &format!("s{i}.parquet"));
+        map(&["--threads", "2", "--shard", &format!("{i}/3"), "--out", s(&sp)]);
+        shards.push(sp);
+    }
+    let mut args = vec!["merge".to_string()];
+    args.extend(shards.iter().map(|x| s(x).to_string()));
+    args.extend(["--out".to_string(), s(&merged).to_string()]);
+    run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    // Byte-identical files (NaN cells included, which a value comparison would miss).
+    assert_eq!(std::fs::read(&merged).unwrap(), std::fs::read(&one).unwrap(), "merged shards differ from one run");
+    assert_eq!(read_table(&merged).unwrap().n_rows(), 63);
+    // A missing shard is an error that says so.
+    let e =
+        bin().args(["merge", s(&shards[0]), s(&shards[1]), "--out", s(&p(d.path(), "x.parquet"))]).output().unwrap();
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("missing"));
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["cells"], 63);
+    assert!(v["butterfly_fraction"].as_f64().is_some());
+    assert_png(&png);
+}
