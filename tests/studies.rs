@@ -106,8 +106,12 @@ fn alignment_gain_per_decade_is_ln10_over_kappa() {
         assert!((g / theory - 1.0).abs() < 0.05, "{key}: {g} vs {theory}");
     }
     let t = read_table(&csv).unwrap();
-    assert_eq!(t.n_rows(), 62);
-    assert!(t.str("reason").unwrap().iter().all(|r| r != "duration"));
+    // 31 + 31 launches in each of the quasi and pulsed models.
+    assert_eq!(t.n_rows(), 124);
+    let (model, reason) = (t.str("model").unwrap(), t.str("reason").unwrap());
+    assert!(model.iter().zip(&reason).filter(|(m, _)| *m == "quasi-linear").all(|(_, r)| r != "duration"));
+    // The pulsed hover flights of the unstable craft also leave the beam.
+    assert!(report["pulsed"]["offset_gain_s_per_decade"].as_f64().unwrap() > 0.0);
     assert_svg(&svg, &["Drop-off vs launch offset", "ln(10)/κ per decade"]);
 }
 
@@ -161,7 +165,9 @@ fn payload_zero_mass_is_the_original_and_bands_are_drawn() {
 #[test]
 fn map_is_deterministic_across_threads_and_shards() {
     let d = tempfile::tempdir().unwrap();
-    let grid = ["--r0", "-0.002:0.002:9", "--theta0", "-0.02:0.02:7", "--duration-s", "3", "--quiet"];
+    // With seeded pulse-energy jitter, so that a scheduling error would show.
+    let grid =
+        ["--r0", "-0.002:0.002:9", "--theta0", "-0.02:0.02:7", "--duration-s", "3", "--jitter", "0.05", "--quiet"];
     let f = fixture();
     let map = |extra: &[&str]| {
         let mut a: Vec<&str> = vec!["map", &f];
@@ -196,4 +202,106 @@ fn map_is_deterministic_across_threads_and_shards() {
     assert_eq!(v["cells"], 63);
     assert!(v["butterfly_fraction"].as_f64().is_some());
     assert_png(&png);
+}
+
+#[test]
+fn simulate_pulsed_and_nonlinear_modes() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "p.csv"), p(d.path(), "p.svg"));
+    let out = run_ok(&[
+        "simulate",
+        &fixture(),
+        "--mode",
+        "pulsed",
+        "--r0",
+        "0.001,0",
+        "--theta0",
+        "0,0.01",
+        "--duration",
+        "5",
+        "--out",
+        s(&csv),
+        "--plot",
+        s(&svg),
+    ]);
+    // The unstable hover craft leaves the 20 mm beam within 5 s.
+    assert_eq!(out.matches("off-beam").count(), 2, "{out}");
+    let t = read_table(&csv).unwrap();
+    let (ts, z) = (t.f64("t_s").unwrap(), t.f64("z_m").unwrap());
+    // One row per pulse at 25 Hz, launched at 6 cm.
+    assert!((ts[1] - ts[0] - 0.04).abs() < 1e-12 && z[0] == 0.06);
+    assert_svg(&svg, &["pulsed 3D"]);
+    let (csv2, svg2) = (p(d.path(), "q.csv"), p(d.path(), "q.svg"));
+    let out = run_ok(&[
+        "simulate",
+        &fixture(),
+        "--mode",
+        "quasi-nonlinear",
+        "--r0",
+        "0.001",
+        "--duration",
+        "5",
+        "--out",
+        s(&csv2),
+        "--plot",
+        s(&svg2),
+    ]);
+    // Without widths the nonlinear Eq. 3 is the linear Eq. 4: same drop-off as the closed form.
+    let lin =
+        run_ok(&["simulate", &fixture(), "--r0", "0.001", "--duration", "5", "--out", s(&csv2), "--plot", s(&svg2)]);
+    let t_of = |o: &str| o.split("after ").nth(1).unwrap().split(' ').next().unwrap().parse::<f64>().unwrap();
+    assert!((t_of(&out) - t_of(&lin)).abs() < 2e-3, "{out} vs {lin}");
+}
+
+#[test]
+fn spin_holds_the_angle_and_extends_the_flight() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "s.csv"), p(d.path(), "s.svg"));
+    run_ok(&["spin", &fixture(), "--spin-rpm", "0:3000:3", "--duration-s", "5", "--out", s(&csv), "--plot", s(&svg)]);
+    let t = read_table(&csv).unwrap();
+    let (full, th) = (t.f64("fraction_full_duration").unwrap(), t.f64("max_theta_rad").unwrap());
+    let mean = t.f64("mean_duration_s").unwrap();
+    // Without spin every launch drops off; at 3000 rpm all fly the whole 5 s
+    // and the inclination stays an order of magnitude smaller.
+    assert_eq!(full[0], 0.0);
+    assert!(mean[0] < 5.0);
+    assert_eq!(full[2], 1.0);
+    assert!(th[2] < 0.1 * th[0], "{th:?}");
+    assert_svg(&svg, &["spin rate / rpm"]);
+}
+
+#[test]
+fn beam_positioning_with_latency_and_spin() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "b.csv"), p(d.path(), "b.svg"));
+    run_ok(&[
+        "beam",
+        &fixture(),
+        "--gain",
+        "0:1:2",
+        "--latency",
+        "0,2",
+        "--spin-rpm",
+        "0,2000",
+        "--duration-s",
+        "5",
+        "--out",
+        s(&csv),
+        "--plot",
+        s(&svg),
+    ]);
+    let t = read_table(&csv).unwrap();
+    assert_eq!(t.n_rows(), 8);
+    let (spin, lat, gain) = (t.f64("spin_rpm").unwrap(), t.i64("latency_pulses").unwrap(), t.f64("gain").unwrap());
+    let full = t.f64("fraction_full_duration").unwrap();
+    let at = |sp: f64, l: i64, g: f64| {
+        (0..t.n_rows()).find(|&i| spin[i] == sp && lat[i] == l && gain[i] == g).map(|i| full[i]).unwrap()
+    };
+    // A fixed beam (gain 0) loses the non-spinning craft; an immediate
+    // follower keeps it; two pulses of latency lose it again; spin saves it.
+    assert_eq!(at(0.0, 0, 0.0), 0.0);
+    assert_eq!(at(0.0, 0, 1.0), 1.0);
+    assert_eq!(at(0.0, 2, 1.0), 0.0);
+    assert_eq!(at(2000.0, 2, 1.0), 1.0);
+    assert_svg(&svg, &["beam positioning, no spin", "latency 2 pulses"]);
 }

@@ -14,6 +14,7 @@ use fitcoupling::sim::studies::alignment::{
     AlignmentPoint, Sweep, gain_per_decade, linear_theory_gain, logspace, quasi_sweep,
 };
 use fitcoupling::sim::studies::map::parse_range;
+use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
 use fitcoupling::sim::studies::{DropLimits, StudySetup};
 use fitcoupling::stability::FlightMatrix;
@@ -116,7 +117,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         paper_gain_bound_s_per_decade: 1.0,
     };
 
-    let pulsed: Option<(Vec<AlignmentPoint>, Vec<AlignmentPoint>)> = None;
+    let pulsed = if a.no_pulsed {
+        None
+    } else {
+        let opts = PulsedMapOptions { beam_radius_m: limits.r_max_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
+        let pm = PulsedMap::new(&setup, &opts)?;
+        let sweep = |sweep: Sweep, xs: &[f64]| -> anyhow::Result<Vec<AlignmentPoint>> {
+            xs.iter()
+                .map(|&x| {
+                    let (r0, th0) = if sweep == Sweep::Offset { (x, 0.0) } else { (0.0, x) };
+                    let s = pm.summary(r0, th0, 0)?;
+                    Ok(AlignmentPoint { sweep, x0: x, t_drop_s: s.duration_s, reason: reason(s.reason) })
+                })
+                .collect()
+        };
+        Some((sweep(Sweep::Offset, &offsets)?, sweep(Sweep::Inclination, &incls)?))
+    };
     let report = Report {
         pulsed: pulsed.as_ref().map(|(po, pi)| Summary {
             model: "pulsed".into(),

@@ -16,6 +16,7 @@ use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::studies::map::{
     Axis, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep, to_table,
 };
+use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
 use fitcoupling::sim::studies::{DropLimits, DropReason, StudySetup};
 use fitcoupling::stability::FlightMatrix;
@@ -48,7 +49,7 @@ pub struct Args {
     #[arg(long, default_value_t = 5.0)]
     pub duration_s: f64,
     /// Flight model per cell.
-    #[arg(long, value_enum, default_value_t = Model::Quasi)]
+    #[arg(long, value_enum, default_value_t = Model::Pulsed)]
     pub model: Model,
     /// Axial spin rate at launch, rpm (pulsed model).
     #[arg(long, default_value_t = 0.0)]
@@ -97,6 +98,8 @@ pub struct Args {
 /// The per-cell flight model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Model {
+    /// The pulsed 3D rigid-body simulator (paper §3.B.3).
+    Pulsed,
     /// Quasi-continuous linear model (Eq. 4) with the drop-off limits.
     Quasi,
 }
@@ -174,12 +177,35 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
     let quasi = QuasiLinear::new(&m, a.power_w, limits, a.duration_s);
     let with_quasi = !a.no_quasi;
+    let pulsed = match a.model {
+        Model::Pulsed => Some(PulsedMap::new(
+            &setup,
+            &PulsedMapOptions {
+                power_w: a.power_w,
+                energy_j: a.energy_j,
+                duration_s: a.duration_s,
+                beam_radius_m: a.beam_radius_m,
+                jitter_rel: a.jitter,
+                z0_m: a.z0_m,
+                spin_rpm: a.spin_rpm,
+                ..PulsedMapOptions::fig6()
+            },
+        )?),
+        Model::Quasi => None,
+    };
 
     let n_shard = shard.range(grid.n_cells()).len() as u64;
     let pb = progress_bar(n_shard, a.quiet);
     let opts = SweepOptions { seed: a.seed, threads: a.threads, shard };
-    let rows = sweep(&grid, &opts, &|d| pb.set_position(d), |c| match a.model {
-        Model::Quasi => {
+    let rows = sweep(&grid, &opts, &|d| pb.set_position(d), |c| match &pulsed {
+        Some(pm) => {
+            let mut r = pm.cell(c)?;
+            if with_quasi {
+                r.quasi_duration_s = quasi.drop(c.r0_m, c.theta0_rad).t_s;
+            }
+            Ok(r)
+        }
+        None => {
             let d = quasi.drop(c.r0_m, c.theta0_rad);
             Ok(CellResult {
                 duration_s: d.t_s,

@@ -4,10 +4,12 @@
 //! `run` function; this file only lists them.
 
 mod alignment;
+mod beam;
 mod map;
 mod merge;
 mod payload;
 mod simulate;
+mod spin;
 mod stability;
 
 use std::process::ExitCode;
@@ -36,6 +38,10 @@ pub enum Command {
     Map(map::Args),
     /// Merge launch-map shards into one map.
     Merge(merge::Args),
+    /// Flight duration vs axial spin rate (paper §4.4).
+    Spin(spin::Args),
+    /// Beam-positioning feedback: duration vs gain and latency (paper §4.5).
+    Beam(beam::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -46,5 +52,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Payload(a) => payload::run(a),
         Command::Map(a) => map::run(a),
         Command::Merge(a) => merge::run(a),
+        Command::Spin(a) => spin::run(a),
+        Command::Beam(a) => beam::run(a),
     }
 }

@@ -10,6 +10,8 @@ use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Panel, Series, write_figure};
 use fitcoupling::sim::studies::StudySetup;
+use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
+use fitcoupling::sim::{FixedBeam, QuasiOptions, QuasiParams, QuasiTrajectory, solve_linear, solve_nonlinear};
 use fitcoupling::table::{ColumnData, Table};
 
 /// Simulate flights in the plane of inclination and plot them.
@@ -69,6 +71,11 @@ pub struct Args {
 pub enum Mode {
     /// Quasi-continuous, linear closed form of Eq. 4.
     Quasi,
+    /// Quasi-continuous, Eq. 3 with the full Lorentz fields (adaptive RK45).
+    QuasiNonlinear,
+    /// The pulsed 3D rigid-body simulator (laser from the file, launched at
+    /// rest at --z0-m), in the x–z plane: r = x, θ = θx.
+    Pulsed,
 }
 
 pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
@@ -134,26 +141,66 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
     let mut tracks = Vec::new();
     let mut table = TableBuilder::default();
-    let model_name = "quasi-continuous, linear (Eq. 4)";
-    let limits = fitcoupling::sim::studies::DropLimits { r_max_m: a.beam_radius_m, theta_max_rad: a.theta_max_rad };
-    let m = fitcoupling::stability::FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
-    let q = fitcoupling::sim::studies::quasi::QuasiLinear::new(&m, power, limits, a.duration);
+    let model_name = match a.mode {
+        Mode::Quasi => "quasi-continuous, linear (Eq. 4)",
+        Mode::QuasiNonlinear => "quasi-continuous, nonlinear (Eq. 3)",
+        Mode::Pulsed => "pulsed 3D",
+    };
+    let pulsed = match a.mode {
+        Mode::Pulsed => Some(PulsedMap::new(
+            &setup,
+            &PulsedMapOptions {
+                power_w: power,
+                energy_j: setup.pulse_energy_j,
+                duration_s: a.duration,
+                beam_radius_m: a.beam_radius_m,
+                z0_m: a.z0_m,
+                spin_rpm: a.spin_rpm,
+                ..PulsedMapOptions::fig6()
+            },
+        )?),
+        _ => None,
+    };
+    let params = QuasiParams {
+        mass_kg: setup.drive.mass_kg,
+        inertia_kg_m2: setup.drive.inertia_kg_m2,
+        power_w: power,
+        c_m_s: setup.model.plane.map(|p| p.c_m_s).unwrap_or_default(),
+        c_L_s: setup.model.plane.map(|p| p.c_L_s).unwrap_or_default(),
+    };
+    let qopts = QuasiOptions {
+        duration_s: a.duration,
+        sample_dt_s: a.dt_s,
+        r_limit_m: a.beam_radius_m,
+        theta_limit_rad: a.theta_max_rad,
+        ..QuasiOptions::default()
+    };
     for (run, &(r0, th0)) in launches.iter().enumerate() {
         let mut tr = Track { r0_m: r0, theta0_rad: th0, t_s: vec![], r_m: vec![], theta_rad: vec![] };
-        let drop = q.drop(r0, th0);
-        let n = (drop.t_s / a.dt_s).floor() as usize;
-        for i in 0..=n + 1 {
-            let t = (i as f64 * a.dt_s).min(drop.t_s);
-            let st = q.solution.state(r0, th0, t);
-            table.push(run, r0, th0, t, st.r_m, st.theta_rad, st.r_dot_m_per_s, st.theta_dot_rad_per_s);
-            tr.t_s.push(t);
-            tr.r_m.push(st.r_m);
-            tr.theta_rad.push(st.theta_rad);
-            if t >= drop.t_s {
-                break;
+        let (end_t, reason) = match (&pulsed, a.mode) {
+            (Some(pm), _) => {
+                let launch = pm.launch(r0, th0, run as u64);
+                let flight = pm.sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None)?;
+                for p in &flight.pulses {
+                    table.push(run, r0, th0, p.t_s, p.offset_m[0], p.theta_x_rad, p.velocity_m_per_s[0], f64::NAN);
+                    table.push_3d(p.position_m, p.offset_m[1], p.theta_y_rad);
+                    tr.t_s.push(p.t_s);
+                    tr.r_m.push(p.offset_m[0]);
+                    tr.theta_rad.push(p.theta_x_rad);
+                }
+                (flight.summary.duration_s, reason(flight.summary.reason).as_str())
             }
-        }
-        let (end_t, reason) = (drop.t_s, drop.reason.as_str());
+            (None, Mode::QuasiNonlinear) => {
+                let traj = solve_nonlinear(&params, r0, th0, &qopts)?;
+                push_quasi(&mut table, &mut tr, run, &traj);
+                (traj.end_t_s, traj.end.as_str())
+            }
+            _ => {
+                let traj = solve_linear(&params, r0, th0, &qopts)?;
+                push_quasi(&mut table, &mut tr, run, &traj);
+                (traj.end_t_s, traj.end.as_str())
+            }
+        };
         println!("launch {run}: r0 = {r0} m, θ0 = {th0} rad → {reason} after {end_t:.3} s");
         tracks.push(tr);
     }
@@ -169,6 +216,15 @@ struct TableBuilder {
     cols: [Vec<f64>; 7],
     /// Pulsed mode: x, y, z, r_y, θy at each pulse.
     cols3d: [Vec<f64>; 5],
+}
+
+fn push_quasi(table: &mut TableBuilder, tr: &mut Track, run: usize, traj: &QuasiTrajectory) {
+    for s in &traj.samples {
+        table.push(run, tr.r0_m, tr.theta0_rad, s.t_s, s.r_m, s.theta_rad, s.r_dot_m_per_s, s.theta_dot_rad_per_s);
+        tr.t_s.push(s.t_s);
+        tr.r_m.push(s.r_m);
+        tr.theta_rad.push(s.theta_rad);
+    }
 }
 
 impl TableBuilder {

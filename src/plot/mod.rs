@@ -294,7 +294,7 @@ fn tick_label(scale: Scale, v: f64) -> String {
     match scale {
         Scale::Linear => {
             let a = v.abs();
-            if a != 0.0 && !(1e-3..1e4).contains(&a) { format!("{v:.1e}") } else { format!("{}", trim_num(v)) }
+            if a != 0.0 && !(1e-3..1e4).contains(&a) { format!("{v:.1e}") } else { trim_num(v) }
         }
         Scale::Log => {
             let r = v.round();
@@ -570,7 +570,7 @@ mod tests {
             values: vec![0.0, 1.0, 2.0, f64::NAN, 4.0, 5.0],
             range: None,
         };
-        write_heatmap(&dir.path().join("h.png"), &[hm.clone()]).unwrap();
+        write_heatmap(&dir.path().join("h.png"), std::slice::from_ref(&hm)).unwrap();
         write_heatmap(&dir.path().join("h.svg"), &[hm]).unwrap();
         // Only the outputs remain (no temporary files).
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 4);

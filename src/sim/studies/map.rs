@@ -190,7 +190,7 @@ where
                 let cell = grid.cell(k, opts.seed);
                 let result = f(&cell)?;
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if d % 512 == 0 {
+                if d.is_multiple_of(512) {
                     progress(d);
                 }
                 Ok(MapRow { cell, result })

@@ -15,9 +15,12 @@
 //! The studies return plain data; tables and figures are made in `src/cli/`.
 
 pub mod alignment;
+pub mod beam_positioning;
 pub mod map;
 pub mod payload;
+pub mod pulsed;
 pub mod quasi;
+pub mod spin;
 
 use crate::coeffs::{CoefficientFile, CoeffsError};
 use crate::coupling::{AxialField, CouplingModel};
@@ -34,6 +37,8 @@ pub const DEFAULT_THETA_MAX_RAD: f64 = 0.35;
 pub enum StudiesError {
     #[error(transparent)]
     Coeffs(#[from] CoeffsError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
     #[error("{what}: expected {expected}, found {found}")]
     Invalid { what: String, expected: String, found: String },
     #[error("shard {index}/{count}: expected 0 ≤ i < n and n ≥ 1")]

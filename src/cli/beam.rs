@@ -1,0 +1,159 @@
+//! `fitcoupling beam`: beam positioning (Takahashi and Ohnishi, paper §4.5),
+//! flight duration against feedback gain and latency, with and without spin.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::io::table::write_table;
+use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::sim::studies::StudySetup;
+use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
+use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::pulsed::PulsedMapOptions;
+use fitcoupling::table::{ColumnData, Table};
+
+/// Beam positioning: before each pulse the beam moves towards the measured
+/// lateral position (noise --noise-m, measured --latency pulses earlier) by
+/// the fraction --gain; hover flights of the file's craft from each launch.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Coefficient file (fitcoupling-coefficients/1).
+    pub coeffs: PathBuf,
+    /// Feedback gains: A:B:N.
+    #[arg(long, default_value = "0:1:11")]
+    pub gain: String,
+    /// Latencies in pulses (comma-separated).
+    #[arg(long, default_value = "0,1,2,4")]
+    pub latency: String,
+    /// Spin rates, rpm (comma-separated; 0 = without spin).
+    #[arg(long, default_value = "0,2000")]
+    pub spin_rpm: String,
+    /// Position measurement noise σ per axis, m.
+    #[arg(long, default_value_t = 1e-4)]
+    pub noise_m: f64,
+    /// Launch offsets r0, m (comma-separated; paired with --theta0).
+    #[arg(long, default_value = "0.001,0.0005", allow_hyphen_values = true)]
+    pub r0: String,
+    /// Launch inclinations θ0, rad (comma-separated).
+    #[arg(long, default_value = "0,0.005", allow_hyphen_values = true)]
+    pub theta0: String,
+    /// Simulated time per flight, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub duration_s: f64,
+    /// Drop-off radius, m.
+    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
+    pub beam_radius_m: f64,
+    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
+    #[arg(long)]
+    pub inertia_axial_kg_m2: Option<f64>,
+    #[arg(long, default_value_t = 20_111)]
+    pub seed: u64,
+    /// Data out (CSV or Parquet by extension).
+    #[arg(long, default_value = "beam.csv")]
+    pub out: PathBuf,
+    /// Figure out (SVG, or PNG for .png).
+    #[arg(long, default_value = "beam.svg")]
+    pub plot: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let file = read_coefficients(&a.coeffs)?;
+    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
+    if let Some(ja) = a.inertia_axial_kg_m2 {
+        anyhow::ensure!(
+            ja.is_finite() && ja > 0.0,
+            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
+        );
+        setup.inertia_axial_kg_m2 = ja;
+    }
+    let (lo, hi, n) = parse_range("--gain", &a.gain)?;
+    let gains = Axis::new(lo, hi, n)?.values();
+    let latencies: Vec<usize> = a
+        .latency
+        .split(',')
+        .map(|s| s.trim().parse::<usize>().with_context(|| format!("--latency: {s:?} is not a pulse count")))
+        .collect::<anyhow::Result<_>>()?;
+    let spins = super::simulate::parse_list("spin-rpm", &a.spin_rpm)?;
+    let launches = super::simulate::pair(
+        &super::simulate::parse_list("r0", &a.r0)?,
+        &super::simulate::parse_list("theta0", &a.theta0)?,
+    )?;
+    for (name, v) in [("duration-s", a.duration_s), ("beam-radius-m", a.beam_radius_m)] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
+    }
+    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
+    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
+    let base = PulsedMapOptions { beam_radius_m: a.beam_radius_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
+    let study = BeamStudy {
+        gains: &gains,
+        latencies: &latencies,
+        spins_rpm: &spins,
+        noise_m: a.noise_m,
+        launches: &launches,
+        seed: a.seed,
+    };
+    let pts = beam_study(&setup, &base, &study)?;
+    write_table(&a.out, &table(&pts)?)?;
+    write_figure(&a.plot, &figure(&pts, &spins, &latencies, a.duration_s))?;
+    println!(
+        "Beam positioning (paper §4.5): hover at P = {} W, noise σ = {} m, {} launches, {} s",
+        base.power_w,
+        a.noise_m,
+        launches.len(),
+        a.duration_s
+    );
+    println!("{:>9} {:>8} {:>6} {:>12} {:>8}", "spin/rpm", "latency", "gain", "mean t/s", "full");
+    for p in &pts {
+        println!(
+            "{:>9.0} {:>8} {:>6.2} {:>12.3} {:>8.2}",
+            p.spin_rpm, p.latency_pulses, p.gain, p.mean_duration_s, p.fraction_full_duration
+        );
+    }
+    println!("wrote {} and {}", a.out.display(), a.plot.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn table(p: &[BeamPoint]) -> anyhow::Result<Table> {
+    let mut t = Table::new();
+    t.push("spin_rpm", ColumnData::F64(p.iter().map(|x| x.spin_rpm).collect()))?;
+    t.push("latency_pulses", ColumnData::I64(p.iter().map(|x| x.latency_pulses as i64).collect()))?;
+    t.push("gain", ColumnData::F64(p.iter().map(|x| x.gain).collect()))?;
+    t.push("mean_duration_s", ColumnData::F64(p.iter().map(|x| x.mean_duration_s).collect()))?;
+    t.push("min_duration_s", ColumnData::F64(p.iter().map(|x| x.min_duration_s).collect()))?;
+    t.push("fraction_full_duration", ColumnData::F64(p.iter().map(|x| x.fraction_full_duration).collect()))?;
+    Ok(t)
+}
+
+fn figure(p: &[BeamPoint], spins: &[f64], latencies: &[usize], duration_s: f64) -> Figure {
+    let panels = spins
+        .iter()
+        .map(|&rpm| Panel {
+            title: if rpm == 0.0 {
+                "beam positioning, no spin".into()
+            } else {
+                format!("beam positioning, spin {rpm} rpm")
+            },
+            x_label: "feedback gain".into(),
+            y_label: "mean flight duration / s".into(),
+            series: latencies
+                .iter()
+                .map(|&lat| {
+                    let sel: Vec<&BeamPoint> =
+                        p.iter().filter(|x| x.spin_rpm == rpm && x.latency_pulses == lat).collect();
+                    Series::line(
+                        format!("latency {lat} pulses"),
+                        sel.iter().map(|x| x.gain).collect(),
+                        sel.iter().map(|x| x.mean_duration_s).collect(),
+                    )
+                    .with_mark(Mark::LinePoints)
+                })
+                .collect(),
+            hlines: vec![(duration_s, "simulated time".into())],
+            ..Default::default()
+        })
+        .collect();
+    Figure::new(panels, 2)
+}

@@ -1,0 +1,150 @@
+//! `fitcoupling spin`: flight duration of the hover craft against its axial
+//! spin rate (paper §4.4), in the pulsed simulator.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::io::table::write_table;
+use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::sim::studies::StudySetup;
+use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::pulsed::PulsedMapOptions;
+use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};
+use fitcoupling::table::{ColumnData, Table};
+
+/// Spin stabilisation: for each spin rate, hover flights of the file's craft
+/// (laser from the file, launched at rest at 6 cm) from each launch
+/// condition; durations, largest inclination and offset.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Coefficient file (fitcoupling-coefficients/1).
+    pub coeffs: PathBuf,
+    /// Spin rates, rpm: A:B:N.
+    #[arg(long, default_value = "0:3000:13")]
+    pub spin_rpm: String,
+    /// Launch offsets r0, m (comma-separated; paired with --theta0).
+    #[arg(long, default_value = "0.001,0.0005,0", allow_hyphen_values = true)]
+    pub r0: String,
+    /// Launch inclinations θ0, rad (comma-separated).
+    #[arg(long, default_value = "0,0.005,0.01", allow_hyphen_values = true)]
+    pub theta0: String,
+    /// Simulated time per flight, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub duration_s: f64,
+    /// Drop-off radius, m.
+    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
+    pub beam_radius_m: f64,
+    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
+    #[arg(long)]
+    pub inertia_axial_kg_m2: Option<f64>,
+    #[arg(long, default_value_t = 20_111)]
+    pub seed: u64,
+    /// Data out (CSV or Parquet by extension).
+    #[arg(long, default_value = "spin.csv")]
+    pub out: PathBuf,
+    /// Figure out (SVG, or PNG for .png).
+    #[arg(long, default_value = "spin.svg")]
+    pub plot: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let file = read_coefficients(&a.coeffs)?;
+    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
+    if let Some(ja) = a.inertia_axial_kg_m2 {
+        anyhow::ensure!(
+            ja.is_finite() && ja > 0.0,
+            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
+        );
+        setup.inertia_axial_kg_m2 = ja;
+    }
+    let (lo, hi, n) = parse_range("--spin-rpm", &a.spin_rpm)?;
+    let spins = Axis::new(lo, hi, n)?.values();
+    let launches = super::simulate::pair(
+        &super::simulate::parse_list("r0", &a.r0)?,
+        &super::simulate::parse_list("theta0", &a.theta0)?,
+    )?;
+    for (name, v) in [("duration-s", a.duration_s), ("beam-radius-m", a.beam_radius_m)] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
+    }
+    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
+    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
+    let base = PulsedMapOptions { beam_radius_m: a.beam_radius_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
+    let pts = spin_study(&setup, &base, &spins, &launches, a.seed)?;
+    write_table(&a.out, &table(&pts)?)?;
+    write_figure(&a.plot, &figure(&pts, a.duration_s))?;
+    println!(
+        "Spin stabilisation (paper §4.4): hover at P = {} W, J_a = {} kg·m², {} launches, {} s",
+        base.power_w,
+        setup.inertia_axial_kg_m2,
+        launches.len(),
+        a.duration_s
+    );
+    println!(
+        "{:>9} {:>12} {:>12} {:>10} {:>12} {:>12}",
+        "spin/rpm", "mean t/s", "min t/s", "full", "max θ/deg", "max r/mm"
+    );
+    for p in &pts {
+        println!(
+            "{:>9.0} {:>12.3} {:>12.3} {:>10.2} {:>12.3} {:>12.3}",
+            p.spin_rpm,
+            p.mean_duration_s,
+            p.min_duration_s,
+            p.fraction_full_duration,
+            p.max_theta_rad.to_degrees(),
+            p.max_offset_m * 1e3
+        );
+    }
+    println!("wrote {} and {}", a.out.display(), a.plot.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn table(p: &[SpinPoint]) -> anyhow::Result<Table> {
+    let mut t = Table::new();
+    let mut f = |name: &str, g: &dyn Fn(&SpinPoint) -> f64| {
+        t.push(name, ColumnData::F64(p.iter().map(g).collect())).map(|_| ())
+    };
+    f("spin_rpm", &|x| x.spin_rpm)?;
+    f("mean_duration_s", &|x| x.mean_duration_s)?;
+    f("min_duration_s", &|x| x.min_duration_s)?;
+    f("max_duration_s", &|x| x.max_duration_s)?;
+    f("fraction_full_duration", &|x| x.fraction_full_duration)?;
+    f("max_theta_rad", &|x| x.max_theta_rad)?;
+    f("max_offset_m", &|x| x.max_offset_m)?;
+    Ok(t)
+}
+
+fn figure(p: &[SpinPoint], duration_s: f64) -> Figure {
+    let x: Vec<f64> = p.iter().map(|v| v.spin_rpm).collect();
+    let col = |g: fn(&SpinPoint) -> f64| p.iter().map(g).collect::<Vec<f64>>();
+    Figure::new(
+        vec![
+            Panel {
+                title: "flight duration vs spin rate (hover craft)".into(),
+                x_label: "spin rate / rpm".into(),
+                y_label: "flight duration / s".into(),
+                series: vec![
+                    Series::line("mean", x.clone(), col(|v| v.mean_duration_s))
+                        .with_mark(Mark::LinePoints)
+                        .with_band(col(|v| v.min_duration_s), col(|v| v.max_duration_s)),
+                ],
+                hlines: vec![(duration_s, "simulated time".into())],
+                ..Default::default()
+            },
+            Panel {
+                title: "largest inclination and offset".into(),
+                x_label: "spin rate / rpm".into(),
+                y_label: "θ_max / deg, r_max / mm".into(),
+                series: vec![
+                    Series::line("θ_max / deg", x.clone(), col(|v| v.max_theta_rad.to_degrees()))
+                        .with_mark(Mark::LinePoints),
+                    Series::line("r_max / mm", x, col(|v| v.max_offset_m * 1e3)).with_mark(Mark::LinePoints),
+                ],
+                ..Default::default()
+            },
+        ],
+        2,
+    )
+}
