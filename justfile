@@ -22,9 +22,12 @@ lint:
 figures:
     #!/usr/bin/env bash
     set -euo pipefail
-    cargo build --locked --release
-    f=target/release/fitcoupling
-    [ -x "$f" ] || f="${CARGO_TARGET_DIR:-target}/release/fitcoupling"
+    # FITCOUPLING_BIN=path/to/fitcoupling reuses an existing build.
+    f="${FITCOUPLING_BIN:-}"
+    if [ -z "$f" ]; then
+        cargo build --locked --release
+        f="${CARGO_TARGET_DIR:-target}/release/fitcoupling"
+    fi
     c=fixtures/paper_eq19.json
     o=docs/figures
     mkdir -p "$o"
