@@ -305,3 +305,23 @@ fn beam_positioning_with_latency_and_spin() {
     assert_eq!(at(2000.0, 2, 1.0), 1.0);
     assert_svg(&svg, &["beam positioning, no spin", "latency 2 pulses"]);
 }
+
+#[test]
+fn bad_input_is_named() {
+    let err = |args: &[&str]| {
+        let out = bin().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let e = err(&["map", &fixture(), "--r0", "1:2", "--out", "/tmp/never.parquet"]);
+    assert!(e.contains("--r0") && e.contains("A:B:N"), "{e}");
+    let e = err(&["map", &fixture(), "--shard", "3/2", "--out", "/tmp/never.parquet"]);
+    assert!(e.contains("shard 3/2"), "{e}");
+    let e = err(&["payload", &fixture(), "--mass-kg", "-1:0:3"]);
+    assert!(e.contains("--mass-kg"), "{e}");
+    let e = err(&["alignment", "/nonexistent/c.json"]);
+    assert!(e.contains("/nonexistent/c.json"), "{e}");
+    // The input is never overwritten.
+    let e = err(&["simulate", &fixture(), "--out", &fixture()]);
+    assert!(e.contains("refusing to overwrite"), "{e}");
+}

@@ -27,7 +27,7 @@ pub struct Args {
     /// Coefficient file (fitcoupling-coefficients/1).
     pub coeffs: PathBuf,
     /// Payload masses, kg: A:B:N (linear; with --log, log-spaced, A > 0).
-    #[arg(long, default_value = "0:0.2:41")]
+    #[arg(long, default_value = "0:0.2:41", allow_hyphen_values = true)]
     pub mass_kg: String,
     /// Log-space the payload masses.
     #[arg(long)]
