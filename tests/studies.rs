@@ -325,3 +325,45 @@ fn bad_input_is_named() {
     let e = err(&["simulate", &fixture(), "--out", &fixture()]);
     assert!(e.contains("refusing to overwrite"), "{e}");
 }
+
+/// Acceptance: a craft with ε < 0 stays bounded in the quasi mode over 100
+/// oscillation periods (T = 3.118 s for docs/figures/beam_riding_coeffs.json,
+/// Eq. 19 with b_s^(L,s) = −10 mN·m/(MW·mm)), in the nonlinear RK45 mode.
+#[test]
+fn beam_riding_configuration_is_bounded_over_100_periods() {
+    let d = tempfile::tempdir().unwrap();
+    let coeffs = format!("{}/docs/figures/beam_riding_coeffs.json", env!("CARGO_MANIFEST_DIR"));
+    let st: serde_json::Value = serde_json::from_str(&run_ok(&["stability", &coeffs, "--json"])).unwrap();
+    assert_eq!(st["verdict"], "beam-riding");
+    let period = st["period_s"].as_f64().unwrap();
+    let (csv, svg) = (p(d.path(), "b.csv"), p(d.path(), "b.svg"));
+    let dur = format!("{}", 100.0 * period);
+    let out = run_ok(&[
+        "simulate",
+        &coeffs,
+        "--mode",
+        "quasi-nonlinear",
+        "--r0",
+        "0.002",
+        "--theta0",
+        "0.01",
+        "--duration",
+        &dur,
+        "--dt-s",
+        "0.05",
+        "--out",
+        s(&csv),
+        "--plot",
+        s(&svg),
+    ]);
+    assert!(out.contains("duration after"), "{out}");
+    let t = read_table(&csv).unwrap();
+    let (ts, r) = (t.f64("t_s").unwrap(), t.f64("r_m").unwrap());
+    let max_in = |a: f64, b: f64| {
+        ts.iter().zip(&r).filter(|(t, _)| **t >= a && **t <= b).map(|(_, r)| r.abs()).fold(0.0, f64::max)
+    };
+    let (early, late) = (max_in(0.0, 10.0 * period), max_in(90.0 * period, 100.0 * period));
+    // No growth: the late amplitude does not exceed the early one (sampling
+    // of the fast mode allows a few percent), and |r| stays well inside the beam.
+    assert!(late < 1.05 * early && early < 0.01, "early {early}, late {late}");
+}

@@ -54,13 +54,18 @@ impl PulsedMapOptions {
     }
 
     /// The hover experiment (§3.A.1): the file's laser, launched at the
-    /// hover altitude of about 6 cm.
+    /// hover altitude of about 6 cm. The hover thrust balances the weight
+    /// exactly on axis, so any offset makes c_m_z·P fall below m·g; the
+    /// low-thrust criterion is therefore switched off (set beyond the flight
+    /// time) and a craft that loses thrust drops off when it reaches the
+    /// ground.
     pub fn hover(setup: &StudySetup, duration_s: f64) -> Self {
         PulsedMapOptions {
             power_w: setup.drive.power_w,
             energy_j: setup.pulse_energy_j,
             duration_s,
             z0_m: 0.06,
+            low_thrust_time_s: duration_s + 1.0,
             ..Self::fig6()
         }
     }
