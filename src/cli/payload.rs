@@ -184,7 +184,7 @@ fn figure(rows: &[PayloadRow]) -> Figure {
         x_label: xl.into(),
         y_label: yl.into(),
         series,
-        hlines: if zero { vec![(0.0, "0".into())] } else { vec![] },
+        hlines: if zero { vec![(0.0, String::new())] } else { vec![] },
         ..Default::default()
     };
     Figure::new(
@@ -274,7 +274,7 @@ fn figure(rows: &[PayloadRow]) -> Figure {
                     )
                     .with_color(5),
                 ],
-                hlines: vec![(0.0, "0".into())],
+                hlines: vec![(0.0, String::new())],
                 ..Default::default()
             },
         ],

@@ -290,9 +290,12 @@ fn span(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - m, hi + m))
 }
 
-fn tick_label(scale: Scale, v: f64) -> String {
+/// A tick label; `span` is the axis range, so that rounding residue at zero
+/// (e.g. 7e-18 on a ±0.05 axis) prints as 0.
+fn tick_label(scale: Scale, v: f64, span: f64) -> String {
     match scale {
         Scale::Linear => {
+            let v = if v.abs() <= 1e-9 * span { 0.0 } else { v };
             let a = v.abs();
             if a != 0.0 && !(1e-3..1e4).contains(&a) { format!("{v:.1e}") } else { trim_num(v) }
         }
@@ -372,8 +375,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         .y_desc(&p.y_label)
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 15))
-        .x_label_formatter(&|v| tick_label(xs, *v))
-        .y_label_formatter(&|v| tick_label(ys, *v))
+        .x_label_formatter(&|v| tick_label(xs, *v, xr.1 - xr.0))
+        .y_label_formatter(&|v| tick_label(ys, *v, yr.1 - yr.0))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(e)?;
@@ -448,7 +451,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
             .label_font((FONT, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
-            .position(SeriesLabelPosition::UpperLeft)
+            // Phase portraits keep the quadrant labels in the corners free.
+            .position(if p.quadrants { SeriesLabelPosition::LowerMiddle } else { SeriesLabelPosition::UpperLeft })
             .draw()
             .map_err(e)?;
     }
