@@ -38,3 +38,32 @@ fixtures:
 # Pulsed-simulator benchmark (flight_summary; see docs/performance.md).
 bench-pulsed:
     cargo bench --locked --bench pulsed
+# Paper figures (docs/paper-reproduction.md): every figure under docs/figures/
+# is written by this recipe, never by hand.
+figures:
+    #!/usr/bin/env bash
+    set -euo pipefail
+    # FITCOUPLING_BIN=path/to/fitcoupling reuses an existing build.
+    f="${FITCOUPLING_BIN:-}"
+    if [ -z "$f" ]; then
+        cargo build --locked --release
+        f="${CARGO_TARGET_DIR:-target}/release/fitcoupling"
+    fi
+    c=fixtures/paper_eq19.json
+    o=docs/figures
+    mkdir -p "$o"
+    "$f" stability "$c" > "$o/table1.txt"
+    "$f" simulate "$c" --mode quasi --r0=0.001,0.0005,0,-0.001 --theta0=0,0.0087,0.0175,0.0087 \
+        --duration 3 --out "$o/fig2_trajectories.csv" --plot "$o/fig2_trajectories.svg"
+    "$f" simulate "$c" --mode pulsed --r0=0.001,0.0005,0 --theta0=0,0.0087,0.0175 \
+        --duration 3 --out "$o/fig2_pulsed.csv" --plot "$o/fig2_pulsed.svg"
+    "$f" alignment "$c" --out "$o/fig3_alignment.csv" --plot "$o/fig3_alignment.svg" | tee "$o/fig3_alignment.txt"
+    "$f" payload "$c" --mass-kg 0:0.3:61 --z-m 0.07 --diameter-m 0.02 --assume-rel-stderr 0.1 \
+        --out "$o/fig4_payload.csv" --plot "$o/fig4_payload.svg" | tee "$o/fig4_payload.txt"
+    "$f" stability "$o/beam_riding_coeffs.json" > "$o/fig5_stability.txt"
+    "$f" simulate "$o/beam_riding_coeffs.json" --mode quasi-nonlinear --r0=0.001,0.002,0 --theta0=0,0.0087,0.0175 \
+        --duration 30 --dt-s 0.01 --out "$o/fig5_beam_riding.csv" --plot "$o/fig5_beam_riding.svg"
+    "$f" map "$c" --model pulsed --r0=-0.002:0.002:201 --theta0=-0.02:0.02:201 --power-W 5000 --energy-J 100 \
+        --duration-s 5 --quiet --out "$o/fig6_map.parquet" --plot "$o/fig6_map.png" | tee "$o/fig6_map.txt"
+    "$f" spin "$c" --out "$o/spin.csv" --plot "$o/spin.svg" | tee "$o/spin.txt"
+    "$f" beam "$c" --out "$o/beam.csv" --plot "$o/beam.svg" | tee "$o/beam.txt"

@@ -6,6 +6,13 @@
 mod fit;
 mod ingest;
 mod run;
+mod alignment;
+mod beam;
+mod map;
+mod merge;
+mod payload;
+mod simulate;
+mod spin;
 mod stability;
 mod synth;
 
@@ -37,6 +44,20 @@ pub enum Command {
     Ingest(ingest::Args),
     /// Synthetic stereo-camera experiment: tracks, DLT, laser log, craft and truth.
     Synth(synth::Args),
+    /// Trajectories (quasi-continuous or pulsed) with phase portraits and time courses.
+    Simulate(simulate::Args),
+    /// Time until drop-off vs launch offset and inclination (Fig. 3).
+    Alignment(alignment::Args),
+    /// Coefficients and criteria vs payload mass and centre-of-mass position (Fig. 4).
+    Payload(payload::Args),
+    /// Launch map of flight duration and altitude over (r0, θ0) (Fig. 6).
+    Map(map::Args),
+    /// Merge launch-map shards into one map.
+    Merge(merge::Args),
+    /// Flight duration vs axial spin rate (paper §4.4).
+    Spin(spin::Args),
+    /// Beam-positioning feedback: duration vs gain and latency (paper §4.5).
+    Beam(beam::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -48,5 +69,12 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Fit(a) => fit::run(a),
         Command::Ingest(a) => ingest::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Alignment(a) => alignment::run(a),
+        Command::Payload(a) => payload::run(a),
+        Command::Map(a) => map::run(a),
+        Command::Merge(a) => merge::run(a),
+        Command::Spin(a) => spin::run(a),
+        Command::Beam(a) => beam::run(a),
     }
 }

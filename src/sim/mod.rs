@@ -17,6 +17,7 @@ pub mod pulsed;
 pub mod quasi;
 pub mod state;
 pub mod synth;
+pub mod studies;
 
 pub use ode::OdeError;
 pub use pulsed::{
