@@ -111,7 +111,11 @@ pub fn render_report(r: &FieldReport) -> String {
         let _ = writeln!(o, "      excluded: {n} non-finite in {c}");
     }
     let _ = writeln!(o, "    # variables        = {n_free}");
-    let _ = writeln!(o, "    # evaluations      = {} ({} LM runs, {} grid points)", s.evaluations, s.lm_runs, s.grid_points);
+    let _ = writeln!(
+        o,
+        "    # evaluations      = {} ({} LM runs, {} grid points)",
+        s.evaluations, s.lm_runs, s.grid_points
+    );
     let _ = writeln!(o, "    chi-square         = {:.6e}", s.chi2);
     let _ = writeln!(o, "    reduced chi-square = {:.6e}", s.reduced_chi2);
     let _ = writeln!(o, "    Akaike info crit   = {:.4}", s.aic);
@@ -143,12 +147,14 @@ pub fn render_report(r: &FieldReport) -> String {
                 };
                 let pv = p.paper.value.unwrap_or(f64::NAN);
                 let pse = p.paper.stderr.map_or_else(|| "?".to_string(), |e| format!("{e:.4}"));
-                let _ = writeln!(o, 
+                let _ = writeln!(
+                    o,
                     "    {:<14} = {v:+.6e} +/- {se}{rel} {}   = {pv:+.4} +/- {pse} {}",
                     p.name, p.unit, p.paper.unit
                 );
                 if let Some([lo, hi]) = p.interval {
-                    let _ = writeln!(o, 
+                    let _ = writeln!(
+                        o,
                         "    {:<14}   {:.0}% t-interval [{}, {}]",
                         "",
                         100.0 * s.confidence_level,

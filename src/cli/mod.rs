@@ -3,14 +3,14 @@
 //! Each subcommand lives in its own file with its `clap` arguments and its
 //! `run` function; this file only lists them.
 
-mod fit;
-mod ingest;
-mod run;
 mod alignment;
 mod beam;
+mod fit;
+mod ingest;
 mod map;
 mod merge;
 mod payload;
+mod run;
 mod simulate;
 mod spin;
 mod stability;

@@ -124,7 +124,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let Some(tracks) = a.tracks.clone() else {
         anyhow::bail!("no TRACKS given; see `fitcoupling --help`");
     };
-    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::with_draw_target(Some(5), ProgressDrawTarget::stderr()) };
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(5), ProgressDrawTarget::stderr())
+    };
     bar.set_style(ProgressStyle::with_template("{spinner} [{pos}/{len}] {msg} ({elapsed})").expect("static template"));
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
 
@@ -152,7 +156,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     };
     let exp = load_experiment(&spec)?;
     let out_dir = a.out_dir.clone().unwrap_or_else(|| default_out_dir(&tracks));
-    std::fs::create_dir_all(&out_dir).with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
     let inputs = exp.paths.inputs();
     let out = |name: &str| out_dir.join(name);
     for name in ["coefficients.json", "pulses.parquet", "report.md", "report.json", "poses.parquet"] {

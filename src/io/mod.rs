@@ -6,9 +6,9 @@
 
 pub mod dltdv;
 pub mod json;
-pub mod pulses;
 pub mod laser;
 pub mod mcap;
+pub mod pulses;
 pub mod sidecar;
 pub mod table;
 pub mod tracks;

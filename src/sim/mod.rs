@@ -16,8 +16,8 @@ pub mod ode;
 pub mod pulsed;
 pub mod quasi;
 pub mod state;
-pub mod synth;
 pub mod studies;
+pub mod synth;
 
 pub use ode::OdeError;
 pub use pulsed::{
