@@ -1,0 +1,199 @@
+//! Closed-loop regression of the whole chain (issue 5): the synthetic
+//! experiments in `fixtures/` were rendered from known coefficients
+//! (`fixtures/truth_*.json`); `fitcoupling TRACKS` must recover them within
+//! its own error bars, give the paper's verdict with its probability, and not
+//! drift from the golden `coefficients.json` without someone noticing.
+//!
+//! Sizing of `fixtures/hover_a` (30 flights, 0.15 px noise, seed 1) is in
+//! `docs/synthetic.md`: with it σ_δ ≈ 3.3e-5 J⁻²s⁻² against the truth's
+//! δ = −1.27e-4, so P(beam-riding) stays below 10%.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+use serde_json::Value;
+
+use fitcoupling::io::json::read_coefficients;
+use fitcoupling::stability::{self, Analysis};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run the main job on `tracks` into a fresh folder; return (coefficients, report).
+fn main_job(tracks: &Path, out: &Path) -> (Value, Value) {
+    let o = Command::cargo_bin("fitcoupling")
+        .unwrap()
+        .arg(tracks)
+        .arg("--out-dir")
+        .arg(out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["coefficients.json", "pulses.parquet", "report.md", "report.json"] {
+        assert!(out.join(f).is_file(), "missing {f}");
+    }
+    let read = |f: &str| serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap();
+    (read("coefficients.json"), read("report.json"))
+}
+
+fn truth_analysis(name: &str) -> Analysis {
+    let t = read_coefficients(&root().join("fixtures").join(name)).unwrap();
+    let input = stability::input_from_file(&t).unwrap();
+    Analysis::new(&input.slopes, &input.drive)
+}
+
+#[test]
+fn hover_a_recovers_the_truth_within_its_error_bars() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coeffs, report) = main_job(&root().join("fixtures/hover_a/tracks.csv"), dir.path());
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("fixtures/truth_hover.json")).unwrap()).unwrap();
+
+    // The plane-model b's of c_m_s and c_L_s within 3 reported standard errors.
+    for field in ["c_m_s", "c_L_s"] {
+        for p in ["b_theta", "b_s"] {
+            let est = coeffs["plane"][field]["params"][p].as_f64().unwrap();
+            let se = coeffs["plane"][field]["stderr"][p].as_f64().unwrap();
+            let tru = truth["plane"][field]["params"][p].as_f64().unwrap();
+            let z = (est - tru) / se;
+            assert!(z.abs() < 3.0, "{field}.{p}: {est} ± {se} vs truth {tru} (z = {z:.2})");
+        }
+    }
+
+    // The truth's δ, κ and period inside the reported 2σ intervals.
+    let t = truth_analysis("truth_hover.json");
+    let u = &report["uncertainty"];
+    let st = &report["stability"];
+    for (name, tv, key) in [
+        ("delta", t.delta, "delta"),
+        ("kappa", t.kappa_per_s, "kappa_per_s"),
+        ("period", t.period_s.unwrap(), "period_s"),
+    ] {
+        let est = st[key].as_f64().unwrap();
+        let se = u[key]["stderr"].as_f64().unwrap();
+        assert!((est - tv).abs() <= 2.0 * se, "{name}: truth {tv} outside {est} ± 2·{se}");
+    }
+
+    // The verdict, as in the paper's experiment, with its probability.
+    assert_eq!(st["verdict"], "unstable-oscillatory");
+    let p = u["p_beam_riding"].as_f64().unwrap();
+    assert!(p < 0.10, "P(beam-riding) = {p}");
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(md.contains("P(beam-riding)") && md.contains("unstable-oscillatory"));
+}
+
+#[test]
+fn beam_riding_fixture_gives_beam_riding() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, report) = main_job(&root().join("fixtures/beam_riding/tracks.csv"), dir.path());
+    assert_eq!(truth_analysis("truth_beam_riding.json").verdict.as_str(), "beam-riding");
+    assert_eq!(report["stability"]["verdict"], "beam-riding");
+}
+
+/// Every number of the golden file, compared with a relative tolerance.
+/// `TOL_REL` = 1e-9: the chain is deterministic, so only a change of code or
+/// platform arithmetic moves the numbers; any such change must be looked at
+/// and the golden regenerated (`just golden-chain`).
+const TOL_REL: f64 = 1e-9;
+
+fn compare(path: &str, a: &Value, b: &Value, tol: f64) {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            let scale = x.abs().max(y.abs()).max(1e-300);
+            assert!((x - y).abs() <= tol * scale, "{path}: {x} vs golden {y}");
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            let (kx, ky): (Vec<_>, Vec<_>) = (x.keys().collect(), y.keys().collect());
+            assert_eq!(kx, ky, "{path}: keys differ");
+            for (k, v) in x {
+                compare(&format!("{path}.{k}"), v, &y[k], tol);
+            }
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{path}: lengths differ");
+            for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                compare(&format!("{path}[{i}]"), u, v, tol);
+            }
+        }
+        _ => assert_eq!(a, b, "{path}"),
+    }
+}
+
+/// The `fit` statistics (evaluation counts, termination reasons) are kept out
+/// of the comparison: they describe the optimiser's path, not the result.
+fn strip_fit(mut v: Value) -> Value {
+    for section in ["plane", "xy", "axial"] {
+        if let Some(obj) = v.get_mut(section).and_then(Value::as_object_mut) {
+            for field in obj.values_mut() {
+                if let Some(f) = field.as_object_mut() {
+                    f.remove("fit");
+                }
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn hover_a_matches_the_golden_coefficients() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coeffs, _) = main_job(&root().join("fixtures/hover_a/tracks.csv"), dir.path());
+    let golden_path = root().join("tests/data/golden/hover_a_coefficients.json");
+    if std::env::var_os("FITCOUPLING_BLESS").is_some() {
+        std::fs::write(&golden_path, serde_json::to_string_pretty(&coeffs).unwrap() + "\n").unwrap();
+    }
+    let golden: Value = serde_json::from_str(&std::fs::read_to_string(&golden_path).unwrap()).unwrap();
+    compare("$", &strip_fit(coeffs), &strip_fit(golden), TOL_REL);
+}
+
+/// The MCAP copy of flight 1 gives the same coefficients as its CSV copy.
+#[test]
+fn mcap_and_csv_give_the_same_coefficients() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = root().join("fixtures/hover_a_flight1");
+    let (csv, _) = main_job(&base.join("tracks.csv"), &dir.path().join("csv"));
+    let (mcap, _) = main_job(&base.join("tracks.mcap"), &dir.path().join("mcap"));
+    compare("$", &strip_fit(mcap), &strip_fit(csv), 1e-9);
+}
+
+/// Regenerate `fixtures/hover_a_flight1/` (CSV and MCAP copies of flight 1 of
+/// hover_a, with its sidecars): `cargo test --test closed_loop -- --ignored`.
+#[test]
+#[ignore]
+fn regenerate_flight1_fixture() {
+    use fitcoupling::ingest::tracks::{Observation2d, Tracks};
+    use fitcoupling::io::laser::read_laser;
+    use fitcoupling::io::mcap::write_mcap;
+    use fitcoupling::io::table::write_table;
+    use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+    use fitcoupling::table::{ColumnData, Table};
+
+    let src = root().join("fixtures/hover_a");
+    let dst = root().join("fixtures/hover_a_flight1");
+    std::fs::create_dir_all(&dst).unwrap();
+    let read = read_tidy(&src.join("tracks.csv"), &TrackOptions::default()).unwrap();
+    let Tracks::Image(obs) = read.tracks else { panic!("hover_a has 2D tracks") };
+    let obs: Vec<Observation2d> = obs.into_iter().filter(|o| o.flight == 1).collect();
+    let mut t = Table::new();
+    t.push("flight", ColumnData::I64(obs.iter().map(|o| o.flight as i64).collect())).unwrap();
+    t.push("frame", ColumnData::I64(obs.iter().map(|o| o.frame).collect())).unwrap();
+    t.push("t_s", ColumnData::F64(obs.iter().map(|o| o.t_s).collect())).unwrap();
+    t.push("camera", ColumnData::I64(obs.iter().map(|o| o.camera as i64).collect())).unwrap();
+    t.push("marker", ColumnData::Str(obs.iter().map(|o| o.marker.clone()).collect())).unwrap();
+    t.push("u_px", ColumnData::F64(obs.iter().map(|o| o.u_px).collect())).unwrap();
+    t.push("v_px", ColumnData::F64(obs.iter().map(|o| o.v_px).collect())).unwrap();
+    write_table(&dst.join("tracks.csv"), &t).unwrap();
+    let pulses: Vec<_> = read_laser(&src.join("laser.csv")).unwrap().into_iter().filter(|p| p.flight == 1).collect();
+    let mut lt = Table::new();
+    lt.push("flight", ColumnData::I64(pulses.iter().map(|p| p.flight as i64).collect())).unwrap();
+    lt.push("t_s", ColumnData::F64(pulses.iter().map(|p| p.t_s).collect())).unwrap();
+    lt.push("energy_J", ColumnData::F64(pulses.iter().map(|p| p.energy_j).collect())).unwrap();
+    write_table(&dst.join("laser.csv"), &lt).unwrap();
+    write_mcap(&dst.join("tracks.mcap"), &Tracks::Image(obs), &pulses).unwrap();
+    for f in ["craft.json", "dlt.csv"] {
+        std::fs::copy(src.join(f), dst.join(f)).unwrap();
+    }
+}
