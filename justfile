@@ -67,3 +67,7 @@ figures:
         --duration-s 5 --quiet --out "$o/fig6_map.parquet" --plot "$o/fig6_map.png" | tee "$o/fig6_map.txt"
     "$f" spin "$c" --out "$o/spin.csv" --plot "$o/spin.svg" | tee "$o/spin.txt"
     "$f" beam "$c" --out "$o/beam.csv" --plot "$o/beam.svg" | tee "$o/beam.txt"
+
+# Calibration of the whole chain over 50 synthetic experiments (about a minute; not in CI).
+calibrate-chain:
+    cargo test --locked --test closed_loop -- --ignored --nocapture whole_chain_error_bars_are_calibrated

@@ -197,3 +197,74 @@ fn regenerate_flight1_fixture() {
         std::fs::copy(src.join(f), dst.join(f)).unwrap();
     }
 }
+
+/// Calibration of the whole chain (issue 5): over 50 synthetic experiments
+/// with different seeds (hover_a's settings), the 1σ intervals of the plane
+/// b's cover the truth 68% ± 7% of the time, and the spread of the estimates
+/// matches the mean reported standard error within 20%. About a minute:
+/// `just calibrate-chain` (ignored by default).
+///
+/// **Status: fails, on the conservative side.** The reported errors are 1.3–2×
+/// the actual spread (pooled 1σ coverage 0.85). Cause: consecutive pulses of a
+/// flight share the ballistic segment between them, so their Δp/ΔL errors
+/// are anticorrelated (≈ −0.5); the fit treats pulses as independent. The fix
+/// is a generalised least-squares fit with that segment-sharing covariance
+/// (see the note on issue 5); the assertion states the requirement, not the
+/// current behaviour.
+#[test]
+#[ignore]
+fn whole_chain_error_bars_are_calibrated() {
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("fixtures/truth_hover.json")).unwrap()).unwrap();
+    let names: Vec<(&str, &str)> = ["c_m_s", "c_L_s", "c_m_k", "c_L_k"]
+        .iter()
+        .flat_map(|f| ["b_theta", "b_s", "b_k"].map(|p| (*f, p)))
+        .filter(|(f, p)| (f.ends_with("_s") && *p != "b_k") || (f.ends_with("_k") && *p == "b_k"))
+        .collect();
+    let mut est: Vec<Vec<(f64, f64)>> = vec![Vec::new(); names.len()];
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 101..151u64 {
+        let exp = dir.path().join(format!("seed{seed}"));
+        let o = Command::cargo_bin("fitcoupling")
+            .unwrap()
+            .args(["synth", root().join("fixtures/truth_hover.json").to_str().unwrap()])
+            .args(["--flights", "30", "--pixel-noise-px", "0.15", "--quiet", "--seed", &seed.to_string()])
+            .arg("--out-dir")
+            .arg(&exp)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (c, _) = main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        for (i, (f, p)) in names.iter().enumerate() {
+            let v = c["plane"][*f]["params"][*p].as_f64().unwrap();
+            let se = c["plane"][*f]["stderr"][*p].as_f64().unwrap();
+            est[i].push((v, se));
+        }
+    }
+    let mut covered = 0usize;
+    let mut total = 0usize;
+    let mut bad = Vec::new();
+    for (i, (f, p)) in names.iter().enumerate() {
+        let t = truth["plane"][*f]["params"][*p].as_f64().unwrap();
+        let n = est[i].len() as f64;
+        let mean = est[i].iter().map(|e| e.0).sum::<f64>() / n;
+        let spread = (est[i].iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let mean_se = est[i].iter().map(|e| e.1).sum::<f64>() / n;
+        let c = est[i].iter().filter(|e| (e.0 - t).abs() <= e.1).count();
+        println!(
+            "{f}.{p}: truth {t:+.4e}, mean {mean:+.4e}, spread {spread:.3e}, mean stderr {mean_se:.3e} (ratio {:.3}), 1σ coverage {}/{}",
+            spread / mean_se,
+            c,
+            est[i].len()
+        );
+        if (spread / mean_se - 1.0).abs() >= 0.20 {
+            bad.push(format!("{f}.{p}: spread {spread:.3e} vs mean stderr {mean_se:.3e}"));
+        }
+        covered += c;
+        total += est[i].len();
+    }
+    let cov = covered as f64 / total as f64;
+    println!("pooled 1σ coverage: {cov:.3} over {total} intervals");
+    assert!((cov - 0.68).abs() <= 0.07, "1σ coverage {cov}");
+    assert!(bad.is_empty(), "{bad:#?}");
+}
