@@ -2,7 +2,7 @@
 
 # Run the main job on the shipped fixture.
 demo:
-    cargo run --locked -- stability fixtures/paper_eq19.json
+    cargo run --locked -- fixtures/hover_a/tracks.csv --out-dir out/hover_a
 
 # The test suite (what CI runs).
 test:
