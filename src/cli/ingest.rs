@@ -25,15 +25,9 @@ pub enum Format {
     Mcap,
 }
 
-/// Marker tracks → poses → laser pulses → the pulse table (paper §3.A).
-///
-/// TRACKS is a tidy CSV/Parquet file, a DLTdv/Argus xypts.csv or an MCAP log
-/// (see docs/formats.md). craft.json, dlt.csv and laser.csv beside TRACKS are
-/// used unless --craft, --dlt, --laser (or --rep-rate/--energy) are given.
+/// The experiment's inputs besides the tracks (shared with the main job).
 #[derive(Debug, clap::Args)]
-pub struct Args {
-    /// Tracks file (tidy CSV/Parquet, xypts.csv, or .mcap).
-    pub tracks: PathBuf,
+pub struct InputArgs {
     /// Craft file (default: craft.json beside TRACKS).
     #[arg(long)]
     pub craft: Option<PathBuf>,
@@ -58,6 +52,46 @@ pub struct Args {
     /// Point names → craft marker names, e.g. pt1=A1,pt2=A2.
     #[arg(long)]
     pub marker_map: Option<String>,
+}
+
+impl InputArgs {
+    /// The experiment to load for `tracks`: flags first, sidecars otherwise.
+    pub fn spec(&self, tracks: &Path) -> anyhow::Result<ExperimentSpec> {
+        let marker_map = match &self.marker_map {
+            Some(s) => parse_marker_map(s)?,
+            None => BTreeMap::new(),
+        };
+        Ok(ExperimentSpec {
+            tracks: tracks.to_path_buf(),
+            format: self.format.map(|f| match f {
+                Format::Tidy => TrackFormat::Tidy,
+                Format::Dltdv => TrackFormat::Dltdv,
+                Format::Mcap => TrackFormat::Mcap,
+            }),
+            craft: self.craft.clone(),
+            dlt: self.dlt.clone(),
+            laser: self.laser.clone(),
+            fixed_laser: match (self.rep_rate, self.energy) {
+                (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
+                _ => None,
+            },
+            fps: self.fps,
+            marker_map,
+        })
+    }
+}
+
+/// Marker tracks → poses → laser pulses → the pulse table (paper §3.A).
+///
+/// TRACKS is a tidy CSV/Parquet file, a DLTdv/Argus xypts.csv or an MCAP log
+/// (see docs/formats.md). craft.json, dlt.csv and laser.csv beside TRACKS are
+/// used unless --craft, --dlt, --laser (or --rep-rate/--energy) are given.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Tracks file (tidy CSV/Parquet, xypts.csv, or .mcap).
+    pub tracks: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
     /// Pulse table to write (.parquet, or CSV otherwise).
     #[arg(long)]
     pub out: PathBuf,
@@ -80,27 +114,7 @@ fn same_path(a: &Path, b: &Path) -> bool {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let marker_map = match &a.marker_map {
-        Some(s) => parse_marker_map(s)?,
-        None => BTreeMap::new(),
-    };
-    let spec = ExperimentSpec {
-        tracks: a.tracks.clone(),
-        format: a.format.map(|f| match f {
-            Format::Tidy => TrackFormat::Tidy,
-            Format::Dltdv => TrackFormat::Dltdv,
-            Format::Mcap => TrackFormat::Mcap,
-        }),
-        craft: a.craft.clone(),
-        dlt: a.dlt.clone(),
-        laser: a.laser.clone(),
-        fixed_laser: match (a.rep_rate, a.energy) {
-            (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
-            _ => None,
-        },
-        fps: a.fps,
-        marker_map,
-    };
+    let spec = a.input.spec(&a.tracks)?;
     let exp = load_experiment(&spec)?;
     let inputs = exp.paths.inputs();
     ensure_not_input(&a.out, &inputs)?;

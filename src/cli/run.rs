@@ -18,9 +18,8 @@ use fitcoupling::fit::pulse_table::PulseTable;
 use fitcoupling::ingest::{IngestConfig, LaserSource, ingest, pose_table, pulse_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::write_json;
-use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, load_experiment};
+use fitcoupling::io::sidecar::load_experiment;
 use fitcoupling::io::table::write_table;
-use fitcoupling::io::tracks::parse_marker_map;
 use fitcoupling::io::write_atomic;
 use fitcoupling::stability::{self, Analysis, Uncertainty, UncertaintyOptions};
 
@@ -30,30 +29,8 @@ pub struct Args {
     /// Tracks of a flight campaign: tidy CSV/Parquet, DLTdv/Argus xypts.csv, or MCAP.
     /// craft.json, dlt.csv and laser.csv beside it are used unless flags override them.
     pub tracks: Option<PathBuf>,
-    /// Craft file (default: craft.json beside the tracks).
-    #[arg(long)]
-    pub craft: Option<PathBuf>,
-    /// DLT coefficient file, 11 rows × n_cams (default: dlt.csv beside the tracks).
-    #[arg(long)]
-    pub dlt: Option<PathBuf>,
-    /// Laser log flight,t_s,energy_J (default: laser.csv beside the tracks).
-    #[arg(long, conflicts_with = "rep_rate")]
-    pub laser: Option<PathBuf>,
-    /// Tracks format (default: from the extension and header).
-    #[arg(long, value_enum)]
-    pub format: Option<super::ingest::Format>,
-    /// Frame rate, when the tracks lack t_s or frame.
-    #[arg(long)]
-    pub fps: Option<f64>,
-    /// Laser repetition rate, Hz, when there is no laser log (the pulse phase is then found from the kinematics).
-    #[arg(long, requires = "energy")]
-    pub rep_rate: Option<f64>,
-    /// Pulse energy, J, with --rep-rate.
-    #[arg(long, requires = "rep_rate")]
-    pub energy: Option<f64>,
-    /// Point-name → marker-name mapping for DLTdv files, e.g. pt1=A1,pt2=A2.
-    #[arg(long)]
-    pub marker_map: Option<String>,
+    #[command(flatten)]
+    pub input: super::ingest::InputArgs,
     /// Output folder (default: TRACKS_STEM.fitcoupling/ next to the tracks).
     #[arg(long)]
     pub out_dir: Option<PathBuf>,
@@ -133,27 +110,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
 
     bar.set_message("reading tracks");
-    let marker_map = match &a.marker_map {
-        Some(s) => parse_marker_map(s)?,
-        None => BTreeMap::new(),
-    };
-    let spec = ExperimentSpec {
-        tracks: tracks.clone(),
-        format: a.format.map(|f| match f {
-            super::ingest::Format::Tidy => TrackFormat::Tidy,
-            super::ingest::Format::Dltdv => TrackFormat::Dltdv,
-            super::ingest::Format::Mcap => TrackFormat::Mcap,
-        }),
-        craft: a.craft.clone(),
-        dlt: a.dlt.clone(),
-        laser: a.laser.clone(),
-        fixed_laser: match (a.rep_rate, a.energy) {
-            (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
-            _ => None,
-        },
-        fps: a.fps,
-        marker_map,
-    };
+    let spec = a.input.spec(&tracks)?;
     let exp = load_experiment(&spec)?;
     let out_dir = a.out_dir.clone().unwrap_or_else(|| default_out_dir(&tracks));
     std::fs::create_dir_all(&out_dir)
