@@ -268,3 +268,35 @@ fn whole_chain_error_bars_are_calibrated() {
     assert!((cov - 0.68).abs() <= 0.07, "1σ coverage {cov}");
     assert!(bad.is_empty(), "{bad:#?}");
 }
+
+/// Without --out-dir the results go to TRACKS_STEM.fitcoupling/ next to the
+/// input, and no input file changes.
+#[test]
+fn default_output_folder_and_inputs_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = root().join("fixtures/hover_a_flight1");
+    for f in ["tracks.csv", "craft.json", "dlt.csv", "laser.csv"] {
+        std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
+    }
+    let before: Vec<Vec<u8>> = ["tracks.csv", "craft.json", "dlt.csv", "laser.csv"]
+        .iter()
+        .map(|f| std::fs::read(dir.path().join(f)).unwrap())
+        .collect();
+    let o =
+        Command::cargo_bin("fitcoupling").unwrap().arg(dir.path().join("tracks.csv")).arg("--quiet").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.stdout.is_empty(), "--quiet prints nothing");
+    assert!(dir.path().join("tracks.fitcoupling/coefficients.json").is_file());
+    let after: Vec<Vec<u8>> = ["tracks.csv", "craft.json", "dlt.csv", "laser.csv"]
+        .iter()
+        .map(|f| std::fs::read(dir.path().join(f)).unwrap())
+        .collect();
+    assert_eq!(before, after);
+    // A missing sidecar is a clear error naming what to give.
+    std::fs::remove_file(dir.path().join("craft.json")).unwrap();
+    let o =
+        Command::cargo_bin("fitcoupling").unwrap().arg(dir.path().join("tracks.csv")).arg("--quiet").output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--craft") && err.contains("tracks.csv"), "{err}");
+}
