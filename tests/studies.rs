@@ -367,3 +367,130 @@ fn beam_riding_configuration_is_bounded_over_100_periods() {
     // of the fast mode allows a few percent), and |r| stays well inside the beam.
     assert!(late < 1.05 * early && early < 0.01, "early {early}, late {late}");
 }
+
+/// Every study command also runs on the coefficients fitted from the hover_a
+/// fixture by the main job (the golden file of tests/closed_loop.rs: widths,
+/// axial field, covariances), and writes its data and its figure; the
+/// alignment gain is checked against ln(10)/κ of the fitted matrix.
+#[test]
+fn every_study_runs_on_the_fitted_hover_a_coefficients() {
+    let c = format!("{}/tests/data/golden/hover_a_coefficients.json", env!("CARGO_MANIFEST_DIR"));
+    let d = tempfile::tempdir().unwrap();
+    let f = |n: &str| p(d.path(), n);
+    run_ok(&[
+        "simulate",
+        &c,
+        "--mode",
+        "quasi-nonlinear",
+        "--r0",
+        "0.001,0",
+        "--theta0",
+        "0,0.01",
+        "--duration",
+        "3",
+        "--out",
+        s(&f("q.csv")),
+        "--plot",
+        s(&f("q.svg")),
+    ]);
+    run_ok(&[
+        "simulate",
+        &c,
+        "--mode",
+        "pulsed",
+        "--r0",
+        "0.001",
+        "--duration",
+        "3",
+        "--out",
+        s(&f("p.csv")),
+        "--plot",
+        s(&f("p.svg")),
+    ]);
+    let out = run_ok(&[
+        "alignment",
+        &c,
+        "--offset-m",
+        "1e-10:1e-5:11",
+        "--inclination-rad",
+        "1e-9:1e-4:11",
+        "--duration-s",
+        "60",
+        "--out",
+        s(&f("a.csv")),
+        "--plot",
+        s(&f("a.svg")),
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let file = fitcoupling::io::json::read_coefficients(Path::new(&c)).unwrap();
+    let input = fitcoupling::stability::input_from_file(&file).unwrap();
+    let kappa = fitcoupling::stability::Analysis::new(&input.slopes, &input.drive).kappa_per_s;
+    let theory = report["quasi"]["linear_theory_gain_s_per_decade"].as_f64().unwrap();
+    assert!((theory - std::f64::consts::LN_10 / kappa).abs() < 1e-3 * theory, "{theory} vs κ = {kappa}");
+    let g = report["quasi"]["offset_gain_s_per_decade"].as_f64().unwrap();
+    assert!((g / theory - 1.0).abs() < 0.05, "{g} vs {theory}");
+    run_ok(&[
+        "payload",
+        &c,
+        "--mass-kg",
+        "0:0.1:5",
+        "--z-m",
+        "0.07",
+        "--diameter-m",
+        "0.02",
+        "--out",
+        s(&f("pay.csv")),
+        "--plot",
+        s(&f("pay.svg")),
+    ]);
+    run_ok(&[
+        "map",
+        &c,
+        "--r0",
+        "-0.002:0.002:5",
+        "--theta0",
+        "-0.02:0.02:5",
+        "--duration-s",
+        "2",
+        "--quiet",
+        "--out",
+        s(&f("m.parquet")),
+        "--plot",
+        s(&f("m.png")),
+    ]);
+    assert_eq!(read_table(&f("m.parquet")).unwrap().n_rows(), 25);
+    run_ok(&[
+        "spin",
+        &c,
+        "--spin-rpm",
+        "0:3000:2",
+        "--duration-s",
+        "3",
+        "--out",
+        s(&f("s.csv")),
+        "--plot",
+        s(&f("s.svg")),
+    ]);
+    run_ok(&[
+        "beam",
+        &c,
+        "--gain",
+        "0:1:2",
+        "--latency",
+        "0",
+        "--duration-s",
+        "3",
+        "--out",
+        s(&f("b.csv")),
+        "--plot",
+        s(&f("b.svg")),
+    ]);
+    for svg in ["q.svg", "p.svg", "a.svg", "pay.svg", "s.svg", "b.svg"] {
+        assert_svg(&f(svg), &[]);
+    }
+    assert_png(&f("m.png"));
+    for data in ["q.csv", "p.csv", "a.csv", "pay.csv", "s.csv", "b.csv"] {
+        assert!(read_table(&f(data)).unwrap().n_rows() > 0, "{data}");
+    }
+}
