@@ -141,7 +141,7 @@ pub fn render_table(an: &Analysis, s: &PlaneSlopes, phase: Option<f64>, u: Optio
     use std::fmt::Write;
     let mut o = String::new();
     let _ = writeln!(o, "Flight-dynamics matrix, plane of inclination (paper Eqs. 3-4)");
-    let _ = writeln!(o, "  m = {} kg, J = {} kg·m², P = {} W", an.mass_kg, an.inertia_kg_m2, an.power_w);
+    let _ = writeln!(o, "  m = {:.6} kg, J = {:.4e} kg·m², P = {:.1} W", an.mass_kg, an.inertia_kg_m2, an.power_w);
     let _ = writeln!(
         o,
         "  slopes: b_θ^(m,s) = {:.4} N/(MW·deg), b_s^(m,s) = {:.4} N/(MW·mm), b_θ^(L,s) = {:.4} mN·m/(MW·deg), b_s^(L,s) = {:.4} mN·m/(MW·mm)",
