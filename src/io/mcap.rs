@@ -118,6 +118,34 @@ struct Msg {
     data: Vec<u8>,
 }
 
+/// MCAP opcodes of the two records the reader uses.
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+
+/// Whether a Channel record's length-prefixed fields (topic, message
+/// encoding, and the metadata map with its keys and values) fit inside its
+/// `data`: id u16, schema id u16, two u32-prefixed strings, then a
+/// u32-prefixed map of u32-prefixed key/value strings.
+fn channel_lengths_fit(data: &[u8]) -> bool {
+    // The end of a u32-length-prefixed field at `at`, if it fits before `end`.
+    let field = |at: usize, end: usize| -> Option<usize> {
+        let b = data.get(at..at.checked_add(4)?)?;
+        let len = u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize;
+        (at + 4).checked_add(len).filter(|e| *e <= end)
+    };
+    let n = data.len();
+    let Some(at) = field(4, n).and_then(|a| field(a, n)) else { return false };
+    let Some(map_end) = field(at, n) else { return false };
+    let mut p = at + 4;
+    while p < map_end {
+        match field(p, map_end).and_then(|q| field(q, map_end)) {
+            Some(q) => p = q,
+            None => return false,
+        }
+    }
+    true
+}
+
 /// Every record of the file, through the end magic, with a record-length
 /// limit (the mcap crate's message stream has none inside chunks, so a
 /// corrupt length could ask for an absurd allocation) and chunk CRCs checked.
@@ -140,6 +168,14 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Result<Vec<Msg>, Box<McapLogError>>
                 reader.insert(n).copy_from_slice(&rest[..n]);
                 reader.notify_read(n);
                 rest = &rest[n..];
+            }
+            // Only channels and messages matter here; other records are
+            // skipped unparsed, and a channel's length prefixes are checked
+            // first (the crate's parser allocates a string's claimed length
+            // before reading it: a fuzzed 25-byte file asked for 2.3 GB).
+            LinearReadEvent::Record { opcode, .. } if opcode != OP_CHANNEL && opcode != OP_MESSAGE => {}
+            LinearReadEvent::Record { data, opcode } if opcode == OP_CHANNEL && !channel_lengths_fit(data) => {
+                return Err("a channel record's field lengths exceed the record".into());
             }
             LinearReadEvent::Record { data, opcode } => match ::mcap::read::parse_record(opcode, data) {
                 Err(e) => return Err(e.to_string()),
@@ -440,6 +476,25 @@ pub fn fuzz_mcap_reader(data: &[u8]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn channel_with_an_absurd_string_length_is_an_error_not_an_allocation() {
+        // Found by `cargo fuzz run mcap_reader` (out-of-memory, malloc of 2.3 GB).
+        let input = [4u8, 8, 0, 0, 0, 0, 0, 0, 0, 16, 216, 3, 0, 0, 0, 0, 137, 77, 67, 65, 80, 48, 13, 10, 0];
+        let opts = TrackOptions::default();
+        assert!(parse_mcap(Path::new("f.mcap"), &input, &opts).is_err());
+        let mut framed = MAGIC.to_vec();
+        framed.extend_from_slice(&input);
+        assert!(parse_mcap(Path::new("f.mcap"), &framed, &opts).is_err());
+        assert!(!channel_lengths_fit(&[0, 16, 216, 3, 0, 0, 0, 0]));
+        assert!(channel_lengths_fit(&[1, 0, 0, 0, 1, 0, 0, 0, b'a', 0, 0, 0, 0, 0, 0, 0, 0]));
+        // A metadata entry whose key claims 4 GB inside a 6-byte map.
+        assert!(!channel_lengths_fit(&[1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 6, 0, 0, 0, 255, 255, 255, 255, 0, 0]));
+        // One metadata entry "k" = "v".
+        assert!(channel_lengths_fit(&[
+            1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 10, 0, 0, 0, 1, 0, 0, 0, b'k', 1, 0, 0, 0, b'v'
+        ]));
+    }
     use crate::ingest::tracks::Observation2d;
 
     fn tracks() -> Tracks {
