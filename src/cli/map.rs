@@ -10,7 +10,6 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
-use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::studies::map::{
@@ -18,7 +17,7 @@ use fitcoupling::sim::studies::map::{
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
-use fitcoupling::sim::studies::{DropLimits, DropReason, StudySetup};
+use fitcoupling::sim::studies::{DropLimits, DropReason};
 use fitcoupling::stability::FlightMatrix;
 
 /// Launch map (Fig. 6): for each launch offset r0 and inclination θ0, the
@@ -141,15 +140,7 @@ fn progress_bar(n: u64, quiet: bool) -> ProgressBar {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let file = read_coefficients(&a.coeffs)?;
-    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
-    if let Some(ja) = a.inertia_axial_kg_m2 {
-        anyhow::ensure!(
-            ja.is_finite() && ja > 0.0,
-            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
-        );
-        setup.inertia_axial_kg_m2 = ja;
-    }
+    let setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
     anyhow::ensure!(
         a.jitter.is_finite() && a.jitter >= 0.0,
         "--jitter: expected a finite non-negative number, found {}",

@@ -115,16 +115,23 @@ pub(crate) struct Track {
     pub theta_rad: Vec<f64>,
 }
 
-pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let file = read_coefficients(&a.coeffs)?;
-    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
-    if let Some(ja) = a.inertia_axial_kg_m2 {
+/// Read a coefficient file into a study set-up, with the optional
+/// `--inertia-axial-kg-m2` override (shared by simulate, map, spin and beam).
+pub fn load_setup(coeffs: &std::path::Path, inertia_axial_kg_m2: Option<f64>) -> anyhow::Result<StudySetup> {
+    let file = read_coefficients(coeffs)?;
+    let mut setup = StudySetup::from_file(&file).with_context(|| coeffs.display().to_string())?;
+    if let Some(ja) = inertia_axial_kg_m2 {
         anyhow::ensure!(
             ja.is_finite() && ja > 0.0,
             "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
         );
         setup.inertia_axial_kg_m2 = ja;
     }
+    Ok(setup)
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let setup = load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
     let launches = pair(&parse_list("r0", &a.r0)?, &parse_list("theta0", &a.theta0)?)?;
     for (name, v) in [
         ("duration", a.duration),

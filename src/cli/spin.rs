@@ -4,12 +4,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
-
-use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
-use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::map::{Axis, parse_range};
 use fitcoupling::sim::studies::pulsed::PulsedMapOptions;
 use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};
@@ -51,15 +47,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let file = read_coefficients(&a.coeffs)?;
-    let mut setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
-    if let Some(ja) = a.inertia_axial_kg_m2 {
-        anyhow::ensure!(
-            ja.is_finite() && ja > 0.0,
-            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
-        );
-        setup.inertia_axial_kg_m2 = ja;
-    }
+    let setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
     let (lo, hi, n) = parse_range("--spin-rpm", &a.spin_rpm)?;
     let spins = Axis::new(lo, hi, n)?.values();
     let launches = super::simulate::pair(
