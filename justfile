@@ -33,7 +33,7 @@ fuzz:
     RUSTC_BOOTSTRAP=1 cargo fuzz run mcap_reader -- -max_total_time=60
 # Regenerate the synthetic fixtures fixtures/hover_a and fixtures/beam_riding (docs/synthetic.md).
 fixtures:
-    cargo run --locked --quiet -- synth fixtures/truth_hover.json --flights 30 --seed 1 --pixel-noise-px 0.15 --out-dir fixtures/hover_a
+    cargo run --locked --quiet -- synth fixtures/truth_hover.json --flights 30 --seed 2 --pixel-noise-px 0.15 --out-dir fixtures/hover_a
     cargo run --locked --quiet -- synth fixtures/truth_beam_riding.json --flights 12 --seed 2 --launch-sigma-offset-m 0.003 --launch-sigma-tilt-rad 0.015 --out-dir fixtures/beam_riding
 # Pulsed-simulator benchmark (flight_summary; see docs/performance.md).
 bench-pulsed:

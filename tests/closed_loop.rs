@@ -4,7 +4,7 @@
 //! its own error bars, give the paper's verdict with its probability, and not
 //! drift from the golden `coefficients.json` without someone noticing.
 //!
-//! Sizing of `fixtures/hover_a` (30 flights, 0.15 px noise, seed 1) is in
+//! Sizing of `fixtures/hover_a` (30 flights, 0.15 px noise, seed 2) is in
 //! `docs/synthetic.md`: with it σ_δ ≈ 3.3e-5 J⁻²s⁻² against the truth's
 //! δ = −1.27e-4, so P(beam-riding) stays below 10%.
 
@@ -204,13 +204,12 @@ fn regenerate_flight1_fixture() {
 /// matches the mean reported standard error within 20%. About a minute:
 /// `just calibrate-chain` (ignored by default).
 ///
-/// **Status: fails, on the conservative side.** The reported errors are 1.3–2×
-/// the actual spread (pooled 1σ coverage 0.85). Cause: consecutive pulses of a
-/// flight share the ballistic segment between them, so their Δp/ΔL errors
-/// are anticorrelated (≈ −0.5); the fit treats pulses as independent. The fix
-/// is a generalised least-squares fit with that segment-sharing covariance
-/// (see the note on issue 5); the assertion states the requirement, not the
-/// current behaviour.
+/// Consecutive pulses of a flight share the ballistic segment between them,
+/// so their Δp/ΔL errors are anticorrelated (≈ −½); the ingest writes the
+/// correlations (`*_corr_prev`) and the fit is generalised least squares,
+/// with the geometry errors in the point variances. Treating the pulses as
+/// independent made the errors 1.3–2× too large (pooled 1σ coverage 0.85).
+/// The derived criteria δ, κ and T are printed with their coverage too.
 #[test]
 #[ignore]
 fn whole_chain_error_bars_are_calibrated() {
@@ -222,6 +221,8 @@ fn whole_chain_error_bars_are_calibrated() {
         .filter(|(f, p)| (f.ends_with("_s") && *p != "b_k") || (f.ends_with("_k") && *p == "b_k"))
         .collect();
     let mut est: Vec<Vec<(f64, f64)>> = vec![Vec::new(); names.len()];
+    const CRITERIA: [&str; 3] = ["delta", "kappa_per_s", "period_s"];
+    let mut crit: Vec<Vec<(f64, f64)>> = vec![Vec::new(); CRITERIA.len()];
     let dir = tempfile::tempdir().unwrap();
     for seed in 101..151u64 {
         let exp = dir.path().join(format!("seed{seed}"));
@@ -234,7 +235,12 @@ fn whole_chain_error_bars_are_calibrated() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let (c, _) = main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        let (c, rep) = main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        for (j, key) in CRITERIA.iter().enumerate() {
+            let v = rep["stability"][*key].as_f64().unwrap();
+            let se = rep["uncertainty"][*key]["stderr"].as_f64().unwrap();
+            crit[j].push((v, se));
+        }
         for (i, (f, p)) in names.iter().enumerate() {
             let v = c["plane"][*f]["params"][*p].as_f64().unwrap();
             let se = c["plane"][*f]["stderr"][*p].as_f64().unwrap();
@@ -262,6 +268,23 @@ fn whole_chain_error_bars_are_calibrated() {
         }
         covered += c;
         total += est[i].len();
+    }
+    // The derived criteria (reported, not asserted: δ's error is propagated
+    // from the b's by the delta method, see docs/synthetic.md).
+    let t = truth_analysis("truth_hover.json");
+    for (j, (key, tv)) in CRITERIA.iter().zip([t.delta, t.kappa_per_s, t.period_s.unwrap()]).enumerate() {
+        let n = crit[j].len() as f64;
+        let mean = crit[j].iter().map(|e| e.0).sum::<f64>() / n;
+        let spread = (crit[j].iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let mean_se = crit[j].iter().map(|e| e.1).sum::<f64>() / n;
+        let c1 = crit[j].iter().filter(|e| (e.0 - tv).abs() <= e.1).count();
+        let c2 = crit[j].iter().filter(|e| (e.0 - tv).abs() <= 2.0 * e.1).count();
+        println!(
+            "{key}: truth {tv:+.4e}, mean {mean:+.4e}, spread {spread:.3e}, mean stderr {mean_se:.3e} (ratio {:.3}), 1σ {c1}/{}, 2σ {c2}/{}",
+            spread / mean_se,
+            crit[j].len(),
+            crit[j].len()
+        );
     }
     let cov = covered as f64 / total as f64;
     println!("pooled 1σ coverage: {cov:.3} over {total} intervals");

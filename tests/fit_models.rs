@@ -180,6 +180,165 @@ fn plane_error_bars_are_calibrated() {
     }
 }
 
+/// A plane-model table whose errors are those of the ingest: each pulse's
+/// coefficient is a difference of two segment estimates, e_k = a_{k+1}·ε_{k+1}
+/// − a_k·ε_k (ε independent, a_k varying per segment), so neighbouring
+/// pulses are anticorrelated with ρ_k = −a_k²/(σ_k·σ_{k−1}), written to
+/// `c_m_s_corr_prev`. The geometry oscillates smoothly along each flight,
+/// as a real flight does: that is when independence overstates the errors.
+/// Optionally the θ column is measured with noise `theta_noise` (its `_err`).
+fn correlated_plane_table(seed: u64, flights: usize, pulses: usize, theta_noise: Option<f64>) -> PulseTable {
+    let f = PLANE_TRUTH;
+    let mut s = Synth::new(seed);
+    let mut cols: [Vec<f64>; 10] = Default::default();
+    for fl in 0..flights {
+        let a: Vec<f64> = (0..=pulses).map(|_| 1.0e-7 * s.rng.random_range(0.7..1.3)).collect();
+        let eps: Vec<f64> = (0..=pulses).map(|_| s.normal()).collect();
+        let (w, ph) = (s.rng.random_range(0.3..0.6), s.rng.random_range(0.0..6.3));
+        let amp = s.rng.random_range(0.03..0.08);
+        for k in 0..pulses {
+            let t = k as f64;
+            let th = amp * (w * t + ph).sin();
+            let rs = 4e-3 * (w * t + ph + 1.0).sin();
+            let rk = 3e-3 * (0.7 * w * t + ph).cos();
+            let e = a[k + 1] * eps[k + 1] - a[k] * eps[k];
+            let err = a[k + 1].hypot(a[k]);
+            let rho = if k == 0 { 0.0 } else { -a[k] * a[k] / (err * a[k].hypot(a[k - 1])) };
+            let th_obs = th + theta_noise.map_or(0.0, |n| n * s.normal());
+            let row = [
+                fl as f64 + 1.0,
+                k as f64 + 1.0,
+                th_obs,
+                rs,
+                rk,
+                f.eval(th, rs, rk) + e,
+                err,
+                rho,
+                theta_noise.unwrap_or(0.0),
+                0.0,
+            ];
+            for (c, v) in cols.iter_mut().zip(row) {
+                c.push(v);
+            }
+        }
+    }
+    let names = [
+        "flight",
+        "pulse",
+        "theta_rad",
+        "r_s_m",
+        "r_k_m",
+        "c_m_s",
+        "c_m_s_err",
+        "c_m_s_corr_prev",
+        "theta_rad_err",
+        "r_s_m_err",
+    ];
+    let mut t = PulseTable::new(format!("correlated-{seed}"));
+    for (name, c) in names.iter().zip(cols) {
+        t = t.with_column(name, c).unwrap();
+    }
+    t.with_column("r_k_m_err", vec![0.0; flights * pulses]).unwrap()
+}
+
+/// Generalised least squares: with the `_corr_prev` column the 1σ and 95%
+/// intervals of the b's are calibrated (as in `Coverage::check`); treating
+/// the same pulses as independent overstates the errors of b_θ and b_s
+/// (by 1.2–1.3× here, 1.3–2× in the whole chain; 300 seeds measure the
+/// ratio to ±4%), which is why the ingest writes the correlations.
+#[test]
+fn correlated_pulse_errors_are_fitted_by_gls_with_calibrated_error_bars() {
+    let names = ["b_theta", "b_s", "b_k"];
+    let f = PLANE_TRUTH;
+    let truth = [f.b_theta, f.b_s, f.b_k];
+    let mut cov = Coverage::default();
+    let n_seeds = 1000;
+    let mut ind: Vec<Vec<(f64, f64)>> = vec![Vec::new(); 3];
+    let independent = CouplingFitOptions { pulse_correlations: false, ..Default::default() };
+    for seed in 0..n_seeds {
+        let t = correlated_plane_table(50_000 + seed, 6, 12, None);
+        let r = fit_field(&t, "c_m_s", &CouplingFitOptions::default()).unwrap().report;
+        assert!(r.stats.termination.is_converged(), "seed {seed}: {:?}", r.stats.termination);
+        assert_eq!(r.stats.correlated_pairs, 6 * 11);
+        cov.add(&r, &names, &truth);
+        if seed < 300 {
+            let ri = fit_field(&t, "c_m_s", &independent).unwrap().report;
+            assert_eq!(ri.stats.correlated_pairs, 0);
+            for (c, n) in names.iter().enumerate() {
+                let p = ri.param(n).unwrap();
+                ind[c].push((p.value.unwrap(), p.stderr.unwrap()));
+            }
+        }
+    }
+    cov.check("GLS plane c_m_s", &names);
+    for (c, n) in names.iter().enumerate().take(2) {
+        let m = ind[c].len() as f64;
+        let mean = ind[c].iter().map(|e| e.0).sum::<f64>() / m;
+        let spread = (ind[c].iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+        let se = ind[c].iter().map(|e| e.1).sum::<f64>() / m;
+        eprintln!("independent {n}: mean stderr / spread = {:.2}", se / spread);
+        assert!(se > 1.15 * spread, "{n}: independent errors {se:e} vs spread {spread:e}");
+    }
+}
+
+/// Errors in the regressor θ (`theta_rad_err`) are added to the point
+/// variances (effective variance): with θ noise comparable to the data
+/// noise the 1σ intervals still cover ≈ 68%; without the refit
+/// (`errors_in_variables: false`) the errors are too small.
+#[test]
+fn theta_errors_enter_the_point_variances() {
+    let names = ["b_theta"];
+    let truth = [PLANE_TRUTH.b_theta];
+    let (mut with, mut without) = (0usize, 0usize);
+    let n_seeds = 400;
+    let exact = CouplingFitOptions { errors_in_variables: false, ..Default::default() };
+    for seed in 0..n_seeds {
+        // |∂c/∂θ|·σ_θ ≈ 1.1e-4 · 2e-3 = 2.3e-7, about the data error.
+        let t = correlated_plane_table(70_000 + seed, 6, 12, Some(2e-3));
+        let r = fit_field(&t, "c_m_s", &CouplingFitOptions::default()).unwrap().report;
+        assert!(r.stats.errors_in_variables);
+        let re = fit_field(&t, "c_m_s", &exact).unwrap().report;
+        assert!(!re.stats.errors_in_variables);
+        for (rep, count) in [(&r, &mut with), (&re, &mut without)] {
+            let p = rep.param(names[0]).unwrap();
+            if (p.value.unwrap() - truth[0]).abs() <= p.stderr.unwrap() {
+                *count += 1;
+            }
+        }
+    }
+    let (fw, fo) = (with as f64 / n_seeds as f64, without as f64 / n_seeds as f64);
+    eprintln!("b_theta 1σ coverage: with θ errors {fw:.3}, without {fo:.3}");
+    assert!((0.62..=0.74).contains(&fw), "with θ errors: {fw}");
+    assert!(fo < 0.55, "without θ errors: {fo}");
+}
+
+/// Bad correlation input: out of range, duplicated pulses, and a chain that
+/// is not positive definite are errors naming the file, row and column.
+#[test]
+fn bad_pulse_correlations_are_errors() {
+    let t = correlated_plane_table(1, 2, 6, None);
+    let mut rho = t.get("c_m_s_corr_prev").unwrap().to_vec();
+    rho[3] = -1.2;
+    let bad = t.clone().with_column("c_m_s_corr_prev", rho).unwrap();
+    let e = fit_field(&bad, "c_m_s", &CouplingFitOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("correlated-1") && e.contains("row 4") && e.contains("c_m_s_corr_prev"), "{e}");
+    let mut pulse = t.get("pulse").unwrap().to_vec();
+    pulse[2] = pulse[1];
+    let dup = t.clone().with_column("pulse", pulse).unwrap();
+    let e = fit_field(&dup, "c_m_s", &CouplingFitOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("rows 2 and 3") && e.contains("flight 1, pulse 2"), "{e}");
+    let strong = t.clone().with_column("c_m_s_corr_prev", vec![-0.9; 12]).unwrap();
+    let e = fit_field(&strong, "c_m_s", &CouplingFitOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("positive definite") && e.contains("flight 1"), "{e}");
+    // Correlations without a pulse column cannot be matched.
+    let mut no_pulse = PulseTable::new("np.csv");
+    for name in ["theta_rad", "r_s_m", "r_k_m", "c_m_s", "c_m_s_err", "c_m_s_corr_prev"] {
+        no_pulse = no_pulse.with_column(name, t.get(name).unwrap().to_vec()).unwrap();
+    }
+    let e = fit_field(&no_pulse, "c_m_s", &CouplingFitOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("np.csv") && e.contains("pulse"), "{e}");
+}
+
 /// Calibration with absolute per-pulse errors (`c_m_z_err`), axial model.
 #[test]
 fn axial_error_bars_with_absolute_sigma_are_calibrated() {

@@ -220,6 +220,44 @@ fn impulses_are_recovered_within_their_error_bars() {
     }
 }
 
+/// Neighbouring pulses share a segment, so their impulse errors are
+/// anticorrelated; the `corr_prev` the ingest reports (≈ −½) matches the
+/// empirical correlation of the normalised errors over 24 × 9 pairs and five
+/// components (±0.03 expected).
+#[test]
+fn neighbour_correlations_match_the_empirical_ones() {
+    let sim = simulate(&SimOptions { flights: 24, pulses_per_flight: 10, seed: 42, ..Default::default() });
+    let out = run(&sim, &LaserSource::Log(sim.log.clone()), &IngestConfig::default());
+    let truth_of = |rec: &fitcoupling::ingest::PulseRecord| {
+        *sim.truth.iter().find(|t| t.flight == rec.flight && (t.t_s - rec.t.value).abs() < 1e-9).unwrap()
+    };
+    // (index in corr_prev, impulse component): c_m_x/y/z ↔ Δp, c_L_x ↔ ΔL_y, c_L_y ↔ ΔL_x.
+    let comps: [(usize, bool, usize); 5] = [(0, false, 0), (1, false, 1), (2, false, 2), (5, true, 1), (6, true, 0)];
+    let (mut prod, mut rho, mut n) = (0.0, 0.0, 0usize);
+    for w in out.pulses.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if a.flight != b.flight || a.pulse + 1 != b.pulse {
+            assert!(b.corr_prev.iter().all(|r| *r == 0.0));
+            continue;
+        }
+        let (ta, tb) = (truth_of(a), truth_of(b));
+        for &(c, is_l, j) in &comps {
+            let z = |r: &fitcoupling::ingest::PulseRecord, t: &flight::TruePulse| {
+                let (m, tv) = if is_l { (r.dl[j], t.dl[j]) } else { (r.dp[j], t.dp[j]) };
+                (m.value - tv) / m.err
+            };
+            prod += z(a, &ta) * z(b, &tb);
+            rho += b.corr_prev[c];
+            n += 1;
+        }
+    }
+    let (emp, rep) = (prod / n as f64, rho / n as f64);
+    eprintln!("neighbour correlation over {n} pairs: empirical {emp:.3}, reported mean {rep:.3}");
+    assert!(n >= 1000);
+    assert!((-0.6..-0.4).contains(&rep), "reported {rep}");
+    assert!((emp - rep).abs() < 0.1, "empirical {emp} vs reported {rep}");
+}
+
 /// Without a laser log: the phase found from the velocity jumps agrees with
 /// the truth within its reported error, and the impulses are still recovered.
 #[test]

@@ -73,6 +73,15 @@ pub struct Args {
     /// How `_err` columns enter the covariance.
     #[arg(long, value_enum, default_value_t = SigmaArg::Auto)]
     pub sigma_mode: SigmaArg,
+    /// Treat the pulses as independent: ignore the `<field>_corr_prev`
+    /// columns (neighbouring pulses share a ballistic segment; by default
+    /// the fit uses those correlations, generalised least squares).
+    #[arg(long)]
+    pub independent_pulses: bool,
+    /// Ignore the geometry `_err` columns (θ, r, …): no errors-in-variables
+    /// refit (by default their effect is added to each point's variance).
+    #[arg(long)]
+    pub exact_geometry: bool,
 }
 
 #[derive(Serialize)]
@@ -122,6 +131,13 @@ pub fn render_report(r: &FieldReport) -> String {
     let _ = writeln!(o, "    Bayesian info crit = {:.4}", s.bic);
     let _ = writeln!(o, "    rank / condition   = {} / {:.3e}", s.rank, s.condition_number);
     let _ = writeln!(o, "    sigma mode         = {:?}", s.sigma_mode);
+    if s.correlated_pairs > 0 {
+        let _ =
+            writeln!(o, "    correlated pulses  = {} neighbour pairs (generalised least squares)", s.correlated_pairs);
+    }
+    if s.errors_in_variables {
+        let _ = writeln!(o, "    geometry errors    = in the point variances (effective variance)");
+    }
     let _ = writeln!(o, "    termination        = {}", serde_json::to_string(&s.termination).unwrap_or_default());
     let _ = writeln!(o, "[[Variables]]");
     for p in &r.params {
@@ -246,6 +262,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             SigmaArg::Scaled => SigmaChoice::Scaled,
         },
         profile: a.profile,
+        pulse_correlations: !a.independent_pulses,
+        errors_in_variables: !a.exact_geometry,
         ..Default::default()
     };
     let fitted = fit_table(&table, selection, &opts)?;

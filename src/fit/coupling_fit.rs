@@ -35,8 +35,9 @@ use crate::coeffs::{
 };
 use crate::fit::lm;
 use crate::fit::models::{Design, LorentzProblem, ModelError, ModelKind};
-use crate::fit::pulse_table::{ERR_SUFFIX, PulseTable, PulseTableError};
+use crate::fit::pulse_table::{CORR_PREV_SUFFIX, ERR_SUFFIX, PulseTable, PulseTableError};
 use crate::fit::varpro::{WidthGrid, grid_start};
+use crate::fit::whiten::{Whitening, WhiteningError};
 use crate::fit::{FitError, FitOptions, FitReport, Problem, SigmaMode, Termination};
 use crate::units;
 
@@ -65,6 +66,13 @@ pub struct CouplingFitOptions {
     pub correlation_warning: f64,
     /// |ρ| above which a correlation is listed.
     pub correlation_listed: f64,
+    /// Use the `<field>_corr_prev` columns (generalised least squares);
+    /// `false` treats the pulses as independent.
+    pub pulse_correlations: bool,
+    /// With `_err` columns for the geometry (θ, r, …) as well, add their
+    /// effect to each point's variance (effective variance, see the module
+    /// docs) and refit.
+    pub errors_in_variables: bool,
 }
 
 impl Default for CouplingFitOptions {
@@ -76,6 +84,8 @@ impl Default for CouplingFitOptions {
             grid: WidthGrid::default(),
             correlation_warning: 0.95,
             correlation_listed: 0.1,
+            pulse_correlations: true,
+            errors_in_variables: true,
         }
     }
 }
@@ -110,6 +120,21 @@ pub enum CouplingFitError {
     Fit { source_name: String, field: String, source: FitError },
     #[error("{source_name}: nothing to fit: {reasons}")]
     NothingToFit { source_name: String, reasons: String },
+    #[error("{source_name}: row {row}: {column} = {value}; expected {expected}")]
+    BadValue { source_name: String, row: usize, column: String, value: f64, expected: &'static str },
+    #[error(
+        "{source_name}: rows {first} and {second} are both flight {flight}, pulse {pulse}; {column} needs each pulse once"
+    )]
+    DuplicatePulse { source_name: String, first: usize, second: usize, flight: i64, pulse: i64, column: String },
+    #[error("{source_name}: {column}: flight {flight}, pulse {pulse} (row {row}): {source}")]
+    Correlation {
+        source_name: String,
+        column: String,
+        row: usize,
+        flight: i64,
+        pulse: i64,
+        source: crate::fit::whiten::WhiteningError,
+    },
 }
 
 /// Rows left out of a field fit.
@@ -196,6 +221,11 @@ pub struct FitStats {
     pub condition_number: f64,
     pub sigma_mode: SigmaMode,
     pub confidence_level: f64,
+    /// Neighbouring-pulse error correlations used (generalised least
+    /// squares, from `<field>_corr_prev`); 0 for independent pulses.
+    pub correlated_pairs: usize,
+    /// The point variances include the geometry errors (effective variance).
+    pub errors_in_variables: bool,
 }
 
 /// Everything reported about one field, in the spirit of lmfit's `fit_report`.
@@ -262,7 +292,8 @@ fn all_fields() -> String {
 ///
 /// The axial model's |r| is hypot(r_s_m, r_k_m), or hypot(r_x_m, r_y_m) when
 /// the table has no r_s_m/r_k_m.
-pub fn field_data(table: &PulseTable, field: &str, sigma: SigmaChoice) -> Result<FieldData, CouplingFitError> {
+pub fn field_data(table: &PulseTable, field: &str, opts: &CouplingFitOptions) -> Result<FieldData, CouplingFitError> {
+    let sigma = opts.sigma;
     let source_name = table.source().to_string();
     let kind = ModelKind::of_field(field)
         .ok_or_else(|| CouplingFitError::UnknownField { field: field.to_string(), expected: all_fields() })?;
@@ -320,6 +351,28 @@ pub fn field_data(table: &PulseTable, field: &str, sigma: SigmaChoice) -> Result
     if let Some(e) = err {
         mark(&err_name, &|x: f64| !(x.is_finite() && x > 0.0), e, &mut keep);
     }
+    // Geometry uncertainties, used only when every geometry column has one.
+    let geometry_err: Option<Vec<(String, &[f64])>> = (opts.errors_in_variables && err.is_some())
+        .then(|| {
+            geometry
+                .iter()
+                .map(|(name, _)| {
+                    let e = format!("{name}{ERR_SUFFIX}");
+                    table.get(&e).map(|v| (e, v))
+                })
+                .collect()
+        })
+        .flatten();
+    if let Some(ge) = &geometry_err {
+        for (name, v) in ge {
+            mark(name, &|x: f64| !(x.is_finite() && x >= 0.0), v, &mut keep);
+        }
+    }
+    let corr_name = format!("{field}{CORR_PREV_SUFFIX}");
+    let corr = table.get(&corr_name).filter(|_| opts.pulse_correlations);
+    if let Some(c) = corr {
+        mark(&corr_name, &nonfinite, c, &mut keep);
+    }
     ex.n_excluded = keep.iter().filter(|k| !**k).count();
     let pick = |v: &[f64]| -> Vec<f64> { v.iter().zip(&keep).filter(|(_, k)| **k).map(|(x, _)| *x).collect() };
     let cols: Vec<Vec<f64>> = geometry.iter().map(|(_, v)| pick(v)).collect();
@@ -328,17 +381,129 @@ pub fn field_data(table: &PulseTable, field: &str, sigma: SigmaChoice) -> Result
             ex.constant_columns.push(name.to_string());
         }
     }
+    let x_err = geometry_err.map(|ge| {
+        let e: Vec<Vec<f64>> = ge.iter().map(|(_, v)| pick(v)).collect();
+        match axial_r {
+            // σ_|r| = √((r_s·σ_s)² + (r_k·σ_k)²)/|r| (and √(σ_s² + σ_k²)/√2 at r = 0).
+            Some(_) => {
+                let r: Vec<f64> = (0..e[1].len())
+                    .map(|i| {
+                        let (a, b) = (cols[1][i], cols[2][i]);
+                        let h = a.hypot(b);
+                        if h > 0.0 {
+                            (a * e[1][i]).hypot(b * e[2][i]) / h
+                        } else {
+                            e[1][i].hypot(e[2][i]) / 2f64.sqrt()
+                        }
+                    })
+                    .collect();
+                vec![e[0].clone(), r]
+            }
+            None => e,
+        }
+    });
     let coords = match axial_r {
         Some(_) => vec![cols[0].clone(), cols[1].iter().zip(&cols[2]).map(|(a, b)| a.hypot(*b)).collect()],
         None => cols,
     };
-    let design = Design::new(kind, coords, pick(y), err.map(pick));
+    let mut design = Design::new(kind, coords, pick(y), err.map(pick));
+    if let Some(xe) = x_err {
+        design = design.with_x_err(xe);
+    }
+    if let Some(c) = corr {
+        design = design.with_links(pulse_links(table, &corr_name, c, &keep)?);
+    }
     Ok(FieldData { field: field.to_string(), source_name, design, exclusions: ex })
+}
+
+/// The (kept row, kept row of the previous pulse, ρ) links of a
+/// `<field>_corr_prev` column: the row of (flight, pulse − 1), when kept, is
+/// the predecessor. Without a `flight` column every row is one flight.
+/// Rows are reported 1-based, as in the file.
+fn pulse_links(
+    table: &PulseTable,
+    corr_name: &str,
+    corr: &[f64],
+    keep: &[bool],
+) -> Result<Vec<(usize, usize, f64)>, CouplingFitError> {
+    let source_name = table.source().to_string();
+    let pulse = table.column("pulse", &format!("the pulse correlations in {corr_name}"))?;
+    let flight = table.get("flight");
+    let kept_rows: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();
+    let integer = |row: usize, column: &str, v: f64| -> Result<i64, CouplingFitError> {
+        if v.is_finite() && v.fract() == 0.0 && v.abs() < 9.0e15 {
+            Ok(v as i64)
+        } else {
+            Err(CouplingFitError::BadValue {
+                source_name: source_name.clone(),
+                row: row + 1,
+                column: column.to_string(),
+                value: v,
+                expected: "an integer (rows with correlations are matched by flight and pulse)",
+            })
+        }
+    };
+    let mut keys = Vec::with_capacity(kept_rows.len());
+    let mut index = std::collections::HashMap::with_capacity(kept_rows.len());
+    for (k, &row) in kept_rows.iter().enumerate() {
+        let f = match flight {
+            Some(f) => integer(row, "flight", f[row])?,
+            None => 0,
+        };
+        let key = (f, integer(row, "pulse", pulse[row])?);
+        if let Some(&other) = index.get(&key) {
+            return Err(CouplingFitError::DuplicatePulse {
+                source_name,
+                first: kept_rows[other] + 1,
+                second: row + 1,
+                flight: key.0,
+                pulse: key.1,
+                column: corr_name.to_string(),
+            });
+        }
+        index.insert(key, k);
+        keys.push(key);
+    }
+    let mut links = Vec::new();
+    for (k, &row) in kept_rows.iter().enumerate() {
+        let rho = corr[row];
+        if rho.abs() >= 1.0 {
+            return Err(CouplingFitError::BadValue {
+                source_name,
+                row: row + 1,
+                column: corr_name.to_string(),
+                value: rho,
+                expected: "a correlation between −1 and 1 (exclusive)",
+            });
+        }
+        let (f, p) = keys[k];
+        if rho != 0.0
+            && let Some(&prev) = index.get(&(f, p - 1))
+        {
+            links.push((k, prev, rho));
+        }
+    }
+    // Check here, where rows, flights and pulses can be named.
+    if let Err(source) = Whitening::new(kept_rows.len(), &links) {
+        let k = match &source {
+            WhiteningError::NotPositiveDefinite { index, .. } => *index,
+            _ => 0,
+        };
+        return Err(CouplingFitError::Correlation {
+            source_name,
+            column: corr_name.to_string(),
+            row: kept_rows.get(k).map_or(0, |r| r + 1),
+            flight: keys.get(k).map_or(0, |x| x.0),
+            pulse: keys.get(k).map_or(0, |x| x.1),
+            source,
+        });
+    }
+    Ok(links)
 }
 
 /// Fit one coefficient column of a pulse table.
 pub fn fit_field(table: &PulseTable, field: &str, opts: &CouplingFitOptions) -> Result<FieldFit, CouplingFitError> {
-    fit_data(&field_data(table, field, opts.sigma)?, opts)
+    fit_data(&field_data(table, field, opts)?, opts)
 }
 
 /// The result of the LM runs with the active set on the widths.
@@ -347,25 +512,16 @@ struct Solved {
     report: FitReport,
     evaluations: usize,
     runs: usize,
+    /// The point variances include the geometry errors (effective variance).
+    errors_in_variables: bool,
 }
 
-/// Half the χ² gradient, Σ wt²·r·∂r/∂p, of the problem with all widths free.
+/// Half the χ² gradient, J_wᵀ·r_w (weighted and whitened), of the problem with all widths free.
 fn chi2_half_gradient(p: &LorentzProblem, beta: &[f64], w: &[f64]) -> (DVector<f64>, DMatrix<f64>, DVector<f64>) {
     let full = p.all_free();
     let x = DVector::from_vec(full.pack(beta, w));
-    let n = full.n_points();
-    let mut r = DVector::zeros(n);
-    let mut jac = DMatrix::zeros(n, x.len());
-    full.residuals(&x, &mut r);
-    full.jacobian(&x, &mut jac);
-    if let Some(wt) = full.weights() {
-        for i in 0..n {
-            r[i] *= wt[i];
-            for c in 0..x.len() {
-                jac[(i, c)] *= wt[i];
-            }
-        }
-    }
+    let weighted = lm::Weighted::new(&full, x.len());
+    let (r, jac) = (weighted.residuals(&x), weighted.jacobian(&x));
     (jac.transpose() * &r, jac, r)
 }
 
@@ -414,7 +570,7 @@ fn solve(base: &LorentzProblem, opts: &CouplingFitOptions, fit_opts: &FitOptions
         }
         break rep;
     };
-    Ok((Solved { problem: prob, report, evaluations, runs }, start.grid_points))
+    Ok((Solved { problem: prob, report, evaluations, runs, errors_in_variables: false }, start.grid_points))
 }
 
 fn t_quantile(dof: usize, level: f64) -> Option<f64> {
@@ -475,6 +631,37 @@ fn covariance_of(jac: &DMatrix<f64>, scale: f64) -> Option<DMatrix<f64>> {
     Some(c * scale)
 }
 
+/// The design of the errors-in-variables refit (effective variance): each
+/// point's variance becomes σ_i² + Σ_j (∂c/∂x_j)²·σ_x,ij² at the first fit's
+/// parameters, and each neighbour correlation is rescaled to keep its
+/// covariance, ρ' = ρ·σ_i·σ_p/(σ'_i·σ'_p). `None` when the design has no
+/// geometry errors, no data errors, or the first fit did not converge.
+fn effective_variance_design(d: &Design, first: &Solved) -> Option<Design> {
+    let (xe, ye) = (d.x_err.as_ref()?, d.y_err.as_ref()?);
+    if !first.report.termination.is_converged() {
+        return None;
+    }
+    let prob = &first.problem;
+    let k = prob.n_linear();
+    let b: Vec<f64> = (0..k).map(|c| prob.b_of(c, first.report.params[c])).collect();
+    let w = prob.widths_of(&first.report.params);
+    let u: Vec<f64> = w.iter().zip(&prob.width_scale).map(|(w, s)| w.max(0.0) / (s * s)).collect();
+    let eff: Vec<f64> = (0..d.n_points())
+        .map(|i| {
+            let g = d.coord_gradient(i, &b, &u);
+            let extra: f64 = g.iter().zip(xe).map(|(g, e)| (g * e[i]).powi(2)).sum();
+            (ye[i] * ye[i] + extra).sqrt()
+        })
+        .collect();
+    if eff.iter().any(|e| !e.is_finite()) {
+        return None;
+    }
+    let mut d2 = d.clone();
+    d2.links = d.links.iter().map(|&(i, p, r)| (i, p, r * ye[i] * ye[p] / (eff[i] * eff[p]))).collect();
+    d2.y_err = Some(eff);
+    Some(d2)
+}
+
 /// Fit a field from its filtered rows.
 pub fn fit_data(data: &FieldData, opts: &CouplingFitOptions) -> Result<FieldFit, CouplingFitError> {
     let d = &data.design;
@@ -505,7 +692,22 @@ pub fn fit_data(data: &FieldData, opts: &CouplingFitOptions) -> Result<FieldFit,
         _ => SigmaMode::ScaleByReducedChi2,
     };
     let fit_opts = FitOptions::default().with_sigma_mode(sigma_mode).with_confidence_level(opts.confidence_level);
-    let (mut solved, grid_points) = solve(&base, opts, &fit_opts).map_err(ferr)?;
+    let (mut solved, mut grid_points) = solve(&base, opts, &fit_opts).map_err(ferr)?;
+    if let Some(d2) = effective_variance_design(d, &solved) {
+        let base2 = LorentzProblem::new(&d2).map_err(|source| CouplingFitError::Model {
+            source_name: data.source_name.clone(),
+            field: field.to_string(),
+            source,
+        })?;
+        let (s2, g2) = solve(&base2, opts, &fit_opts).map_err(ferr)?;
+        solved = Solved {
+            evaluations: solved.evaluations + s2.evaluations,
+            runs: solved.runs + s2.runs,
+            errors_in_variables: true,
+            ..s2
+        };
+        grid_points += g2;
+    }
     if opts.profile {
         let p0 = solved.report.params.clone();
         let rep = lm::fit(&solved.problem, &p0, &fit_opts.clone().with_profile_intervals(true)).map_err(ferr)?;
@@ -709,10 +911,11 @@ fn convert(
         let p_hi = 1.0 - chi.cdf(rep.chi2);
         if p_hi < 0.001 || chi.cdf(rep.chi2) < 0.001 {
             warnings.push(format!(
-                "reduced χ² = {:.3} is improbable for {} degrees of freedom with {field}{ERR_SUFFIX} as absolute 1σ: the uncertainties look too {}",
+                "reduced χ² = {:.3} is improbable for {} degrees of freedom with {field}{ERR_SUFFIX} as absolute 1σ: the uncertainties look too {}{}",
                 rep.reduced_chi2,
                 rep.dof,
-                if p_hi < 0.001 { "small" } else { "large" }
+                if p_hi < 0.001 { "small" } else { "large" },
+                if p_hi < 0.001 { ", or the model misses a systematic part of the data" } else { "" }
             ));
         }
     }
@@ -744,6 +947,8 @@ fn convert(
         condition_number: rep.condition_number,
         sigma_mode,
         confidence_level: cl,
+        correlated_pairs: prob.whitening().map_or(0, |w| w.n_pairs()),
+        errors_in_variables: solved.errors_in_variables,
     };
     let mut fit_json = serde_json::to_value(&stats).unwrap_or(serde_json::Value::Null);
     if let serde_json::Value::Object(m) = &mut fit_json {

@@ -12,6 +12,11 @@
 //! χ²(p) = Σ_i (w_i·r_i(p))² = ‖r_w‖²,   J_w = diag(w)·∂r/∂p.
 //! ```
 //!
+//! With correlated errors ([`Problem::whitening`], correlation matrix
+//! R = L·Lᵀ) r_w = L⁻¹·diag(w)·r and J_w = L⁻¹·diag(w)·∂r/∂p, so that
+//! χ² = zᵀR⁻¹z (generalised least squares); everything below holds as
+//! written for the whitened r_w and J_w.
+//!
 //! # Termination checks
 //!
 //! The crate's own success flag only says that one of MINPACK's `ftol`,
@@ -89,6 +94,7 @@
 //! exactly zero: standard errors are `Some(0.0)`, the t-intervals are points,
 //! and AIC/BIC are −∞; in `Absolute` mode the errors follow from the weights.
 
+use super::whiten::Whitening;
 use super::{FitError, FitOptions, FitReport, Problem, SigmaMode, Termination};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -102,10 +108,12 @@ const PRECISION_STEP: f64 = 1e-10;
 /// Step-bound factors below this switch the restarts to perturbed starts.
 const MIN_STEPBOUND: f64 = 0.5e-6;
 
-/// Evaluates the weighted residuals r_w = diag(w)·r(p) and counts the calls.
+/// Evaluates the weighted (and whitened) residuals r_w = L⁻¹·diag(w)·r(p)
+/// and counts the calls.
 pub(crate) struct Weighted<'a, P: Problem> {
     pub(crate) problem: &'a P,
     pub(crate) weights: Option<&'a DVector<f64>>,
+    pub(crate) whitening: Option<&'a Whitening>,
     pub(crate) n: usize,
     pub(crate) p: usize,
     pub(crate) nfev: Cell<usize>,
@@ -117,6 +125,7 @@ impl<'a, P: Problem> Weighted<'a, P> {
         Weighted {
             problem,
             weights: problem.weights(),
+            whitening: problem.whitening(),
             n: problem.n_points(),
             p: n_params,
             nfev: Cell::new(0),
@@ -131,6 +140,9 @@ impl<'a, P: Problem> Weighted<'a, P> {
         if let Some(w) = self.weights {
             r.component_mul_assign(w);
         }
+        if let Some(l) = self.whitening {
+            l.apply(r.as_mut_slice());
+        }
         r
     }
 
@@ -141,6 +153,12 @@ impl<'a, P: Problem> Weighted<'a, P> {
         if let Some(w) = self.weights {
             for mut col in j.column_iter_mut() {
                 col.component_mul_assign(w);
+            }
+        }
+        if let Some(l) = self.whitening {
+            // Column-major storage: each column is a contiguous run of n.
+            for col in j.as_mut_slice().chunks_exact_mut(self.n) {
+                l.apply(col);
             }
         }
         j
@@ -322,6 +340,14 @@ pub(crate) fn validate<P: Problem>(problem: &P, p0: &[f64], opts: &FitOptions) -
         if let Some(i) = w.iter().position(|v| !v.is_finite() || *v <= 0.0) {
             return Err(FitError::NonFinite { what, item: "weight (need finite, > 0)".into(), index: i });
         }
+    }
+    if let Some(l) = problem.whitening()
+        && l.n_points() != n
+    {
+        return Err(FitError::Invalid {
+            what,
+            message: format!("whitening of {} points for {n} points", l.n_points()),
+        });
     }
     for (name, t) in [("ftol", opts.ftol), ("xtol", opts.xtol), ("gtol", opts.gtol)] {
         if !(t.is_finite() && t >= 0.0) {

@@ -13,14 +13,17 @@ pub mod models;
 pub mod profile;
 pub mod pulse_table;
 pub mod varpro;
+pub mod whiten;
 
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-/// A weighted least-squares problem: minimise Σ (w_i · r_i(p))².
+/// A weighted least-squares problem: minimise Σ (w_i · r_i(p))², or, with
+/// correlated errors, zᵀR⁻¹z with z_i = w_i·r_i (see [`whiten`]).
 ///
 /// `residuals` and `jacobian` are the *unweighted* model-minus-data
-/// r_i(p) = f(x_i; p) − y_i and ∂r_i/∂p_j; the engine applies `weights`.
+/// r_i(p) = f(x_i; p) − y_i and ∂r_i/∂p_j; the engine applies `weights`
+/// and `whitening`.
 pub trait Problem {
     /// Parameter names, in the order of the parameter vector.
     fn param_names(&self) -> Vec<String>;
@@ -32,6 +35,12 @@ pub trait Problem {
     fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>);
     /// Per-point weights w_i = 1/σ_i; `None` means unweighted.
     fn weights(&self) -> Option<&DVector<f64>> {
+        None
+    }
+    /// Correlations between the weighted residuals of neighbouring points
+    /// (generalised least squares, [`whiten`]); `None` means independent.
+    /// The engine whitens the weighted residuals and Jacobian with it.
+    fn whitening(&self) -> Option<&whiten::Whitening> {
         None
     }
 }

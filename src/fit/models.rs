@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::coeffs::{AXIAL_PARAMS, PLANE_PARAMS, XY_PARAMS};
 use crate::fit::Problem;
+use crate::fit::whiten::{Whitening, WhiteningError};
 
 /// One of the paper's coupling models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -122,6 +123,12 @@ pub struct Design {
     pub y: Vec<f64>,
     /// Its 1σ uncertainty, when the table has a `_err` column.
     pub y_err: Option<Vec<f64>>,
+    /// Error correlations between rows: (row, its predecessor row, ρ), as in
+    /// [`Whitening::new`]; empty when the rows are independent.
+    pub links: Vec<(usize, usize, f64)>,
+    /// 1σ uncertainties of the width coordinates (one vector per width), for
+    /// the errors-in-variables refit; `None` when the table has none.
+    pub x_err: Option<Vec<Vec<f64>>>,
 }
 
 impl Design {
@@ -133,7 +140,35 @@ impl Design {
             ModelKind::Axial => vec![vec![1.0; y.len()]],
             _ => coords.clone(),
         };
-        Design { kind, regressors, width_coords: coords, y, y_err }
+        Design { kind, regressors, width_coords: coords, y, y_err, links: Vec::new(), x_err: None }
+    }
+
+    /// The same design with uncertainties of the width coordinates.
+    pub fn with_x_err(mut self, x_err: Vec<Vec<f64>>) -> Self {
+        self.x_err = Some(x_err);
+        self
+    }
+
+    /// ∂c/∂x_j of the model at row i with physical b's and u_j = 1/σ_j²:
+    /// b_j/D·[x_j is also regressor j] − c·2u_j·x_j/(1 + u_j·x_j²).
+    pub fn coord_gradient(&self, i: usize, b: &[f64], u: &[f64]) -> Vec<f64> {
+        let x: Vec<f64> = self.width_coords.iter().map(|c| c[i]).collect();
+        let den: f64 = x.iter().zip(u).map(|(x, u)| 1.0 + u * x * x).product();
+        let num: f64 = self.regressors.iter().zip(b).map(|(a, b)| a[i] * b).sum();
+        let c = num / den;
+        let linear_in_coords = self.kind != ModelKind::Axial;
+        (0..x.len())
+            .map(|j| {
+                let direct = if linear_in_coords { b[j] / den } else { 0.0 };
+                direct - c * 2.0 * u[j] * x[j] / (1.0 + u[j] * x[j] * x[j])
+            })
+            .collect()
+    }
+
+    /// The same design with correlated row errors (generalised least squares).
+    pub fn with_links(mut self, links: Vec<(usize, usize, f64)>) -> Self {
+        self.links = links;
+        self
     }
 
     pub fn n_points(&self) -> usize {
@@ -152,6 +187,8 @@ pub enum ModelError {
     NonFinite { kind: ModelKind, what: String, row: usize },
     #[error("{kind:?} model: uncertainty at row {row} is {value}; expected a positive number")]
     BadUncertainty { kind: ModelKind, row: usize, value: f64 },
+    #[error("{kind:?} model: row correlations: {source}")]
+    Correlation { kind: ModelKind, source: WhiteningError },
 }
 
 fn rms(v: &[f64]) -> f64 {
@@ -181,6 +218,8 @@ pub struct LorentzProblem {
     y: DVector<f64>,
     /// s_y/σ_i, or `None`.
     weights: Option<DVector<f64>>,
+    /// Row correlations (GLS), or `None`.
+    whitening: Option<Whitening>,
     /// RMS scales s_k of the regressors.
     pub lin_scale: Vec<f64>,
     /// RMS scales s_j of the width coordinates.
@@ -238,6 +277,11 @@ impl LorentzProblem {
                 Some(DVector::from_fn(n, |i, _| y_scale / e[i]))
             }
         };
+        let whitening = if d.links.is_empty() {
+            None
+        } else {
+            Some(Whitening::new(n, &d.links).map_err(|source| ModelError::Correlation { kind, source })?)
+        };
         Ok(LorentzProblem {
             kind,
             n,
@@ -246,6 +290,7 @@ impl LorentzProblem {
             rows,
             y,
             weights,
+            whitening,
             lin_scale,
             width_scale,
             y_scale,
@@ -389,6 +434,10 @@ impl Problem for LorentzProblem {
 
     fn weights(&self) -> Option<&DVector<f64>> {
         self.weights.as_ref()
+    }
+
+    fn whitening(&self) -> Option<&Whitening> {
+        self.whitening.as_ref()
     }
 }
 

@@ -80,6 +80,9 @@ impl<P: Problem> Problem for Fixed<'_, P> {
     fn weights(&self) -> Option<&DVector<f64>> {
         self.inner.weights()
     }
+    fn whitening(&self) -> Option<&crate::fit::whiten::Whitening> {
+        self.inner.whitening()
+    }
 }
 
 /// The profile probability P(v) − α for one parameter, warm-started.

@@ -21,6 +21,9 @@ pub const COEFFICIENT_COLUMNS: [&str; 9] =
 pub const OPTIONAL_COLUMNS: [&str; 4] = ["flight", "pulse", "t_s", "energy_J"];
 /// Suffix of an uncertainty column.
 pub const ERR_SUFFIX: &str = "_err";
+/// Suffix of a coefficient's error correlation with the previous pulse of
+/// the same flight (the row with `pulse` − 1); 0 where there is none.
+pub const CORR_PREV_SUFFIX: &str = "_corr_prev";
 
 /// Numeric columns of a pulse table, by name.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -42,12 +45,13 @@ pub enum PulseTableError {
 }
 
 /// True for the names the pulse table defines (geometry, coefficients, their
-/// `_err` columns and the optional columns).
+/// `_err` and `_corr_prev` columns and the optional columns).
 pub fn is_known_column(name: &str) -> bool {
-    let base = name.strip_suffix(ERR_SUFFIX).unwrap_or(name);
+    let base = name.strip_suffix(ERR_SUFFIX).or_else(|| name.strip_suffix(CORR_PREV_SUFFIX)).unwrap_or(name);
     GEOMETRY_COLUMNS.contains(&name)
         || COEFFICIENT_COLUMNS.contains(&name)
         || COEFFICIENT_COLUMNS.contains(&base)
+        || (name.ends_with(ERR_SUFFIX) && GEOMETRY_COLUMNS.contains(&base))
         || OPTIONAL_COLUMNS.contains(&name)
 }
 
@@ -70,7 +74,18 @@ impl PulseTable {
             match data {
                 ColumnData::F64(v) => p = p.with_column(name, v.clone())?,
                 ColumnData::I64(v) => p = p.with_column(name, v.iter().map(|x| *x as f64).collect())?,
-                ColumnData::Str(_) if name == "flight" => {}
+                // Text flight labels become codes in order of first appearance.
+                ColumnData::Str(v) if name == "flight" => {
+                    let mut codes: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+                    let col = v
+                        .iter()
+                        .map(|f| {
+                            let next = codes.len();
+                            *codes.entry(f.as_str()).or_insert(next) as f64
+                        })
+                        .collect();
+                    p = p.with_column(name, col)?;
+                }
                 ColumnData::Str(_) => {
                     return Err(PulseTableError::NotNumeric { source_name: p.source, column: name.to_string() });
                 }

@@ -44,8 +44,9 @@ pub struct Start {
 }
 
 /// The linear least-squares β for fixed widths `w` (all J), over all rows,
-/// by SVD of the weighted design; returns (β, weighted RSS). Rank-deficient
-/// designs get the minimum-norm solution.
+/// by SVD of the weighted (and, with row correlations, whitened) design;
+/// returns (β, weighted RSS). Rank-deficient designs get the minimum-norm
+/// solution.
 pub fn linear_solve(p: &LorentzProblem, w: &[f64]) -> (Vec<f64>, f64) {
     let (n, k) = (p.n_points(), p.n_linear());
     let (wt, y) = (p.weights(), p.data());
@@ -58,6 +59,12 @@ pub fn linear_solve(p: &LorentzProblem, w: &[f64]) -> (Vec<f64>, f64) {
             m[(i, c)] = s * ac / den;
         }
         rhs[i] = s * y[i];
+    }
+    if let Some(l) = p.whitening() {
+        for col in m.as_mut_slice().chunks_exact_mut(n) {
+            l.apply(col);
+        }
+        l.apply(rhs.as_mut_slice());
     }
     let svd = m.clone().svd(true, true);
     let tol = f64::EPSILON * n.max(k) as f64 * svd.singular_values.max();
@@ -108,7 +115,9 @@ fn cholesky_rss(k: usize, ata: &[f64], aty: &[f64], yy: f64) -> Option<f64> {
 /// Each grid point solves the K×K normal equations of a row subsample
 /// (Cholesky; an SVD pseudo-inverse where the design is rank-deficient, so
 /// that constant inputs do not fail); the winner is re-solved on all rows
-/// with [`linear_solve`].
+/// with [`linear_solve`]. The scan ignores row correlations (a subsample
+/// breaks the chains; the scan only needs a good start), the re-solve uses
+/// them.
 pub fn grid_start(p: &LorentzProblem, grid: &WidthGrid) -> Start {
     let (n, k, jn) = (p.n_points(), p.n_linear(), p.n_widths());
     let y = p.data();

@@ -29,7 +29,11 @@
 //! is pooled over all good segments of the flight (the measurement noise is a
 //! property of the rig, and pooling gives many degrees of freedom, so that 2σ
 //! really covers ≈ 95%); otherwise each segment's own. The before and after
-//! fits are independent; angle errors come from the rotation-vector
+//! fits are independent of each other, but a segment is shared by the pulses
+//! on either side of it, which makes their coefficient errors anticorrelated
+//! (ρ ≈ −½): each pulse's correlation with the previous one is written in
+//! the `<coefficient>_corr_prev` columns, for the fit's generalised least
+//! squares. Angle errors come from the rotation-vector
 //! covariance through the numerical Jacobian of the angles; errors of
 //! s/k-projected values include the φ error. Correlations between the
 //! position and attitude fits of one segment are neglected.
@@ -45,6 +49,7 @@ use super::segment::{self, PhaseEstimate, PhaseOptions, SegmentFit};
 use super::tracks::{LaserPulse, LaserSource, Tracks};
 use super::triangulate::{self, ImageGrid, Sight, TimeOffsets};
 use crate::craft::{Craft, CraftError};
+use crate::fit::pulse_table::{COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX};
 use crate::geometry::{Attitude, plane_basis};
 use crate::table::{ColumnData, Table};
 
@@ -190,6 +195,10 @@ pub struct PulseRecord {
     pub c_L_y: Measured,
     pub c_L_s: Measured,
     pub c_L_k: Measured,
+    /// Error correlation of each coefficient (order of
+    /// [`COEFFICIENT_COLUMNS`]) with the previous pulse of the flight, when
+    /// that pulse was kept (they share a segment); 0 otherwise.
+    pub corr_prev: [f64; 9],
     pub n_frames_before: usize,
     pub n_frames_after: usize,
     pub rms_before_m: f64,
@@ -408,7 +417,7 @@ pub fn ingest(
     let mut summary = Summary::default();
     let flights = group(tracks, rig, &names, &mut summary)?;
     let mut out_poses = Vec::new();
-    let mut out_pulses = Vec::new();
+    let mut out_pulses: Vec<PulseRecord> = Vec::new();
     let mut reproj = Vec::new();
     let mut pose_rms = Vec::new();
     let mut seg_rms = (Vec::new(), Vec::new());
@@ -526,7 +535,7 @@ pub fn ingest(
             }
             let (Some(b), Some(a)) = (&fits[k], &fits[k + 1]) else { continue };
             let var_of = |f: &SegmentFit| if cfg.pool_variance { pool } else { f.residual_variances() };
-            let rec = pulse_record(
+            let mut rec = pulse_record(
                 fl.flight,
                 pulse,
                 Measured::new(tp, t_var[k].sqrt()),
@@ -538,6 +547,12 @@ pub fn ingest(
                 craft,
                 cfg.beam_xy_m,
             );
+            if let Some(prev) = out_pulses.last()
+                && prev.flight == fl.flight
+                && prev.pulse + 1 == pulse
+            {
+                rec.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft);
+            }
             out_pulses.push(rec);
             fs.pulses_kept += 1;
         }
@@ -875,6 +890,63 @@ fn wrap(a: f64) -> f64 {
     a - t * (a / t).round()
 }
 
+/// Cov(v) of a segment's centre-of-mass velocity (any time: gravity is
+/// known, so only the fitted rates vary), with the per-axis variances `var`.
+fn velocity_cov(f: &SegmentFit, var: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::from_fn(|j, _| var[j] * f.com[j].var_rate_unscaled()))
+}
+
+/// Cov(Ω) of a segment's Ω = L/J_t. The fitted rates measure the total
+/// angular velocity ω; Ω has the transverse part of ω and (J_a/J_t)·(ω·n)
+/// along n (the fixed point of the spin iteration):
+/// Cov(Ω) = M·diag(var ω)·Mᵀ, M = I + (J_a/J_t − 1)·n·nᵀ.
+fn omega_cov(f: &SegmentFit, var: &Vector3<f64>, craft: &Craft) -> Matrix3<f64> {
+    let n = f.axis(f.t_ref_s);
+    let jt = craft.inertia_transverse_kg_m2;
+    let mm = Matrix3::identity() + (craft.inertia_axial_kg_m2 / jt - 1.0) * n * n.transpose();
+    let d = Matrix3::from_diagonal(&Vector3::from_fn(|j, _| var[j] * f.att[j].var_rate_unscaled()));
+    mm * d * mm.transpose()
+}
+
+/// The error correlation of each coupling coefficient of `rec` (order of
+/// [`COEFFICIENT_COLUMNS`]) with the same coefficient of `prev`, the pulse
+/// before it. The two share the segment `shared` (variances `var`): it is
+/// `prev`'s after-fit and `rec`'s before-fit, so
+/// Cov(Δp_prev, Δp) = −m²·Cov(v_shared) and Cov(ΔL_prev, ΔL) = −J_t²·Cov(Ω_shared)
+/// (ρ ≈ −½ for segments of equal quality). A coefficient c = e·Δ/E with the
+/// unit vector e of its component (x̂, s, k, …, at each pulse's own φ) has
+/// Cov(c_prev, c) = e_prevᵀ·C·e / (E_prev·E); correlations through the φ
+/// errors are neglected, as between position and attitude fits.
+fn neighbour_correlations(
+    prev: &PulseRecord,
+    rec: &PulseRecord,
+    shared: &SegmentFit,
+    var: &(Vector3<f64>, Vector3<f64>),
+    craft: &Craft,
+) -> [f64; 9] {
+    let m = craft.mass_kg;
+    let jt = craft.inertia_transverse_kg_m2;
+    let cp = velocity_cov(shared, &var.0) * (-m * m);
+    let cl = omega_cov(shared, &var.1, craft) * (-jt * jt);
+    // (uses ΔL, unit vector) of each coefficient at azimuth φ.
+    let dirs = |phi: f64| {
+        let (s, k) = plane_basis(phi);
+        let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
+        [(false, x), (false, y), (false, z), (false, s), (false, k), (true, y), (true, -x), (true, k), (true, -s)]
+    };
+    let (dp, dr) = (dirs(prev.phi.value), dirs(rec.phi.value));
+    let errs = |r: &PulseRecord| {
+        [r.c_m_x, r.c_m_y, r.c_m_z, r.c_m_s, r.c_m_k, r.c_L_x, r.c_L_y, r.c_L_s, r.c_L_k].map(|c| c.err)
+    };
+    let (ep, er) = (errs(prev), errs(rec));
+    std::array::from_fn(|i| {
+        let c = if dp[i].0 { &cl } else { &cp };
+        let cov = (dp[i].1.transpose() * c * dr[i].1)[(0, 0)] / (prev.energy_j * rec.energy_j);
+        let rho = cov / (ep[i] * er[i]);
+        if rho.is_finite() { rho.clamp(-1.0, 1.0) } else { 0.0 }
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 fn pulse_record(
     flight: u32,
@@ -897,25 +969,8 @@ fn pulse_record(
     let dp = dv * m;
     let dw = after.omega_rad_s - before.omega_rad_s;
     let dl = dw * jt;
-    let mut dp_cov = Matrix3::zeros();
-    for j in 0..3 {
-        dp_cov[(j, j)] =
-            m * m * (var_a.0[j] * after.com[j].var_rate_unscaled() + var_b.0[j] * before.com[j].var_rate_unscaled());
-    }
-    // The fitted rates measure the total angular velocity ω; Ω = L/J_t has
-    // the transverse part of ω and (J_a/J_t)·(ω·n) along n (the fixed point
-    // of the spin iteration): Cov(Ω) = M·diag(var ω)·Mᵀ, M = I + (J_a/J_t − 1)·n·nᵀ.
-    let omega_cov = |f: &SegmentFit, var: &Vector3<f64>| {
-        let n = f.axis(f.t_ref_s);
-        let mm = Matrix3::identity() + (craft.inertia_axial_kg_m2 / jt - 1.0) * n * n.transpose();
-        let d = Matrix3::from_diagonal(&Vector3::new(
-            var[0] * f.att[0].var_rate_unscaled(),
-            var[1] * f.att[1].var_rate_unscaled(),
-            var[2] * f.att[2].var_rate_unscaled(),
-        ));
-        mm * d * mm.transpose()
-    };
-    let dl_cov = (omega_cov(after, &var_a.1) + omega_cov(before, &var_b.1)) * (jt * jt);
+    let dp_cov = (velocity_cov(after, &var_a.0) + velocity_cov(before, &var_b.0)) * (m * m);
+    let dl_cov = (omega_cov(after, &var_a.1, craft) + omega_cov(before, &var_b.1, craft)) * (jt * jt);
     let dp_var = dp_cov.diagonal();
     let dl_var = dl_cov.diagonal();
     // State just before the pulse.
@@ -986,6 +1041,7 @@ fn pulse_record(
         c_L_y: Measured::new(-dl.x / e, dl_var.x.sqrt() / e),
         c_L_s: c_l_s,
         c_L_k: c_l_k,
+        corr_prev: [0.0; 9],
         n_frames_before: before.n_frames,
         n_frames_after: after.n_frames,
         rms_before_m: before.rms_m,
@@ -1077,6 +1133,13 @@ pub fn pulse_table(records: &[PulseRecord]) -> Table {
     }
     for name in PULSE_MEASURED_COLUMNS {
         push(&mut t, &format!("{name}_err"), ColumnData::F64(errs(name)));
+    }
+    for (c, name) in COEFFICIENT_COLUMNS.iter().enumerate() {
+        push(
+            &mut t,
+            &format!("{name}{CORR_PREV_SUFFIX}"),
+            ColumnData::F64(records.iter().map(|r| r.corr_prev[c]).collect()),
+        );
     }
     let impulses = ["dp_x_Ns", "dp_y_Ns", "dp_z_Ns", "dL_x_Nms", "dL_y_Nms", "dL_z_Nms"];
     for name in impulses {
