@@ -22,7 +22,8 @@
 //! The crate's own success flag only says that one of MINPACK's `ftol`,
 //! `xtol`, `gtol` tests passed; on BoxBOD from NIST start 1 it stops in the
 //! flat valley b2 → ∞ and calls that convergence. After every run the engine
-//! therefore judges the end point itself, from the thin SVD J_w = U·S·Vᵀ:
+//! therefore judges the end point itself, from the thin SVD J_w = U·S·Vᵀ
+//! (computed as the SVD of the R factor of J_w's QR decomposition):
 //!
 //! * **Rank.** The numerical rank k counts the singular values above scipy
 //!   `curve_fit`'s cutoff s_j > ε·max(n, p)·s_max (ε the machine epsilon).
@@ -262,10 +263,19 @@ pub(crate) fn analyse<P: Problem>(w: &Weighted<'_, P>, x: &DVector<f64>) -> Resu
     }
     let chi2 = r.norm_squared();
     let (n, p) = (w.n, w.p);
-    let svd = j.clone().svd(true, true);
+    // SVD of J_w through its QR: J_w = Q·R, R = U_r·S·Vᵀ, so J_w = (Q·U_r)·S·Vᵀ
+    // with the same singular values and right vectors, and the projections
+    // u_jᵀ·r_w = (U_rᵀ·(Qᵀ·r_w)₁..ₚ)_j. The p × p SVD replaces an n × p one
+    // with U: several times cheaper for n ≫ p, and as accurate (Householder
+    // QR is backward stable).
+    let qr = j.clone().qr();
+    let mut qtr = r.clone();
+    qr.q_tr_mul(&mut qtr);
+    let svd = qr.r().svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
         return Err("the SVD of the Jacobian failed".to_string());
     };
+    let qtr = qtr.rows(0, p).into_owned();
     let s = svd.singular_values;
     let s_max = s.max();
     let s_min = s.min();
@@ -278,7 +288,7 @@ pub(crate) fn analyse<P: Problem>(w: &Weighted<'_, P>, x: &DVector<f64>) -> Resu
     let mut step = DVector::<f64>::zeros(p);
     for (jcol, &sj) in s.iter().enumerate() {
         if sj > cutoff {
-            let g = u.column(jcol).dot(&r);
+            let g = u.column(jcol).dot(&qtr);
             dchi2 += g * g;
             step.axpy(-g / sj, &v.column(jcol), 1.0);
         }
