@@ -11,7 +11,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::sim::studies::StudySetup;
-use fitcoupling::sim::studies::map::{Axis, Grid, Shard, SweepOptions, sweep};
+use fitcoupling::sim::studies::map::{Axis, Grid, Shard, SweepOptions, sweep_chunks};
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 
 fn bench_map(c: &mut Criterion) {
@@ -31,10 +31,8 @@ fn bench_map(c: &mut Criterion) {
         g.throughput(Throughput::Elements(pulses));
         g.bench_function(format!("pulsed_{n}x{n}_250_pulses"), |b| {
             b.iter(|| {
-                let rows = sweep(&grid, &SweepOptions { seed: 1, threads: None, shard: Shard::ALL }, &|_| {}, |cell| {
-                    pm.cell(cell)
-                })
-                .expect("sweep");
+                let opts = SweepOptions { seed: 1, threads: None, shard: Shard::ALL };
+                let rows = sweep_chunks(&grid, &opts, &|_| {}, 64, |cells| pm.cells(cells)).expect("sweep");
                 assert!(rows.iter().all(|r| r.result.pulses == 250));
                 rows.len()
             })

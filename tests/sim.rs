@@ -581,3 +581,52 @@ fn runs_on_the_shipped_eq19_file_without_axial_inertia() {
     let e = sim.flight_summary(&Launch { spin_rad_per_s: 5.0, ..Default::default() }).unwrap_err();
     assert!(matches!(e, SimError::Missing { .. }));
 }
+
+/// The interleaved fast path of the launch maps gives every flight's
+/// summary bit for bit, for both kernels, with energy jitter, with a number
+/// of launches that is not a multiple of the lane count, and with a bad
+/// launch in the middle (its error, in its place).
+#[test]
+fn interleaved_flights_equal_single_flights_bit_for_bit() {
+    let mut c = hover_config(100.0, 50.0);
+    c.duration_s = 2.0;
+    c.energy_jitter_rel = 0.02;
+    c.beam_radius_m = 0.01;
+    let xy = XyModel {
+        c_m_x: XyField { b_theta_x: -1e-4, b_x: -4e-4, sigma_x: Some(5e-3), ..Default::default() },
+        c_L_x: XyField { b_theta_x: -4e-6, b_x: 2e-5, ..Default::default() },
+        c_m_y: XyField { b_theta_y: -1e-4, b_y: -4e-4, ..Default::default() },
+        c_L_y: XyField { b_theta_y: -4e-6, b_y: 2e-5, sigma_theta_y: Some(0.1), ..Default::default() },
+    };
+    let axial = Some(AxialField { c0: 0.070 * 9.80665 / 5000.0 * 1.02, sigma_theta: Some(0.2), sigma_r: Some(0.01) });
+    for model in [
+        CouplingModel { plane: Some(eq19_plane()), xy: None, axial },
+        CouplingModel { plane: None, xy: Some(xy), axial },
+    ] {
+        let sim = PulsedSim::new(&model, &c).unwrap();
+        let mut launches: Vec<Launch> = (0..23)
+            .map(|i| {
+                let mut l = Launch::at_rest([1e-4 * i as f64, -5e-5 * i as f64, 0.05], 2e-3 * (i % 7) as f64, 0.3);
+                l.seed = 1000 + i;
+                l
+            })
+            .collect();
+        launches[9].position_m[2] = -1.0;
+        let batch = sim.flight_summaries(&launches);
+        assert_eq!(batch.len(), launches.len());
+        let mut reasons = std::collections::BTreeSet::new();
+        for (l, b) in launches.iter().zip(&batch) {
+            match (sim.flight_summary(l), b) {
+                (Ok(one), Ok(b)) => {
+                    assert_eq!(one.duration_s.to_bits(), b.duration_s.to_bits());
+                    assert_eq!(one.max_altitude_m.to_bits(), b.max_altitude_m.to_bits());
+                    assert_eq!((one.reason, one.n_pulses), (b.reason, b.n_pulses));
+                    reasons.insert(format!("{:?}", b.reason));
+                }
+                (Err(e1), Err(e2)) => assert_eq!(e1.to_string(), e2.to_string()),
+                (one, b) => panic!("{one:?} vs {b:?}"),
+            }
+        }
+        assert!(reasons.len() >= 2, "the launches should end in different ways: {reasons:?}");
+    }
+}

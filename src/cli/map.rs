@@ -13,12 +13,16 @@ use serde::Serialize;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::studies::map::{
-    Axis, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep, to_table,
+    Axis, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep_chunks, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
 use fitcoupling::sim::studies::{DropLimits, DropReason};
 use fitcoupling::stability::FlightMatrix;
+
+/// Cells per task of the sweep: whole rounds of the simulator's interleaved
+/// flights, and small enough for an even load over the threads.
+const MAP_CHUNK: usize = 64;
 
 /// Launch map (Fig. 6): for each launch offset r0 and inclination θ0, the
 /// flight duration, maximum altitude and drop-off reason; the butterfly
@@ -168,6 +172,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
     let quasi = QuasiLinear::new(&m, a.power_w, limits, a.duration_s);
     let with_quasi = !a.no_quasi;
+    let scan = quasi.scan();
     let pulsed = match a.model {
         Model::Pulsed => Some(PulsedMap::new(
             &setup,
@@ -188,24 +193,29 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let n_shard = shard.range(grid.n_cells()).len() as u64;
     let pb = progress_bar(n_shard, a.quiet);
     let opts = SweepOptions { seed: a.seed, threads: a.threads, shard };
-    let rows = sweep(&grid, &opts, &|d| pb.set_position(d), |c| match &pulsed {
+    let rows = sweep_chunks(&grid, &opts, &|d| pb.set_position(d), MAP_CHUNK, |cells| match &pulsed {
         Some(pm) => {
-            let mut r = pm.cell(c)?;
+            let mut rs = pm.cells(cells)?;
             if with_quasi {
-                r.quasi_duration_s = quasi.drop(c.r0_m, c.theta0_rad).t_s;
+                for (r, c) in rs.iter_mut().zip(cells) {
+                    r.quasi_duration_s = scan.drop(c.r0_m, c.theta0_rad).t_s;
+                }
             }
-            Ok(r)
+            Ok(rs)
         }
-        None => {
-            let d = quasi.drop(c.r0_m, c.theta0_rad);
-            Ok(CellResult {
-                duration_s: d.t_s,
-                max_altitude_m: f64::NAN,
-                pulses: (d.t_s * rep_rate_hz).floor() as u32,
-                reason: d.reason,
-                quasi_duration_s: if with_quasi { d.t_s } else { f64::NAN },
+        None => Ok(cells
+            .iter()
+            .map(|c| {
+                let d = scan.drop(c.r0_m, c.theta0_rad);
+                CellResult {
+                    duration_s: d.t_s,
+                    max_altitude_m: f64::NAN,
+                    pulses: (d.t_s * rep_rate_hz).floor() as u32,
+                    reason: d.reason,
+                    quasi_duration_s: if with_quasi { d.t_s } else { f64::NAN },
+                }
             })
-        }
+            .collect()),
     })?;
     pb.finish_and_clear();
     write_table(&a.out, &to_table(&rows))?;

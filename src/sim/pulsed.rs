@@ -808,97 +808,176 @@ impl PulsedSim {
         Ok(Flight { summary, pulses: rec.pulses, frames: rec.frames })
     }
 
+    /// The loop state of one flight at its launch.
+    fn lane(&self, st: RigidState, seed: u64) -> Lane {
+        let rng = (self.config.energy_jitter_rel > 0.0).then(|| ChaCha8Rng::seed_from_u64(seed));
+        Lane { z_max: st.position_m.z, st, rng, low_since: f64::NAN, k: 0 }
+    }
+
     /// The inner loop, monomorphised per kernel, beam controller and observer.
     #[inline(always)]
     fn run<K: Kernel, B: BeamControl, O: Observer>(
         &self,
         kernel: &K,
-        mut st: RigidState,
+        st: RigidState,
         seed: u64,
         beam: &mut B,
         obs: &mut O,
     ) -> FlightSummary {
+        let mut lane = self.lane(st, seed);
+        let reason = loop {
+            if let Some(r) = self.step(kernel, &mut lane, beam, obs) {
+                break r;
+            }
+        };
+        if O::ACTIVE {
+            obs.end(&lane.st);
+        }
+        lane.summary(reason)
+    }
+
+    /// Several flights with the beam fixed at [`PulsedConfig::beam_xy_m`]:
+    /// the results of [`PulsedSim::flight_summary`] for each launch, bit for
+    /// bit, in order. The flights are advanced [`LANES`] at a time in
+    /// lockstep, one pulse each per round: a single flight is a chain of
+    /// dependent operations (atan2, the Lorentz divisions, sin/cos of the
+    /// precession), and interleaving independent chains lets the CPU overlap
+    /// them (the launch maps' fast path).
+    pub fn flight_summaries(&self, launches: &[Launch]) -> Vec<Result<FlightSummary, SimError>> {
+        let mut out = Vec::with_capacity(launches.len());
+        for chunk in launches.chunks(LANES) {
+            match &self.kernel {
+                AnyKernel::Plane(k) => self.lockstep(k, chunk, &mut out),
+                AnyKernel::Xy(k) => self.lockstep(k, chunk, &mut out),
+            }
+        }
+        out
+    }
+
+    fn lockstep<K: Kernel>(&self, kernel: &K, chunk: &[Launch], out: &mut Vec<Result<FlightSummary, SimError>>) {
+        let mut lanes: [Option<Lane>; LANES] = Default::default();
+        let mut results: [Option<Result<FlightSummary, SimError>>; LANES] = Default::default();
+        for (i, l) in chunk.iter().enumerate().take(LANES) {
+            match self.initial_state(l) {
+                Ok(st) => lanes[i] = Some(self.lane(st, l.seed)),
+                Err(e) => results[i] = Some(Err(e)),
+            }
+        }
+        let mut beam = FixedBeam(self.config.beam_xy_m);
+        let mut active = lanes.iter().filter(|l| l.is_some()).count();
+        while active > 0 {
+            for (slot, result) in lanes.iter_mut().zip(results.iter_mut()) {
+                let Some(lane) = slot.as_mut() else { continue };
+                if let Some(r) = self.step(kernel, lane, &mut beam, &mut NoObserver) {
+                    *result = Some(Ok(lane.summary(r)));
+                    *slot = None;
+                    active -= 1;
+                }
+            }
+        }
+        for r in results.into_iter().take(chunk.len()) {
+            // Every lane of the chunk ends with a result or its launch error.
+            out.push(r.unwrap_or_else(|| Err(SimError::invalid("lockstep lane", "a finished flight", "none"))));
+        }
+    }
+
+    /// One pulse and the ballistic segment after it; `Some(reason)` when the
+    /// flight ends (before the pulse, or on the ground during the segment).
+    #[inline(always)]
+    fn step<K: Kernel, B: BeamControl, O: Observer>(
+        &self,
+        kernel: &K,
+        lane: &mut Lane,
+        beam: &mut B,
+        obs: &mut O,
+    ) -> Option<DropReason> {
         let cfg = &self.config;
         let g = cfg.g_m_per_s2;
         let jt = self.mass.inertia_transverse_kg_m2;
-        let inv_m = 1.0 / self.mass.mass_kg;
-        let power = cfg.power_w();
-        let r2max = cfg.beam_radius_m * cfg.beam_radius_m;
+        let Lane { st, rng, z_max, low_since, k } = lane;
+        if *k >= self.n_max {
+            return Some(DropReason::Duration);
+        }
+        let t_k = st.t_s;
+        let b = beam.beam_xy(*k, t_k, st);
+        let ox = st.position_m.x - b[0];
+        let oy = st.position_m.y - b[1];
+        if ox * ox + oy * oy > cfg.beam_radius_m * cfg.beam_radius_m {
+            return Some(DropReason::OffBeam);
+        }
+        let c = kernel.eval(&st.axis, ox, oy);
+        if c.cm[2] * cfg.power_w() < self.weight_threshold_n {
+            if low_since.is_nan() {
+                *low_since = t_k;
+            }
+            // (a rounding allowance of 1e-9 period on the pulse times)
+            if t_k - *low_since >= cfg.low_thrust_time_s - 1e-9 * self.period_s {
+                return Some(DropReason::LowThrust);
+            }
+        } else {
+            *low_since = f64::NAN;
+        }
         let e0 = cfg.pulse_energy_j;
-        let jitter = cfg.energy_jitter_rel;
-        let mut rng = (jitter > 0.0).then(|| ChaCha8Rng::seed_from_u64(seed));
-        let mut z_max = st.position_m.z;
-        let mut low_since = f64::NAN;
-        let mut k: u64 = 0;
-        let reason = loop {
-            if k >= self.n_max {
-                break DropReason::Duration;
+        let energy = match rng.as_mut() {
+            None => e0,
+            Some(r) => {
+                let z: f64 = StandardNormal.sample(r);
+                (e0 * (1.0 + cfg.energy_jitter_rel * z)).max(0.0)
             }
-            let t_k = st.t_s;
-            let b = beam.beam_xy(k, t_k, &st);
-            let ox = st.position_m.x - b[0];
-            let oy = st.position_m.y - b[1];
-            if ox * ox + oy * oy > r2max {
-                break DropReason::OffBeam;
-            }
-            let c = kernel.eval(&st.axis, ox, oy);
-            if c.cm[2] * power < self.weight_threshold_n {
-                if low_since.is_nan() {
-                    low_since = t_k;
-                }
-                // (a rounding allowance of 1e-9 period on the pulse times)
-                if t_k - low_since >= cfg.low_thrust_time_s - 1e-9 * self.period_s {
-                    break DropReason::LowThrust;
-                }
-            } else {
-                low_since = f64::NAN;
-            }
-            let energy = match rng.as_mut() {
-                None => e0,
-                Some(r) => {
-                    let z: f64 = StandardNormal.sample(r);
-                    (e0 * (1.0 + jitter * z)).max(0.0)
-                }
-            };
-            if O::ACTIVE {
-                obs.pulse(k, &st, b, &c, energy);
-            }
-            let dv = energy * inv_m;
-            st.velocity_m_per_s.x += c.cm[0] * dv;
-            st.velocity_m_per_s.y += c.cm[1] * dv;
-            st.velocity_m_per_s.z += c.cm[2] * dv;
-            st.angular_momentum.x += c.cl[0] * energy;
-            st.angular_momentum.y += c.cl[1] * energy;
-            k += 1;
-            // The ballistic segment up to the next pulse or the duration limit.
-            let t_stop = if k >= self.n_max { cfg.duration_s } else { k as f64 * self.period_s };
-            let dt = t_stop - t_k;
-            let (z, vz) = (st.position_m.z, st.velocity_m_per_s.z);
-            let z_end = z + vz * dt - 0.5 * g * dt * dt;
-            if vz > 0.0 && vz < g * dt {
-                z_max = z_max.max(z + 0.5 * vz * vz / g);
-            }
-            if z_end < 0.0 {
-                let tau = ground_time(z, vz, g, dt);
-                if O::ACTIVE {
-                    obs.segment(&st, tau);
-                }
-                st.drift(tau, g, jt);
-                st.t_s = t_k + tau;
-                st.position_m.z = 0.0;
-                break DropReason::Ground;
-            }
-            if O::ACTIVE {
-                obs.segment(&st, dt);
-            }
-            st.drift(dt, g, jt);
-            st.t_s = t_stop;
-            z_max = z_max.max(st.position_m.z);
         };
         if O::ACTIVE {
-            obs.end(&st);
+            obs.pulse(*k, st, b, &c, energy);
         }
-        FlightSummary { duration_s: st.t_s, max_altitude_m: z_max, reason, n_pulses: k }
+        let dv = energy * (1.0 / self.mass.mass_kg);
+        st.velocity_m_per_s.x += c.cm[0] * dv;
+        st.velocity_m_per_s.y += c.cm[1] * dv;
+        st.velocity_m_per_s.z += c.cm[2] * dv;
+        st.angular_momentum.x += c.cl[0] * energy;
+        st.angular_momentum.y += c.cl[1] * energy;
+        *k += 1;
+        // The ballistic segment up to the next pulse or the duration limit.
+        let t_stop = if *k >= self.n_max { cfg.duration_s } else { *k as f64 * self.period_s };
+        let dt = t_stop - t_k;
+        let (z, vz) = (st.position_m.z, st.velocity_m_per_s.z);
+        let z_end = z + vz * dt - 0.5 * g * dt * dt;
+        if vz > 0.0 && vz < g * dt {
+            *z_max = z_max.max(z + 0.5 * vz * vz / g);
+        }
+        if z_end < 0.0 {
+            let tau = ground_time(z, vz, g, dt);
+            if O::ACTIVE {
+                obs.segment(st, tau);
+            }
+            st.drift(tau, g, jt);
+            st.t_s = t_k + tau;
+            st.position_m.z = 0.0;
+            return Some(DropReason::Ground);
+        }
+        if O::ACTIVE {
+            obs.segment(st, dt);
+        }
+        st.drift(dt, g, jt);
+        st.t_s = t_stop;
+        *z_max = z_max.max(st.position_m.z);
+        None
+    }
+}
+
+/// Flights advanced together by [`PulsedSim::flight_summaries`].
+pub const LANES: usize = 4;
+
+/// The pulse-loop state of one flight.
+struct Lane {
+    st: RigidState,
+    rng: Option<ChaCha8Rng>,
+    z_max: f64,
+    low_since: f64,
+    k: u64,
+}
+
+impl Lane {
+    fn summary(&self, reason: DropReason) -> FlightSummary {
+        FlightSummary { duration_s: self.st.t_s, max_altitude_m: self.z_max, reason, n_pulses: self.k }
     }
 }
 

@@ -95,10 +95,16 @@ impl LinearSolution {
         out
     }
 
+    /// The position propagator C(t) = cosh(√A·t): (r, θ)(t) = C(t)·(r0, θ0)
+    /// for a launch at rest (the position part of [`LinearSolution::state`]).
+    pub fn position_matrix(&self, t_s: f64) -> Matrix2<f64> {
+        self.matrix_fn(f_cosh, df_cosh, t_s)
+    }
+
     /// The state at `t_s` from r(0) = r0, θ(0) = θ0, ṙ(0) = θ̇(0) = 0.
     pub fn state(&self, r0_m: f64, theta0_rad: f64, t_s: f64) -> LinearState {
         let x0 = Vector2::new(r0_m, theta0_rad);
-        let x = self.matrix_fn(f_cosh, df_cosh, t_s) * x0;
+        let x = self.position_matrix(t_s) * x0;
         // ẋ = √A sinh(√A t) x₀ = A·(sinh(√A t)/√A)·x₀; h(μ) = √μ sinh(√μ t).
         let v = self.matrix_fn(f_sinh, df_sinh, t_s) * x0;
         LinearState { t_s, r_m: x[0], theta_rad: x[1], r_dot_m_per_s: v[0], theta_dot_rad_per_s: v[1] }

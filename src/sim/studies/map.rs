@@ -176,27 +176,58 @@ pub fn sweep<F>(
 where
     F: Fn(&Cell) -> Result<CellResult, StudiesError> + Sync,
 {
+    sweep_chunks(grid, opts, progress, 8, |cells| cells.iter().map(&f).collect())
+}
+
+/// [`sweep`] with `f` called on consecutive runs of up to `chunk` cells (in
+/// index order), for work that is faster in batches (such as
+/// [`super::pulsed::PulsedMap::cells`]). `f` must return one result per
+/// cell. A cell's result does not depend on the chunking, the thread count
+/// or the shard, so any of them gives the same file.
+pub fn sweep_chunks<F>(
+    grid: &Grid,
+    opts: &SweepOptions,
+    progress: &(dyn Fn(u64) + Sync),
+    chunk: usize,
+    f: F,
+) -> Result<Vec<MapRow>, StudiesError>
+where
+    F: Fn(&[Cell]) -> Result<Vec<CellResult>, StudiesError> + Sync,
+{
     let range = opts.shard.range(grid.n_cells());
+    let chunk = chunk.max(1);
+    let (start, len) = (range.start, range.end - range.start);
+    let n_chunks = len.div_ceil(chunk);
     let done = AtomicU64::new(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
         .map_err(|e| StudiesError::Pool { message: e.to_string() })?;
-    let rows = pool.install(|| {
-        range
+    let parts = pool.install(|| {
+        (0..n_chunks)
             .into_par_iter()
-            .with_min_len(8)
-            .map(|k| {
-                let cell = grid.cell(k, opts.seed);
-                let result = f(&cell)?;
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if d.is_multiple_of(512) {
-                    progress(d);
+            .map(|c| {
+                let lo = start + c * chunk;
+                let hi = (lo + chunk).min(range.end);
+                let cells: Vec<Cell> = (lo..hi).map(|k| grid.cell(k, opts.seed)).collect();
+                let results = f(&cells)?;
+                if results.len() != cells.len() {
+                    return Err(StudiesError::Invalid {
+                        what: "sweep".into(),
+                        expected: format!("{} results for cells {lo}..{hi}", cells.len()),
+                        found: results.len().to_string(),
+                    });
                 }
-                Ok(MapRow { cell, result })
+                let n = (hi - lo) as u64;
+                let before = done.fetch_add(n, Ordering::Relaxed);
+                if (before + n) / 512 != before / 512 {
+                    progress(before + n);
+                }
+                Ok(cells.into_iter().zip(results).map(|(cell, result)| MapRow { cell, result }).collect::<Vec<_>>())
             })
-            .collect::<Result<Vec<_>, StudiesError>>()
+            .collect::<Result<Vec<Vec<MapRow>>, StudiesError>>()
     })?;
+    let rows: Vec<MapRow> = parts.into_iter().flatten().collect();
     progress(rows.len() as u64);
     Ok(rows)
 }

@@ -145,13 +145,24 @@ impl PulsedMap {
 
     /// The map cell: duration, maximum altitude, pulses and reason.
     pub fn cell(&self, c: &Cell) -> Result<CellResult, StudiesError> {
-        let s = self.summary(c.r0_m, c.theta0_rad, c.seed)?;
-        Ok(CellResult {
-            duration_s: s.duration_s,
-            max_altitude_m: s.max_altitude_m,
-            pulses: u32::try_from(s.n_pulses).unwrap_or(u32::MAX),
-            reason: reason(s.reason),
-            quasi_duration_s: f64::NAN,
-        })
+        Ok(cell_result(&self.summary(c.r0_m, c.theta0_rad, c.seed)?))
+    }
+
+    /// [`PulsedMap::cell`] of several cells at once (the same results, bit for
+    /// bit), with the flights interleaved ([`crate::sim::PulsedSim::flight_summaries`]):
+    /// the fast path of the launch maps.
+    pub fn cells(&self, cells: &[Cell]) -> Result<Vec<CellResult>, StudiesError> {
+        let launches: Vec<_> = cells.iter().map(|c| self.launch(c.r0_m, c.theta0_rad, c.seed)).collect();
+        self.sim.flight_summaries(&launches).into_iter().map(|s| Ok(cell_result(&s?))).collect()
+    }
+}
+
+fn cell_result(s: &FlightSummary) -> CellResult {
+    CellResult {
+        duration_s: s.duration_s,
+        max_altitude_m: s.max_altitude_m,
+        pulses: u32::try_from(s.n_pulses).unwrap_or(u32::MAX),
+        reason: reason(s.reason),
+        quasi_duration_s: f64::NAN,
     }
 }

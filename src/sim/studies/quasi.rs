@@ -11,6 +11,8 @@
 //! an unstable craft (κ > 0) a launch ten times better aligned reaches the
 //! same limit about ln(10)/κ later (the growing mode e^(κt) of Eq. (9)).
 
+use nalgebra::{Matrix2, Vector2};
+
 use super::{DropLimits, DropReason};
 use crate::stability::{FlightMatrix, LinearSolution};
 
@@ -38,26 +40,56 @@ impl QuasiLinear {
         QuasiLinear { solution: LinearSolution::new(m, power_w), limits, t_max_s, dt_s: 5e-3 }
     }
 
-    /// How far outside the limits the state at `t` is (> 0: dropped), and
-    /// which limit is closest to being crossed.
-    fn excess(&self, r0: f64, th0: f64, t: f64) -> (f64, DropReason) {
-        let s = self.solution.state(r0, th0, t);
-        let er = s.r_m.abs() / self.limits.r_max_m - 1.0;
-        let et = s.theta_rad.abs() / self.limits.theta_max_rad - 1.0;
+    /// How far outside the limits (r, θ) is (> 0: dropped), and which limit
+    /// is closest to being crossed.
+    fn excess_at(&self, r: f64, theta: f64) -> (f64, DropReason) {
+        let er = r.abs() / self.limits.r_max_m - 1.0;
+        let et = theta.abs() / self.limits.theta_max_rad - 1.0;
         if er >= et { (er, DropReason::OffBeam) } else { (et, DropReason::Tilted) }
+    }
+
+    /// How far outside the limits the state at `t` is.
+    fn excess(&self, r0: f64, th0: f64, t: f64) -> (f64, DropReason) {
+        let x = self.solution.position_matrix(t) * Vector2::new(r0, th0);
+        self.excess_at(x[0], x[1])
+    }
+
+    /// Number of scan steps up to `t_max`.
+    fn n_steps(&self) -> usize {
+        (self.t_max_s / self.dt_s).ceil() as usize
+    }
+
+    /// Time of scan step i.
+    fn step_time(&self, i: usize) -> f64 {
+        (i as f64 * self.dt_s).min(self.t_max_s)
     }
 
     /// The drop-off time from r(0) = r0, θ(0) = θ0 at rest.
     pub fn drop(&self, r0_m: f64, theta0_rad: f64) -> QuasiDrop {
+        self.drop_by(r0_m, theta0_rad, |i| self.solution.position_matrix(self.step_time(i)))
+    }
+
+    /// [`QuasiLinear::drop`] with the scan's propagators C(t_i) precomputed,
+    /// for many launches (a launch map): the same results, bit for bit, at a
+    /// few flops per scan step instead of a matrix function.
+    pub fn scan(&self) -> QuasiScan<'_> {
+        let n = self.n_steps().min(SCAN_TABLE_MAX);
+        let c = (1..=n).map(|i| self.solution.position_matrix(self.step_time(i))).collect();
+        QuasiScan { q: self, c }
+    }
+
+    /// The scan at steps i = 1..n with C(t_i) from `c_at`, then bisection.
+    fn drop_by(&self, r0_m: f64, theta0_rad: f64, c_at: impl Fn(usize) -> Matrix2<f64>) -> QuasiDrop {
         let (e0, why0) = self.excess(r0_m, theta0_rad, 0.0);
         if e0 > 0.0 {
             return QuasiDrop { t_s: 0.0, reason: why0 };
         }
-        let n = (self.t_max_s / self.dt_s).ceil() as usize;
+        let x0 = Vector2::new(r0_m, theta0_rad);
         let mut t_prev = 0.0;
-        for i in 1..=n {
-            let t = (i as f64 * self.dt_s).min(self.t_max_s);
-            let (e, _) = self.excess(r0_m, theta0_rad, t);
+        for i in 1..=self.n_steps() {
+            let t = self.step_time(i);
+            let x = c_at(i) * x0;
+            let (e, _) = self.excess_at(x[0], x[1]);
             if e > 0.0 {
                 let (mut lo, mut hi) = (t_prev, t);
                 while hi - lo > 1e-9 {
@@ -76,6 +108,27 @@ impl QuasiLinear {
     }
 }
 
+/// At most this many propagators are stored (32 MB); later steps are computed.
+const SCAN_TABLE_MAX: usize = 1 << 20;
+
+/// A [`QuasiLinear`] with its scan propagators precomputed ([`QuasiLinear::scan`]).
+#[derive(Debug, Clone)]
+pub struct QuasiScan<'a> {
+    q: &'a QuasiLinear,
+    /// C(t_i), i = 1..n.
+    c: Vec<Matrix2<f64>>,
+}
+
+impl QuasiScan<'_> {
+    /// [`QuasiLinear::drop`], from the precomputed propagators.
+    pub fn drop(&self, r0_m: f64, theta0_rad: f64) -> QuasiDrop {
+        let q = self.q;
+        q.drop_by(r0_m, theta0_rad, |i| {
+            self.c.get(i - 1).copied().unwrap_or_else(|| q.solution.position_matrix(q.step_time(i)))
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,6 +144,28 @@ mod tests {
         };
         let an = Analysis::new(&s, &Drive { mass_kg: 0.07, inertia_kg_m2: 1e-4, power_w: 2750.0 });
         (FlightMatrix::new(&s, 0.07, 1e-4), an)
+    }
+
+    #[test]
+    fn precomputed_scan_gives_the_same_drops_bit_for_bit() {
+        let (m, _) = paper();
+        // A short table forces the computed tail too.
+        let q = QuasiLinear::new(&m, 2750.0, DropLimits::default(), 3.0);
+        let scan = q.scan();
+        let mut reasons = std::collections::BTreeSet::new();
+        for i in 0..40 {
+            for j in 0..40 {
+                let (r0, th0) = (-2e-3 + 1e-4 * i as f64, -0.02 + 1e-3 * j as f64);
+                let (a, b) = (q.drop(r0, th0), scan.drop(r0, th0));
+                assert_eq!(a.t_s.to_bits(), b.t_s.to_bits(), "({r0}, {th0})");
+                assert_eq!(a.reason, b.reason);
+                reasons.insert(format!("{:?}", a.reason));
+            }
+        }
+        assert!(reasons.len() >= 2, "{reasons:?}");
+        let mut short = q.scan();
+        short.c.truncate(100);
+        assert_eq!(short.drop(1e-6, 1e-5).t_s.to_bits(), q.drop(1e-6, 1e-5).t_s.to_bits());
     }
 
     #[test]
