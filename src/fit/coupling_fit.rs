@@ -27,6 +27,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use serde::Serialize;
 use statrs::distribution::{ChiSquared, ContinuousCDF, StudentsT};
 
@@ -983,6 +984,10 @@ pub fn fit_table(
         Selection::Model(m) => vec![m],
         Selection::All => ModelKind::ALL.to_vec(),
     };
+    // Decide what to fit (in order), fit the fields in parallel (they are
+    // independent; the results do not depend on the thread count), then
+    // assemble in order. The first error in field order is returned.
+    let mut todo: Vec<&'static str> = Vec::new();
     for m in models {
         for &field in m.fields() {
             if selection == Selection::All {
@@ -1006,21 +1011,26 @@ pub fn fit_table(
                     continue;
                 }
             }
-            let f = fit_field(table, field, opts)?;
-            let slot = Some(f.field);
-            match field {
-                "c_m_s" => out.plane.get_or_insert_with(Default::default).c_m_s = slot,
-                "c_L_s" => out.plane.get_or_insert_with(Default::default).c_L_s = slot,
-                "c_m_k" => out.plane.get_or_insert_with(Default::default).c_m_k = slot,
-                "c_L_k" => out.plane.get_or_insert_with(Default::default).c_L_k = slot,
-                "c_m_x" => out.xy.get_or_insert_with(Default::default).c_m_x = slot,
-                "c_L_x" => out.xy.get_or_insert_with(Default::default).c_L_x = slot,
-                "c_m_y" => out.xy.get_or_insert_with(Default::default).c_m_y = slot,
-                "c_L_y" => out.xy.get_or_insert_with(Default::default).c_L_y = slot,
-                _ => out.axial.get_or_insert_with(Default::default).c_m_z = slot,
-            }
-            out.reports.push(f.report);
+            todo.push(field);
         }
+    }
+    let fits: Vec<Result<FieldFit, CouplingFitError>> =
+        todo.par_iter().map(|field| fit_field(table, field, opts)).collect();
+    let fits: Vec<FieldFit> = fits.into_iter().collect::<Result<_, _>>()?;
+    for (field, f) in todo.into_iter().zip(fits) {
+        let slot = Some(f.field);
+        match field {
+            "c_m_s" => out.plane.get_or_insert_with(Default::default).c_m_s = slot,
+            "c_L_s" => out.plane.get_or_insert_with(Default::default).c_L_s = slot,
+            "c_m_k" => out.plane.get_or_insert_with(Default::default).c_m_k = slot,
+            "c_L_k" => out.plane.get_or_insert_with(Default::default).c_L_k = slot,
+            "c_m_x" => out.xy.get_or_insert_with(Default::default).c_m_x = slot,
+            "c_L_x" => out.xy.get_or_insert_with(Default::default).c_L_x = slot,
+            "c_m_y" => out.xy.get_or_insert_with(Default::default).c_m_y = slot,
+            "c_L_y" => out.xy.get_or_insert_with(Default::default).c_L_y = slot,
+            _ => out.axial.get_or_insert_with(Default::default).c_m_z = slot,
+        }
+        out.reports.push(f.report);
     }
     if out.reports.is_empty() {
         let reasons = out.skipped.iter().map(|s| format!("{}: {}", s.field, s.reason)).collect::<Vec<_>>().join("; ");
