@@ -257,6 +257,19 @@ fn nist_rat43_certified_sd_use_n_minus_p_dof() {
     assert_eq!(d.x.len() - d.certified.len(), 11);
 }
 
+/// The smallest LRE over the parameters and over the standard deviations
+/// (0 for an undetermined standard deviation).
+fn lres(rep: &fitcoupling::fit::FitReport, d: &Dataset) -> (f64, f64) {
+    let lre_p = rep.params.iter().zip(&d.certified).map(|(x, c)| lre(*x, *c)).fold(f64::INFINITY, f64::min);
+    let lre_sd = rep
+        .stderr
+        .iter()
+        .zip(&d.certified_sd)
+        .map(|(x, c)| x.map_or(0.0, |x| lre(x, *c)))
+        .fold(f64::INFINITY, f64::min);
+    (lre_p, lre_sd)
+}
+
 #[test]
 fn nist_certified_values_from_both_starts() {
     let opts = FitOptions::default();
@@ -276,13 +289,7 @@ fn nist_certified_values_from_both_starts() {
                     continue;
                 }
             };
-            let lre_p = rep.params.iter().zip(&d.certified).map(|(x, c)| lre(*x, *c)).fold(f64::INFINITY, f64::min);
-            let lre_sd = rep
-                .stderr
-                .iter()
-                .zip(&d.certified_sd)
-                .map(|(x, c)| x.map_or(0.0, |x| lre(x, *c)))
-                .fold(f64::INFINITY, f64::min);
+            let (lre_p, lre_sd) = lres(&rep, &d);
             let lre_rss = lre(rep.chi2, d.certified_rss);
             table.push_str(&format!(
                 "{name:9} start {start_no}: LRE params {lre_p:5.1} sd {lre_sd:5.1} rss {lre_rss:5.1} nfev {:5} {:?}\n",
@@ -310,6 +317,29 @@ fn nist_certified_values_from_both_starts() {
     }
     println!("{table}");
     assert!(failures.is_empty(), "NIST failures:\n{}\n{table}", failures.join("\n"));
+}
+
+/// The compressed problem (`FitOptions::compress`, normal-equation R with a
+/// QR fallback for ill-conditioned Jacobians, used by the coupling fits) is
+/// held to the same certification from NIST start 2: every required dataset
+/// converges to LRE ≥ 6 on the parameters and ≥ 4 on the standard deviations.
+/// This covers both paths: the well-conditioned datasets take the Cholesky
+/// one, MGH09, Bennett5, Lanczos3, … the QR one.
+#[test]
+fn nist_certified_values_with_the_compressed_problem() {
+    let opts = FitOptions::default().with_compression(true);
+    let mut failures = Vec::new();
+    for name in REQUIRED {
+        let d = load(name);
+        let prob = problem(&d);
+        let rep = fit(&prob, &d.starts[1], &opts).unwrap();
+        let (lre_p, lre_sd) = lres(&rep, &d);
+        println!("{name:9} compressed: LRE params {lre_p:5.1} sd {lre_sd:5.1} nfev {}", rep.evaluations);
+        if !(rep.termination.is_converged() && lre_p >= 6.0 && lre_sd >= 4.0) {
+            failures.push(format!("{name}: LRE {lre_p:.1}/{lre_sd:.1}, {:?}", rep.termination));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]

@@ -692,7 +692,12 @@ pub fn fit_data(data: &FieldData, opts: &CouplingFitOptions) -> Result<FieldFit,
         (SigmaChoice::Absolute, _) | (SigmaChoice::Auto, true) => SigmaMode::Absolute,
         _ => SigmaMode::ScaleByReducedChi2,
     };
-    let fit_opts = FitOptions::default().with_sigma_mode(sigma_mode).with_confidence_level(opts.confidence_level);
+    // The scaled Lorentz problems are well conditioned (cond(J) ~ 10–100), so
+    // the engine may compress them (see `lm`, "Compressed problem").
+    let fit_opts = FitOptions::default()
+        .with_sigma_mode(sigma_mode)
+        .with_confidence_level(opts.confidence_level)
+        .with_compression(true);
     let (mut solved, mut grid_points) = solve(&base, opts, &fit_opts).map_err(ferr)?;
     if let Some(d2) = effective_variance_design(d, &solved) {
         let base2 = LorentzProblem::new(&d2).map_err(|source| CouplingFitError::Model {

@@ -17,6 +17,22 @@
 //! χ² = zᵀR⁻¹z (generalised least squares); everything below holds as
 //! written for the whitened r_w and J_w.
 //!
+//! # Compressed problem
+//!
+//! With [`FitOptions::compress`] the crate is not given the n × p weighted
+//! Jacobian but an equivalent (p + 1) × p problem. MINPACK's trust-region
+//! step depends on J_w only through its R factor and Qᵀr_w, and on the
+//! residuals only through ‖r_w‖; so at every point the engine hands it the
+//! residuals (z, ρ), z = R⁻ᵀ·J_wᵀr_w, ρ = √(‖r_w‖² − ‖z‖²) (same norm), and the
+//! Jacobian (R; 0) (the last row is exact: ρ is the norm of the part of r_w
+//! orthogonal to the range of J_w, whose derivative vanishes there). R is the
+//! Cholesky factor of J_wᵀJ_w: one pass over the rows instead of a Householder
+//! QR of the n × p matrix, the crate's largest cost for n ≫ p. The normal
+//! equations square the condition number, so when the smallest diagonal
+//! entry of the Cholesky factor is below 1e-4 of the largest
+//! (cond(J_w) ≳ 1e4) the R and Qᵀr of a Householder QR are used instead. The steps are those of the uncompressed
+//! run up to rounding; the end-point checks below use the full J_w.
+//!
 //! # Termination checks
 //!
 //! The crate's own success flag only says that one of MINPACK's `ftol`,
@@ -203,6 +219,94 @@ impl<P: Problem> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
     }
 }
 
+/// The crate's view of the compressed problem (module docs, "Compressed
+/// problem"): at every parameter vector the residuals are (z, ρ) with
+/// z = Rᵀ⁻¹·J_wᵀ·r_w, ρ = √(‖r_w‖² − ‖z‖²), and the Jacobian is (R; 0), where
+/// R is the Cholesky factor of J_wᵀJ_w (or, when that is not well
+/// conditioned, the R of a Householder QR of J_w, with z = (Qᵀr_w)₁..ₚ).
+struct Compressed<'w, 'a, P: Problem> {
+    w: &'w Weighted<'a, P>,
+    x: DVector<f64>,
+    /// (R, z, ρ) at `x`; `None` where r_w or J_w is not finite.
+    at: Option<(DMatrix<f64>, DVector<f64>, f64)>,
+}
+
+/// Below this ratio of the smallest to the largest diagonal entry of the
+/// Cholesky factor (≈ 1/cond(J_w)) the normal equations would lose more
+/// than ~8 digits, and the QR path is used.
+const MIN_PIVOT_RATIO: f64 = 1e-4;
+
+impl<'w, 'a, P: Problem> Compressed<'w, 'a, P> {
+    fn new(w: &'w Weighted<'a, P>, x: &DVector<f64>) -> Self {
+        let mut c = Compressed { w, x: x.clone(), at: None };
+        c.compute();
+        c
+    }
+
+    fn compute(&mut self) {
+        let r = self.w.residuals(&self.x);
+        if r.iter().any(|v| !v.is_finite()) {
+            self.at = None;
+            return;
+        }
+        let j = self.w.jacobian(&self.x);
+        if j.iter().any(|v| !v.is_finite()) {
+            self.at = None;
+            return;
+        }
+        let rr = r.norm_squared();
+        let chol = j.tr_mul(&j).cholesky().filter(|c| {
+            let d = c.l_dirty().diagonal();
+            d.min() > MIN_PIVOT_RATIO * d.max()
+        });
+        let (rm, z) = match chol {
+            Some(c) => {
+                let l = c.unpack();
+                let z = l.solve_lower_triangular(&j.tr_mul(&r)).unwrap_or_else(|| DVector::zeros(self.w.p));
+                (l.transpose(), z)
+            }
+            None => {
+                let qr = j.qr();
+                let mut qtr = r;
+                qr.q_tr_mul(&mut qtr);
+                (qr.r(), qtr.rows(0, self.w.p).into_owned())
+            }
+        };
+        let rho = (rr - z.norm_squared()).max(0.0).sqrt();
+        self.at = Some((rm, z, rho));
+    }
+}
+
+impl<P: Problem> LeastSquaresProblem<f64, Dyn, Dyn> for Compressed<'_, '_, P> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.x.copy_from(x);
+        self.compute();
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.x.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let p = self.w.p;
+        Some(match &self.at {
+            // A non-finite point: an infinite norm, so MINPACK shrinks the step.
+            None => DVector::from_element(p + 1, f64::INFINITY),
+            Some((_, z, rho)) => DVector::from_fn(p + 1, |i, _| if i < p { z[i] } else { *rho }),
+        })
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let (rm, _, _) = self.at.as_ref()?;
+        let p = self.w.p;
+        Some(DMatrix::from_fn(p + 1, p, |i, k| if i < p { rm[(i, k)] } else { 0.0 }))
+    }
+}
+
 /// One LM run of the crate from `start` with initial step-bound `factor`.
 pub(crate) fn run_lm<P: Problem>(
     w: &Weighted<'_, P>,
@@ -220,6 +324,10 @@ pub(crate) fn run_lm<P: Problem>(
         .with_gtol(opts.gtol)
         .with_stepbound(factor)
         .with_patience(patience);
+    if opts.compress {
+        let (adapter, report) = lm.minimize(Compressed::new(w, start));
+        return (adapter.x, report.termination);
+    }
     let (adapter, report) = lm.minimize(Adapter { w, x: start.clone() });
     (adapter.x, report.termination)
 }

@@ -77,6 +77,10 @@ pub struct FitOptions {
     pub confidence_level: f64,
     /// Also compute profile-likelihood intervals at `confidence_level`.
     pub profile_intervals: bool,
+    /// Hand MINPACK the compressed least-squares problem (R, Qᵀr) from the
+    /// normal equations instead of the n × p Jacobian (see [`lm`],
+    /// "Compressed problem"): for many points and well-scaled parameters.
+    pub compress: bool,
 }
 
 impl Default for FitOptions {
@@ -91,6 +95,7 @@ impl Default for FitOptions {
             stationarity_tol: 1e-4,
             confidence_level: 0.95,
             profile_intervals: false,
+            compress: false,
         }
     }
 }
@@ -120,6 +125,10 @@ impl FitOptions {
     }
     pub fn with_confidence_level(mut self, level: f64) -> Self {
         self.confidence_level = level;
+        self
+    }
+    pub fn with_compression(mut self, on: bool) -> Self {
+        self.compress = on;
         self
     }
     pub fn with_profile_intervals(mut self, on: bool) -> Self {

@@ -182,4 +182,16 @@ mod tests {
         let e = PulseTable::from_table("q.csv", &t2).unwrap_err().to_string();
         assert!(e.contains("q.csv") && e.contains("c_m_s") && e.contains("numbers"), "{e}");
     }
+
+    #[test]
+    fn text_flights_are_coded_and_correlation_columns_known() {
+        let mut t = Table::new();
+        t.push("flight", ColumnData::Str(["A", "A", "B", "A", "C"].map(String::from).to_vec())).unwrap();
+        t.push("c_m_s_corr_prev", ColumnData::F64(vec![0.0, -0.5, 0.0, -0.4, 0.0])).unwrap();
+        t.push("theta_rad_err", ColumnData::F64(vec![1e-3; 5])).unwrap();
+        let p = PulseTable::from_table("f.csv", &t).unwrap();
+        assert_eq!(p.get("flight").unwrap(), [0.0, 0.0, 1.0, 0.0, 2.0]);
+        assert!(p.has("c_m_s_corr_prev") && p.has("theta_rad_err"));
+        assert!(!is_known_column("theta_rad_corr_prev"));
+    }
 }

@@ -943,7 +943,9 @@ fn neighbour_correlations(
         let c = if dp[i].0 { &cl } else { &cp };
         let cov = (dp[i].1.transpose() * c * dr[i].1)[(0, 0)] / (prev.energy_j * rec.energy_j);
         let rho = cov / (ep[i] * er[i]);
-        if rho.is_finite() { rho.clamp(-1.0, 1.0) } else { 0.0 }
+        // |ρ| < 1 holds in theory (each pulse has a second, independent segment);
+        // keep rounding from producing the ±1 that the fit refuses.
+        if rho.is_finite() { rho.clamp(-1.0 + 1e-12, 1.0 - 1e-12) } else { 0.0 }
     })
 }
 
