@@ -215,11 +215,14 @@ fn regenerate_flight1_fixture() {
 fn whole_chain_error_bars_are_calibrated() {
     let truth: Value =
         serde_json::from_str(&std::fs::read_to_string(root().join("fixtures/truth_hover.json")).unwrap()).unwrap();
-    let names: Vec<(&str, &str)> = ["c_m_s", "c_L_s", "c_m_k", "c_L_k"]
-        .iter()
-        .flat_map(|f| ["b_theta", "b_s", "b_k"].map(|p| (*f, p)))
-        .filter(|(f, p)| (f.ends_with("_s") && *p != "b_k") || (f.ends_with("_k") && *p == "b_k"))
-        .collect();
+    // All twelve plane b's are printed; the assertions are on the six that
+    // carry the dynamics (b_θ, b_s of c_m_s and c_L_s; b_k of c_m_k and c_L_k).
+    // The six cross terms (truth 0) are reported only: their errors are
+    // calibrated in coverage but c_L_s.b_k's is ≈ 1.3× conservative
+    // (docs/synthetic.md).
+    let names: Vec<(&str, &str)> =
+        ["c_m_s", "c_L_s", "c_m_k", "c_L_k"].iter().flat_map(|f| ["b_theta", "b_s", "b_k"].map(|p| (*f, p))).collect();
+    let asserted = |f: &str, p: &str| (f.ends_with("_s") && p != "b_k") || (f.ends_with("_k") && p == "b_k");
     let mut est: Vec<Vec<(f64, f64)>> = vec![Vec::new(); names.len()];
     const CRITERIA: [&str; 3] = ["delta", "kappa_per_s", "period_s"];
     let mut crit: Vec<Vec<(f64, f64)>> = vec![Vec::new(); CRITERIA.len()];
@@ -247,8 +250,7 @@ fn whole_chain_error_bars_are_calibrated() {
             est[i].push((v, se));
         }
     }
-    let mut covered = 0usize;
-    let mut total = 0usize;
+    let (mut covered, mut total, mut all_covered, mut all_total) = (0usize, 0usize, 0usize, 0usize);
     let mut bad = Vec::new();
     for (i, (f, p)) in names.iter().enumerate() {
         let t = truth["plane"][*f]["params"][*p].as_f64().unwrap();
@@ -263,12 +265,21 @@ fn whole_chain_error_bars_are_calibrated() {
             c,
             est[i].len()
         );
+        all_covered += c;
+        all_total += est[i].len();
+        if !asserted(f, p) {
+            continue;
+        }
         if (spread / mean_se - 1.0).abs() >= 0.20 {
             bad.push(format!("{f}.{p}: spread {spread:.3e} vs mean stderr {mean_se:.3e}"));
         }
         covered += c;
         total += est[i].len();
     }
+    println!(
+        "pooled 1σ coverage, all twelve b's: {:.3} over {all_total} intervals",
+        all_covered as f64 / all_total as f64
+    );
     // The derived criteria (reported, not asserted: δ's error is propagated
     // from the b's by the delta method, see docs/synthetic.md).
     let t = truth_analysis("truth_hover.json");
@@ -287,7 +298,7 @@ fn whole_chain_error_bars_are_calibrated() {
         );
     }
     let cov = covered as f64 / total as f64;
-    println!("pooled 1σ coverage: {cov:.3} over {total} intervals");
+    println!("pooled 1σ coverage, the six asserted b's: {cov:.3} over {total} intervals");
     assert!((cov - 0.68).abs() <= 0.07, "1σ coverage {cov}");
     assert!(bad.is_empty(), "{bad:#?}");
 }
