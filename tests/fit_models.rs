@@ -753,3 +753,29 @@ fn undamped_lower_bound_covers_a_wide_true_width() {
     assert!(covered as f64 >= 0.95 * undamped as f64, "{covered}/{undamped}");
     assert!(fitted_covered as f64 >= 0.90 * fitted as f64, "{fitted_covered}/{fitted}");
 }
+
+/// The ingest's pulse table (one hover_a flight) carries the neighbour
+/// correlations and geometry errors: `fitcoupling fit` uses them by default
+/// (GLS and effective variance, in the report and in `fit`), and
+/// `--independent-pulses` / `--exact-geometry` switch them off.
+#[test]
+fn cli_fit_uses_pulse_correlations_and_geometry_errors_unless_told_not_to() {
+    let dir = tempfile::tempdir().unwrap();
+    let tracks = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/hover_a_flight1/tracks.csv");
+    let pulses = dir.path().join("pulses.csv");
+    cmd().arg("ingest").arg(&tracks).arg("--out").arg(&pulses).assert().success();
+    let run = |extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let a = cmd().arg("fit").arg(&pulses).args(["--model", "axial"]).args(extra).arg("--out").arg(&out).assert();
+        let stdout = String::from_utf8(a.get_output().stdout.clone()).unwrap();
+        let file = read_coefficients(&out).unwrap();
+        let fit = file.axial.unwrap().c_m_z.unwrap().fit.unwrap();
+        (stdout, fit["correlated_pairs"].as_u64().unwrap(), fit["errors_in_variables"].as_bool().unwrap())
+    };
+    let (stdout, pairs, eiv) = run(&[], "gls.json");
+    assert!(pairs > 10 && eiv, "{pairs} {eiv}");
+    assert!(stdout.contains("generalised least squares") && stdout.contains("effective variance"), "{stdout}");
+    let (stdout, pairs, eiv) = run(&["--independent-pulses", "--exact-geometry"], "ols.json");
+    assert_eq!((pairs, eiv), (0, false));
+    assert!(!stdout.contains("generalised least squares"), "{stdout}");
+}
