@@ -210,6 +210,15 @@ fn regenerate_flight1_fixture() {
 /// with the geometry errors in the point variances. Treating the pulses as
 /// independent made the errors 1.3–2× too large (pooled 1σ coverage 0.85).
 /// The derived criteria δ, κ and T are printed with their coverage too.
+/// (mean, sample standard deviation, mean reported standard error) of
+/// (estimate, standard error) pairs.
+fn spread_stats(e: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = e.len() as f64;
+    let mean = e.iter().map(|e| e.0).sum::<f64>() / n;
+    let spread = (e.iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    (mean, spread, e.iter().map(|e| e.1).sum::<f64>() / n)
+}
+
 #[test]
 #[ignore]
 fn whole_chain_error_bars_are_calibrated() {
@@ -254,10 +263,7 @@ fn whole_chain_error_bars_are_calibrated() {
     let mut bad = Vec::new();
     for (i, (f, p)) in names.iter().enumerate() {
         let t = truth["plane"][*f]["params"][*p].as_f64().unwrap();
-        let n = est[i].len() as f64;
-        let mean = est[i].iter().map(|e| e.0).sum::<f64>() / n;
-        let spread = (est[i].iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        let mean_se = est[i].iter().map(|e| e.1).sum::<f64>() / n;
+        let (mean, spread, mean_se) = spread_stats(&est[i]);
         let c = est[i].iter().filter(|e| (e.0 - t).abs() <= e.1).count();
         println!(
             "{f}.{p}: truth {t:+.4e}, mean {mean:+.4e}, spread {spread:.3e}, mean stderr {mean_se:.3e} (ratio {:.3}), 1σ coverage {}/{}",
@@ -284,10 +290,7 @@ fn whole_chain_error_bars_are_calibrated() {
     // from the b's by the delta method, see docs/synthetic.md).
     let t = truth_analysis("truth_hover.json");
     for (j, (key, tv)) in CRITERIA.iter().zip([t.delta, t.kappa_per_s, t.period_s.unwrap()]).enumerate() {
-        let n = crit[j].len() as f64;
-        let mean = crit[j].iter().map(|e| e.0).sum::<f64>() / n;
-        let spread = (crit[j].iter().map(|e| (e.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        let mean_se = crit[j].iter().map(|e| e.1).sum::<f64>() / n;
+        let (mean, spread, mean_se) = spread_stats(&crit[j]);
         let c1 = crit[j].iter().filter(|e| (e.0 - tv).abs() <= e.1).count();
         let c2 = crit[j].iter().filter(|e| (e.0 - tv).abs() <= 2.0 * e.1).count();
         println!(

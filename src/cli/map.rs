@@ -13,7 +13,8 @@ use serde::Serialize;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::studies::map::{
-    Axis, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep_chunks, to_table,
+    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep_chunks,
+    to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
@@ -172,7 +173,6 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
     let quasi = QuasiLinear::new(&m, a.power_w, limits, a.duration_s);
     let with_quasi = !a.no_quasi;
-    let scan = quasi.scan();
     let pulsed = match a.model {
         Model::Pulsed => Some(PulsedMap::new(
             &setup,
@@ -190,6 +190,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         Model::Quasi => None,
     };
 
+    // The quasi-continuous drop-off, from a precomputed scan when a quasi map is drawn.
+    let scan = (with_quasi || pulsed.is_none()).then(|| quasi.scan());
+    let quasi_drop = |c: &Cell| match &scan {
+        Some(s) => s.drop(c.r0_m, c.theta0_rad),
+        None => quasi.drop(c.r0_m, c.theta0_rad),
+    };
     let n_shard = shard.range(grid.n_cells()).len() as u64;
     let pb = progress_bar(n_shard, a.quiet);
     let opts = SweepOptions { seed: a.seed, threads: a.threads, shard };
@@ -198,7 +204,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             let mut rs = pm.cells(cells)?;
             if with_quasi {
                 for (r, c) in rs.iter_mut().zip(cells) {
-                    r.quasi_duration_s = scan.drop(c.r0_m, c.theta0_rad).t_s;
+                    r.quasi_duration_s = quasi_drop(c).t_s;
                 }
             }
             Ok(rs)
@@ -206,7 +212,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         None => Ok(cells
             .iter()
             .map(|c| {
-                let d = scan.drop(c.r0_m, c.theta0_rad);
+                let d = quasi_drop(c);
                 CellResult {
                     duration_s: d.t_s,
                     max_altitude_m: f64::NAN,

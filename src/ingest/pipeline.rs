@@ -706,6 +706,16 @@ fn group(
         let fi = fl.frames.len();
         fl.frames.push(frame);
         fl.times.push(t0);
+        // An observation's time must be the frame's, and its marker the craft's.
+        let marker_at = |t_s: f64, marker: &str| -> Result<usize, IngestError> {
+            check_time(flight, frame, t0, t_s)?;
+            index.get(marker).copied().ok_or_else(|| IngestError::UnknownMarker {
+                flight,
+                frame,
+                marker: marker.to_string(),
+                known: known(),
+            })
+        };
         match tracks {
             Tracks::Image(obs) => {
                 let Some(rig) = rig else { return Err(IngestError::NoCalibration) };
@@ -714,15 +724,7 @@ fn group(
                 grid.uv_px.resize(grid.uv_px.len() + nm * nc, [f64::NAN; 2]);
                 for &oi in &order[start..end] {
                     let o = &obs[oi as usize];
-                    check_time(flight, frame, t0, o.t_s)?;
-                    let Some(&m) = index.get(o.marker.as_str()) else {
-                        return Err(IngestError::UnknownMarker {
-                            flight,
-                            frame,
-                            marker: o.marker.clone(),
-                            known: known(),
-                        });
-                    };
+                    let m = marker_at(o.t_s, &o.marker)?;
                     if rig.camera(o.camera).is_none() {
                         return Err(IngestError::CameraMissing {
                             flight,
@@ -752,15 +754,7 @@ fn group(
                 fl.lab.resize(fl.lab.len() + nm, Vector3::from_element(f64::NAN));
                 for &oi in &order[start..end] {
                     let o = &obs[oi as usize];
-                    check_time(flight, frame, t0, o.t_s)?;
-                    let Some(&m) = index.get(o.marker.as_str()) else {
-                        return Err(IngestError::UnknownMarker {
-                            flight,
-                            frame,
-                            marker: o.marker.clone(),
-                            known: known(),
-                        });
-                    };
+                    let m = marker_at(o.t_s, &o.marker)?;
                     let p = Vector3::new(o.x_m, o.y_m, o.z_m);
                     if !p.iter().all(|v| v.is_finite()) {
                         summary.missing_observations += 1;
@@ -935,9 +929,7 @@ fn neighbour_correlations(
         [(false, x), (false, y), (false, z), (false, s), (false, k), (true, y), (true, -x), (true, k), (true, -s)]
     };
     let (dp, dr) = (dirs(prev.phi.value), dirs(rec.phi.value));
-    let errs = |r: &PulseRecord| {
-        [r.c_m_x, r.c_m_y, r.c_m_z, r.c_m_s, r.c_m_k, r.c_L_x, r.c_L_y, r.c_L_s, r.c_L_k].map(|c| c.err)
-    };
+    let errs = |r: &PulseRecord| COEFFICIENT_COLUMNS.map(|c| measured_of(r, c).err);
     let (ep, er) = (errs(prev), errs(rec));
     std::array::from_fn(|i| {
         let c = if dp[i].0 { &cl } else { &cp };
