@@ -17,30 +17,11 @@ is printed. Installs numpy+scipy into /tmp like scripts/golden_lorentz.py:
 """
 
 import os
-import subprocess
-import sys
 import time
 
-VENV = "/tmp/fitcoupling-golden-venv"
+from _venv import ensure_numpy_scipy
 
-
-def ensure_env():
-    try:
-        import numpy  # noqa: F401
-        import scipy  # noqa: F401
-        return
-    except ImportError:
-        pass
-    if os.environ.get("FITCOUPLING_GOLDEN_VENV") == "1":
-        sys.exit("numpy/scipy still missing inside the venv")
-    py = os.path.join(VENV, "bin", "python")
-    if not os.path.exists(py):
-        subprocess.check_call([sys.executable, "-m", "venv", VENV])
-    subprocess.check_call([py, "-m", "pip", "install", "-q", "numpy", "scipy"])
-    os.execve(py, [py] + sys.argv, dict(os.environ, FITCOUPLING_GOLDEN_VENV="1"))
-
-
-ensure_env()
+ensure_numpy_scipy()
 # Single-threaded BLAS, like the Rust fit (and so that timings are not a
 # contest between BLAS threads on a loaded machine).
 for _v in ["OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"]:

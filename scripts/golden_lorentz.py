@@ -25,30 +25,10 @@ times chi2/dof unless the uncertainties are absolute.
 
 import json
 import os
-import subprocess
-import sys
 
-VENV = "/tmp/fitcoupling-golden-venv"
+from _venv import ensure_numpy_scipy
 
-
-def ensure_env():
-    try:
-        import numpy  # noqa: F401
-        import scipy  # noqa: F401
-        return
-    except ImportError:
-        pass
-    if os.environ.get("FITCOUPLING_GOLDEN_VENV") == "1":
-        sys.exit("numpy/scipy still missing inside the venv")
-    py = os.path.join(VENV, "bin", "python")
-    if not os.path.exists(py):
-        subprocess.check_call([sys.executable, "-m", "venv", VENV])
-    subprocess.check_call([py, "-m", "pip", "install", "-q", "numpy", "scipy"])
-    env = dict(os.environ, FITCOUPLING_GOLDEN_VENV="1")
-    os.execve(py, [py] + sys.argv, env)
-
-
-ensure_env()
+ensure_numpy_scipy()
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
