@@ -10,7 +10,6 @@ use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
 use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
 use fitcoupling::sim::studies::map::{Axis, parse_range};
-use fitcoupling::sim::studies::pulsed::PulsedMapOptions;
 use fitcoupling::table::{ColumnData, Table};
 
 /// Beam positioning: before each pulse the beam moves towards the measured
@@ -67,16 +66,18 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         .map(|s| s.trim().parse::<usize>().with_context(|| format!("--latency: {s:?} is not a pulse count")))
         .collect::<anyhow::Result<_>>()?;
     let spins = super::simulate::parse_list("spin-rpm", &a.spin_rpm)?;
-    let launches = super::simulate::pair(
-        &super::simulate::parse_list("r0", &a.r0)?,
-        &super::simulate::parse_list("theta0", &a.theta0)?,
+    let (base, launches) = super::simulate::hover_study_setup(
+        &setup,
+        &super::simulate::HoverStudyArgs {
+            coeffs: &a.coeffs,
+            r0: &a.r0,
+            theta0: &a.theta0,
+            duration_s: a.duration_s,
+            beam_radius_m: a.beam_radius_m,
+            out: &a.out,
+            plot: &a.plot,
+        },
     )?;
-    for (name, v) in [("duration-s", a.duration_s), ("beam-radius-m", a.beam_radius_m)] {
-        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
-    }
-    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
-    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
-    let base = PulsedMapOptions { beam_radius_m: a.beam_radius_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
     let study = BeamStudy {
         gains: &gains,
         latencies: &latencies,

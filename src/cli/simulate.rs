@@ -88,6 +88,39 @@ pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
+/// What the hover studies (spin, beam) check before they run: the paired
+/// launches from `--r0`/`--theta0`, a positive duration and beam radius, and
+/// outputs that are not the coefficient file; returns the hover options of
+/// the file's craft (with that radius and duration) and the launches.
+pub(crate) fn hover_study_setup(
+    setup: &fitcoupling::sim::studies::StudySetup,
+    l: &HoverStudyArgs<'_>,
+) -> anyhow::Result<(fitcoupling::sim::studies::pulsed::PulsedMapOptions, Vec<(f64, f64)>)> {
+    let launches = pair(&parse_list("r0", l.r0)?, &parse_list("theta0", l.theta0)?)?;
+    for (name, v) in [("duration-s", l.duration_s), ("beam-radius-m", l.beam_radius_m)] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
+    }
+    for out in [l.out, l.plot] {
+        fitcoupling::io::ensure_not_input(out, &[l.coeffs])?;
+    }
+    let base = fitcoupling::sim::studies::pulsed::PulsedMapOptions {
+        beam_radius_m: l.beam_radius_m,
+        ..fitcoupling::sim::studies::pulsed::PulsedMapOptions::hover(setup, l.duration_s)
+    };
+    Ok((base, launches))
+}
+
+/// The arguments [`hover_study_setup`] checks.
+pub(crate) struct HoverStudyArgs<'a> {
+    pub coeffs: &'a std::path::Path,
+    pub r0: &'a str,
+    pub theta0: &'a str,
+    pub duration_s: f64,
+    pub beam_radius_m: f64,
+    pub out: &'a std::path::Path,
+    pub plot: &'a std::path::Path,
+}
+
 /// Pair two lists element by element, repeating a single value.
 pub(crate) fn pair(a: &[f64], b: &[f64]) -> anyhow::Result<Vec<(f64, f64)>> {
     let n = a.len().max(b.len());

@@ -7,7 +7,6 @@ use std::process::ExitCode;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
 use fitcoupling::sim::studies::map::{Axis, parse_range};
-use fitcoupling::sim::studies::pulsed::PulsedMapOptions;
 use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};
 use fitcoupling::table::{ColumnData, Table};
 
@@ -50,16 +49,18 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
     let (lo, hi, n) = parse_range("--spin-rpm", &a.spin_rpm)?;
     let spins = Axis::new(lo, hi, n)?.values();
-    let launches = super::simulate::pair(
-        &super::simulate::parse_list("r0", &a.r0)?,
-        &super::simulate::parse_list("theta0", &a.theta0)?,
+    let (base, launches) = super::simulate::hover_study_setup(
+        &setup,
+        &super::simulate::HoverStudyArgs {
+            coeffs: &a.coeffs,
+            r0: &a.r0,
+            theta0: &a.theta0,
+            duration_s: a.duration_s,
+            beam_radius_m: a.beam_radius_m,
+            out: &a.out,
+            plot: &a.plot,
+        },
     )?;
-    for (name, v) in [("duration-s", a.duration_s), ("beam-radius-m", a.beam_radius_m)] {
-        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
-    }
-    fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
-    fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
-    let base = PulsedMapOptions { beam_radius_m: a.beam_radius_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
     let pts = spin_study(&setup, &base, &spins, &launches, a.seed)?;
     write_table(&a.out, &table(&pts)?)?;
     write_figure(&a.plot, &figure(&pts, a.duration_s))?;
