@@ -20,6 +20,7 @@ pub mod geometry;
 pub mod ingest;
 pub mod io;
 pub mod plot;
+pub mod pulses;
 pub mod report;
 pub mod sim;
 pub mod stability;

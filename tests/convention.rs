@@ -13,7 +13,8 @@
 mod flight;
 
 use fitcoupling::craft::Craft;
-use fitcoupling::ingest::{IngestConfig, LaserPulse, LaserSource, Observation2d, Tracks, ingest, pulse_table};
+use fitcoupling::ingest::{IngestConfig, LaserPulse, LaserSource, Observation2d, Tracks, ingest};
+use fitcoupling::pulses::to_table as pulse_table;
 use nalgebra::{Rotation3, Vector3};
 
 #[test]

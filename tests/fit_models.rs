@@ -14,9 +14,9 @@ use fitcoupling::fit::coupling_fit::{
     CouplingFitError, CouplingFitOptions, FieldReport, ParamStatus, Selection, SigmaChoice, fit_field, fit_table,
 };
 use fitcoupling::fit::models::ModelKind;
-use fitcoupling::fit::pulse_table::PulseTable;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::pulses::read_pulses;
+use fitcoupling::pulses::PulseTable;
 
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden")

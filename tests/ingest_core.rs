@@ -10,8 +10,9 @@ use fitcoupling::ingest::pose::{kabsch, rotation_angle_between};
 use fitcoupling::ingest::triangulate::triangulate_linear;
 use fitcoupling::ingest::{
     Exclusion, IngestConfig, IngestError, LaserPulse, LaserSource, Observation2d, Observation3d, Sight, Tracks, ingest,
-    pose_table, pulse_table, triangulate,
+    pose_table, triangulate,
 };
+use fitcoupling::pulses::to_table as pulse_table;
 use flight::{SimOptions, simulate};
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -171,10 +172,10 @@ fn coverage(out: &fitcoupling::ingest::IngestOutput, sim: &flight::SimFlight, k:
             .truth
             .iter()
             .filter(|t| t.flight == rec.flight)
-            .min_by(|a, b| (a.t_s - rec.t.value).abs().total_cmp(&(b.t_s - rec.t.value).abs()))
+            .min_by(|a, b| (a.t_s - rec.t_s.value).abs().total_cmp(&(b.t_s - rec.t_s.value).abs()))
             .unwrap();
         for j in 0..3 {
-            for (m, tv) in [(rec.dp[j], truth.dp[j]), (rec.dl[j], truth.dl[j])] {
+            for (m, tv) in [(rec.dp_n_s[j], truth.dp[j]), (rec.dl_n_m_s[j], truth.dl[j])] {
                 total += 1;
                 if (m.value - tv).abs() <= k * m.err {
                     inside += 1;
@@ -210,20 +211,20 @@ fn impulses_are_recovered_within_their_error_bars() {
     // The errors are not inflated: the relative error of Δp_z is small, and the
     // pre-pulse state matches the truth.
     for rec in &out.pulses {
-        let truth = sim.truth.iter().find(|t| t.flight == rec.flight && (t.t_s - rec.t.value).abs() < 1e-9).unwrap();
-        assert!(rec.dp[2].err < 0.02 * truth.dp[2].abs());
-        assert!((rec.x.value - truth.com.x).abs() < 5.0 * rec.x.err + 1e-9);
-        assert!((rec.theta.value - truth.axis.z.acos()).abs() < 5.0 * rec.theta.err);
+        let truth = sim.truth.iter().find(|t| t.flight == rec.flight && (t.t_s - rec.t_s.value).abs() < 1e-9).unwrap();
+        assert!(rec.dp_n_s[2].err < 0.02 * truth.dp[2].abs());
+        assert!((rec.position_m[0].value - truth.com.x).abs() < 5.0 * rec.position_m[0].err + 1e-9);
+        assert!((rec.geometry.theta_rad.value - truth.axis.z.acos()).abs() < 5.0 * rec.geometry.theta_rad.err);
         // Conventions (docs/conventions.md): c_m = Δp/E, c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E.
-        assert!((rec.c_m_z.value - rec.dp[2].value / rec.energy_j).abs() < 1e-15);
-        assert!((rec.c_L_x.value + rec.dl[1].value / rec.energy_j).abs() < 1e-15);
-        assert!((rec.c_L_y.value - rec.dl[0].value / rec.energy_j).abs() < 1e-15);
-        let (s, k) = fitcoupling::geometry::plane_basis(rec.phi.value);
-        let dp = Vector3::new(rec.dp[0].value, rec.dp[1].value, rec.dp[2].value);
-        let dl = Vector3::new(rec.dl[0].value, rec.dl[1].value, rec.dl[2].value);
-        assert!((rec.c_m_s.value - dp.dot(&s) / rec.energy_j).abs() < 1e-15);
-        assert!((rec.c_L_s.value + dl.dot(&k) / rec.energy_j).abs() < 1e-15);
-        assert!((rec.c_L_k.value - dl.dot(&s) / rec.energy_j).abs() < 1e-15);
+        assert!((rec.coefficients.c_m_z.value - rec.dp_n_s[2].value / rec.energy_j).abs() < 1e-15);
+        assert!((rec.coefficients.c_L_x.value + rec.dl_n_m_s[1].value / rec.energy_j).abs() < 1e-15);
+        assert!((rec.coefficients.c_L_y.value - rec.dl_n_m_s[0].value / rec.energy_j).abs() < 1e-15);
+        let (s, k) = fitcoupling::geometry::plane_basis(rec.geometry.phi_rad.value);
+        let dp = Vector3::new(rec.dp_n_s[0].value, rec.dp_n_s[1].value, rec.dp_n_s[2].value);
+        let dl = Vector3::new(rec.dl_n_m_s[0].value, rec.dl_n_m_s[1].value, rec.dl_n_m_s[2].value);
+        assert!((rec.coefficients.c_m_s.value - dp.dot(&s) / rec.energy_j).abs() < 1e-15);
+        assert!((rec.coefficients.c_L_s.value + dl.dot(&k) / rec.energy_j).abs() < 1e-15);
+        assert!((rec.coefficients.c_L_k.value - dl.dot(&s) / rec.energy_j).abs() < 1e-15);
     }
 }
 
@@ -235,8 +236,8 @@ fn impulses_are_recovered_within_their_error_bars() {
 fn neighbour_correlations_match_the_empirical_ones() {
     let sim = simulate(&SimOptions { flights: 24, pulses_per_flight: 10, seed: 42, ..Default::default() });
     let out = run(&sim, &LaserSource::Log(sim.log.clone()), &IngestConfig::default());
-    let truth_of = |rec: &fitcoupling::ingest::PulseRecord| {
-        *sim.truth.iter().find(|t| t.flight == rec.flight && (t.t_s - rec.t.value).abs() < 1e-9).unwrap()
+    let truth_of = |rec: &fitcoupling::pulses::MeasuredPulse| {
+        *sim.truth.iter().find(|t| t.flight == rec.flight && (t.t_s - rec.t_s.value).abs() < 1e-9).unwrap()
     };
     // (index in corr_prev, impulse component): c_m_x/y/z ↔ Δp, c_L_x ↔ ΔL_y, c_L_y ↔ ΔL_x.
     let comps: [(usize, bool, usize); 5] = [(0, false, 0), (1, false, 1), (2, false, 2), (5, true, 1), (6, true, 0)];
@@ -244,17 +245,17 @@ fn neighbour_correlations_match_the_empirical_ones() {
     for w in out.pulses.windows(2) {
         let (a, b) = (&w[0], &w[1]);
         if a.flight != b.flight || a.pulse + 1 != b.pulse {
-            assert!(b.corr_prev.iter().all(|r| *r == 0.0));
+            assert!(b.detail.corr_prev.iter().all(|r| *r == 0.0));
             continue;
         }
         let (ta, tb) = (truth_of(a), truth_of(b));
         for &(c, is_l, j) in &comps {
-            let z = |r: &fitcoupling::ingest::PulseRecord, t: &flight::TruePulse| {
-                let (m, tv) = if is_l { (r.dl[j], t.dl[j]) } else { (r.dp[j], t.dp[j]) };
+            let z = |r: &fitcoupling::pulses::MeasuredPulse, t: &flight::TruePulse| {
+                let (m, tv) = if is_l { (r.dl_n_m_s[j], t.dl[j]) } else { (r.dp_n_s[j], t.dp[j]) };
                 (m.value - tv) / m.err
             };
             prod += z(a, &ta) * z(b, &tb);
-            rho += b.corr_prev[c];
+            rho += b.detail.corr_prev[c];
             n += 1;
         }
     }
@@ -507,8 +508,8 @@ fn lab_tracks_give_the_same_poses() {
     // Noise-free: the impulses are exact.
     for (rec, truth) in out.pulses.iter().zip(&sim.truth) {
         for j in 0..3 {
-            assert!((rec.dp[j].value - truth.dp[j]).abs() < 1e-9 * truth.dp.norm());
-            assert!((rec.dl[j].value - truth.dl[j]).abs() < 1e-7 * truth.dl.norm());
+            assert!((rec.dp_n_s[j].value - truth.dp[j]).abs() < 1e-9 * truth.dp.norm());
+            assert!((rec.dl_n_m_s[j].value - truth.dl[j]).abs() < 1e-7 * truth.dl.norm());
         }
     }
     obs[0].marker = "nope".into();
@@ -544,13 +545,13 @@ fn tables_have_the_documented_columns() {
     ] {
         assert!(pt.has(name), "missing {name}");
     }
-    for name in fitcoupling::ingest::pipeline::PULSE_MEASURED_COLUMNS {
+    for name in fitcoupling::pulses::MEASURED_COLUMNS {
         assert!(pt.has(name) && pt.has(&format!("{name}_err")), "missing {name}");
         let v = pt.f64(name).unwrap();
         let e = pt.f64(&format!("{name}_err")).unwrap();
         assert!(v.iter().chain(&e).all(|x| x.is_finite()), "{name}");
     }
-    assert_eq!(pt.f64("c_L_x").unwrap()[0], out.pulses[0].c_L_x.value);
+    assert_eq!(pt.f64("c_L_x").unwrap()[0], out.pulses[0].coefficients.c_L_x.value);
     let poses = pose_table(&out.poses);
     let expected =
         ["flight", "frame", "t_s", "x_m", "y_m", "z_m", "theta_x_rad", "theta_y_rad", "rms_residual_m", "n_markers"];

@@ -319,7 +319,7 @@ fn no_figures_writes_the_report_without_figures() {
 #[test]
 fn normalised_residuals_match_the_fits_reduced_chi2() {
     use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Selection, field_data, fit_table};
-    use fitcoupling::fit::pulse_table::PulseTable;
+    use fitcoupling::pulses::PulseTable;
     use fitcoupling::report::figures::normalised_residuals;
     let path = run_dir().join("pulses.parquet");
     let table = PulseTable::from_table(path.display().to_string(), &read_table(&path).unwrap()).unwrap();

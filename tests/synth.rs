@@ -467,9 +467,9 @@ fn sizing_through_the_ingest() {
         let (mut dm, mut dl) = (vec![], vec![]);
         for p in &out.pulses {
             let t = &e.truth.flights[(p.flight - 1) as usize].pulses[(p.pulse - 1) as usize];
-            assert!((t.t_s - p.t.value).abs() < 1e-6);
-            dm.push(p.c_m_s.value - t.c_m_s);
-            dl.push(p.c_L_s.value - t.c_L_s);
+            assert!((t.t_s - p.t_s.value).abs() < 1e-6);
+            dm.push(p.coefficients.c_m_s.value - t.c_m_s);
+            dl.push(p.coefficients.c_L_s.value - t.c_L_s);
         }
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
         let plane = truth.coupling_model().plane.unwrap();
@@ -477,10 +477,10 @@ fn sizing_through_the_ingest() {
             let mut a = nalgebra::Matrix2::<f64>::zeros();
             let mut b = nalgebra::Vector2::<f64>::zeros();
             for p in &out.pulses {
-                let (th, rs, rk) = (p.theta.value, p.r_s.value, p.r_k.value);
+                let (th, rs, rk) = (p.geometry.theta_rad.value, p.geometry.r_s_m.value, p.geometry.r_k_m.value);
                 let d = lorentz(th, f.sigma_theta) * lorentz(rs, f.sigma_s) * lorentz(rk, f.sigma_k);
                 let j = nalgebra::Vector2::new(th / d, rs / d);
-                let y = if lat { p.c_m_s } else { p.c_L_s };
+                let y = if lat { p.coefficients.c_m_s } else { p.coefficients.c_L_s };
                 a += j * j.transpose() / (y.err * y.err);
                 b += j * y.value / (y.err * y.err);
             }

@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 
 use fitcoupling::ingest::distortion::read_cameras;
 use fitcoupling::ingest::lab::{BeamAxis, GravitySetting, LabFile, gravity_vector};
-use fitcoupling::ingest::{IngestConfig, ingest, pose_table, pulse_table};
+use fitcoupling::ingest::{IngestConfig, ingest, pose_table};
 use fitcoupling::io::dltdv::shift_times;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
@@ -18,6 +18,7 @@ use fitcoupling::io::sidecar::Experiment;
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, load_experiment};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::parse_marker_map;
+use fitcoupling::pulses;
 
 /// The layout of the tracks file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -223,11 +224,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     // The readers drop missing (NaN) observations; count them in the summary.
     out.summary.observations += exp.tracks.n_missing;
     out.summary.missing_observations += exp.tracks.n_missing;
-    write_table(&a.out, &pulse_table(&out.pulses))?;
+    write_table(&a.out, &pulses::to_table(&out.pulses))?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {
             let beam = BeamLine::from_lab(out.summary.lab.as_ref());
-            write_replay(p, &out.poses, &pulse_table(&out.pulses), &exp.craft, &beam)?;
+            write_replay(p, &out.poses, &pulses::to_table(&out.pulses), &exp.craft, &beam)?;
         } else {
             write_table(p, &pose_table(&out.poses))?;
         }

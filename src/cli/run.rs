@@ -14,14 +14,14 @@ use serde::Serialize;
 
 use fitcoupling::coeffs::{CraftSection, LaserSection};
 use fitcoupling::fit::coupling_fit::{FieldReport, Selection, fit_table};
-use fitcoupling::fit::pulse_table::PulseTable;
-use fitcoupling::ingest::{IngestConfig, IngestPass, LaserSource, ingest_with_progress, pose_table, pulse_table};
+use fitcoupling::ingest::{IngestConfig, IngestPass, LaserSource, ingest_with_progress, pose_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
 use fitcoupling::io::json::write_json;
 use fitcoupling::io::sidecar::load_experiment;
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::write_atomic;
+use fitcoupling::pulses::{self, PulseTable};
 use fitcoupling::stability::headline::Headline;
 use fitcoupling::stability::{self, Analysis, Uncertainty, UncertaintyOptions};
 
@@ -158,7 +158,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("{}: ingest", exp.paths.tracks.display()))?;
     ing.summary.observations += exp.tracks.n_missing;
     ing.summary.missing_observations += exp.tracks.n_missing;
-    let ptable = pulse_table(&ing.pulses);
+    let ptable = pulses::to_table(&ing.pulses);
     write_table(&out("pulses.parquet"), &ptable)?;
     if let Some(p) = &a.poses {
         write_table(&out("poses.parquet"), &pose_table(&ing.poses))?;

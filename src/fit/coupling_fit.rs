@@ -43,11 +43,11 @@ use crate::coeffs::{
 };
 use crate::fit::lm;
 use crate::fit::models::{Design, LorentzProblem, ModelError, ModelKind};
-use crate::fit::pulse_table::{CORR_PREV_SUFFIX, ERR_SUFFIX, PulseTable, PulseTableError};
 use crate::fit::scatter::{self, ScatterReport};
 use crate::fit::varpro::{WidthGrid, grid_start};
 use crate::fit::whiten::{Whitening, WhiteningError};
 use crate::fit::{FitError, FitOptions, FitReport, Problem, SigmaMode, Termination};
+use crate::pulses::{CORR_PREV_SUFFIX, ERR_SUFFIX, PulseTable, PulseTableError};
 use crate::units;
 
 /// How per-pulse uncertainties are used.

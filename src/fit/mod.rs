@@ -11,7 +11,6 @@ pub mod coupling_fit;
 pub mod lm;
 pub mod models;
 pub mod profile;
-pub mod pulse_table;
 pub mod scatter;
 pub mod varpro;
 pub mod whiten;

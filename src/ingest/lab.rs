@@ -43,8 +43,8 @@
 
 use nalgebra::{Matrix2, Matrix3, Rotation3, Vector3};
 
-use super::pipeline::PulseRecord;
 use super::pose::Pose;
+use crate::pulses::MeasuredPulse;
 
 /// Standard gravity, m/s².
 pub const G0: f64 = 9.80665;
@@ -443,10 +443,11 @@ pub struct CampaignAlignment {
 }
 
 impl CampaignAlignment {
-    pub fn from_pulses(records: &[PulseRecord]) -> Option<Self> {
+    pub fn from_pulses(records: &[MeasuredPulse]) -> Option<Self> {
         let mut per_flight: Vec<(u32, [f64; 4], usize)> = Vec::new();
         for r in records {
-            let v = [r.r_x.value, r.r_y.value, r.theta_x.value, r.theta_y.value];
+            let g = &r.geometry;
+            let v = [g.r_x_m.value, g.r_y_m.value, g.theta_x_rad.value, g.theta_y_rad.value];
             match per_flight.last_mut() {
                 Some((f, s, n)) if *f == r.flight => {
                     for i in 0..4 {
@@ -894,8 +895,8 @@ mod tests {
         let mut recs = Vec::new();
         for (flight, x) in [(1u32, 0.0019), (2, 0.0021), (3, 0.0020), (4, 0.0022)] {
             for _ in 0..3 {
-                let mut r = PulseRecord { flight, ..Default::default() };
-                r.r_x.value = x;
+                let mut r = MeasuredPulse { flight, ..Default::default() };
+                r.geometry.r_x_m.value = x;
                 recs.push(r);
             }
         }

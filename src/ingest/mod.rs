@@ -8,7 +8,8 @@
 //! * [`pose`]: Kabsch/Umeyama pose per frame, outliers and label swaps;
 //! * [`segment`]: ballistic/torque-free segment fits, pulse phase;
 //! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
-//! * [`pipeline`]: the whole chain ([`ingest`]) and the pulse/pose tables;
+//! * [`pipeline`]: the whole chain ([`ingest`]) and the pose table (the pulse
+//!   records and their table are the contract of [`crate::pulses`]);
 //! * [`tracks`]: the plain data the readers in [`crate::io`] produce.
 //!
 //! The method and its choices are described in `docs/ingest.md`.
@@ -24,8 +25,8 @@ pub mod triangulate;
 
 pub use camera::{CameraError, Dlt, Rig};
 pub use pipeline::{
-    ExcludedPulse, Exclusion, FlightSummary, IngestConfig, IngestError, IngestOutput, IngestPass, Measured,
-    PulseRecord, Summary, ingest, ingest_with_progress, pose_table, pulse_table,
+    ExcludedPulse, Exclusion, FlightSummary, IngestConfig, IngestError, IngestOutput, IngestPass, Summary, ingest,
+    ingest_with_progress, pose_table,
 };
 pub use pose::{Pose, PoseError};
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};

@@ -52,8 +52,8 @@ use super::segment::{self, PhaseEstimate, PhaseOptions, SegmentFit};
 use super::tracks::{LaserPulse, LaserSource, Tracks};
 use super::triangulate::{self, ImageGrid, Sight, TimeOffsets};
 use crate::craft::{Craft, CraftError};
-use crate::fit::pulse_table::{COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX};
 use crate::geometry::{Attitude, plane_basis, tilt_axis};
+use crate::pulses::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse};
 use crate::table::{ColumnData, Table};
 
 pub use super::lab::G0;
@@ -147,66 +147,6 @@ pub enum IngestError {
     Phase { flight: u32, source: segment::SegmentError },
     #[error("config: {what}")]
     Config { what: String },
-}
-
-/// A value and its 1σ error.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Measured {
-    pub value: f64,
-    pub err: f64,
-}
-
-impl Measured {
-    pub fn new(value: f64, err: f64) -> Self {
-        Measured { value, err }
-    }
-}
-
-/// One pulse's state, impulses and coupling coefficients.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[allow(non_snake_case)]
-pub struct PulseRecord {
-    pub flight: u32,
-    /// Pulse number within the flight, 1-based, in time order.
-    pub pulse: u32,
-    /// Pulse time and its 1σ (0 for a logged time), s.
-    pub t: Measured,
-    pub energy_j: f64,
-    /// Centre of mass at the pulse time (before-fit), m.
-    pub x: Measured,
-    pub y: Measured,
-    pub z: Measured,
-    pub theta: Measured,
-    pub phi: Measured,
-    pub theta_x: Measured,
-    pub theta_y: Measured,
-    pub r_s: Measured,
-    pub r_k: Measured,
-    pub r_x: Measured,
-    pub r_y: Measured,
-    /// Δp, N·s.
-    pub dp: [Measured; 3],
-    /// ΔL about the centre of mass, N·m·s.
-    pub dl: [Measured; 3],
-    pub c_m_x: Measured,
-    pub c_m_y: Measured,
-    pub c_m_z: Measured,
-    pub c_m_s: Measured,
-    pub c_m_k: Measured,
-    pub c_L_x: Measured,
-    pub c_L_y: Measured,
-    pub c_L_s: Measured,
-    pub c_L_k: Measured,
-    /// Error correlation of each coefficient (order of
-    /// [`COEFFICIENT_COLUMNS`]) with the previous pulse of the flight, when
-    /// that pulse was kept (they share a segment); 0 otherwise.
-    pub corr_prev: [f64; 9],
-    pub n_frames_before: usize,
-    pub n_frames_after: usize,
-    pub rms_before_m: f64,
-    pub rms_after_m: f64,
-    pub rms_before_rad: f64,
-    pub rms_after_rad: f64,
 }
 
 /// Why a pulse was excluded.
@@ -377,7 +317,7 @@ pub struct IngestOutput {
     /// Accepted poses, all flights, in (flight, time) order.
     pub poses: Vec<Pose>,
     /// Kept pulses, in (flight, time) order.
-    pub pulses: Vec<PulseRecord>,
+    pub pulses: Vec<MeasuredPulse>,
     pub summary: Summary,
 }
 
@@ -446,7 +386,7 @@ pub fn ingest_with_progress(
     let mut summary = Summary::default();
     let flights = group(tracks, rig, &names, &mut summary)?;
     let mut out_poses = Vec::new();
-    let mut out_pulses: Vec<PulseRecord> = Vec::new();
+    let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
     let mut reproj = Vec::new();
     let mut pose_rms = Vec::new();
     let mut seg_rms = (Vec::new(), Vec::new());
@@ -590,7 +530,7 @@ pub fn ingest_with_progress(
                 && prev.flight == flight
                 && prev.pulse + 1 == pulse
             {
-                rec.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
+                rec.detail.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
             }
             out_pulses.push(rec);
             fs.pulses_kept += 1;
@@ -1015,8 +955,8 @@ fn omega_cov(f: &SegmentFit, var: &Vector3<f64>, craft: &Craft) -> Matrix3<f64> 
 /// Cov(c_prev, c) = e_prevᵀ·C·e / (E_prev·E); correlations through the φ
 /// errors are neglected, as between position and attitude fits.
 fn neighbour_correlations(
-    prev: &PulseRecord,
-    rec: &PulseRecord,
+    prev: &MeasuredPulse,
+    rec: &MeasuredPulse,
     shared: &SegmentFit,
     var: &(Vector3<f64>, Vector3<f64>),
     craft: &Craft,
@@ -1044,8 +984,8 @@ fn neighbour_correlations(
             (true, t(&k)),
         ]
     };
-    let (dp, dr) = (dirs(prev.phi.value), dirs(rec.phi.value));
-    let errs = |r: &PulseRecord| COEFFICIENT_COLUMNS.map(|c| measured_of(r, c).err);
+    let (dp, dr) = (dirs(prev.geometry.phi_rad.value), dirs(rec.geometry.phi_rad.value));
+    let errs = |r: &MeasuredPulse| r.coefficients.to_array().map(|c| c.err);
     let (ep, er) = (errs(prev), errs(rec));
     std::array::from_fn(|i| {
         let c = if dp[i].0 { &cl } else { &cp };
@@ -1068,7 +1008,7 @@ fn pulse_record(
     var_a: (Vector3<f64>, Vector3<f64>),
     craft: &Craft,
     frame: &BeamFrame,
-) -> PulseRecord {
+) -> MeasuredPulse {
     let tp = t.value;
     let var_t = t.err * t.err;
     let m = craft.mass_kg;
@@ -1128,147 +1068,51 @@ fn pulse_record(
     let c_l_s = ms(proj(&dl, &dl_cov, &k, &(-s)), -1.0 / e);
     let c_l_k = ms(proj(&dl, &dl_cov, &s, &k), 1.0 / e);
     let mv = |v: f64, var: f64| Measured::new(v, var.sqrt());
-    PulseRecord {
+    Pulse {
         flight,
         pulse,
-        t,
+        t_s: t,
         energy_j,
-        x: mv(pos.x, pos_var.x),
-        y: mv(pos.y, pos_var.y),
-        z: mv(pos.z, pos_var.z),
-        theta: mv(theta, ang_var[0]),
-        phi: mv(phi, ang_var[1]),
-        theta_x: mv(theta_x, ang_var[2]),
-        theta_y: mv(theta_y, ang_var[3]),
-        r_s,
-        r_k,
-        r_x: mv(r.x, pos_cov[(0, 0)]),
-        r_y: mv(r.y, pos_cov[(1, 1)]),
-        dp: [mv(dp.x, dp_var.x), mv(dp.y, dp_var.y), mv(dp.z, dp_var.z)],
-        dl: [mv(dl.x, dl_var.x), mv(dl.y, dl_var.y), mv(dl.z, dl_var.z)],
-        c_m_x: Measured::new(dp.x / e, dp_var.x.sqrt() / e),
-        c_m_y: Measured::new(dp.y / e, dp_var.y.sqrt() / e),
-        c_m_z: Measured::new(dp.z / e, dp_var.z.sqrt() / e),
-        c_m_s,
-        c_m_k,
-        c_L_x: Measured::new(-dl.y / e, dl_var.y.sqrt() / e),
-        c_L_y: Measured::new(dl.x / e, dl_var.x.sqrt() / e),
-        c_L_s: c_l_s,
-        c_L_k: c_l_k,
-        corr_prev: [0.0; 9],
-        n_frames_before: before.n_frames,
-        n_frames_after: after.n_frames,
-        rms_before_m: before.rms_m,
-        rms_after_m: after.rms_m,
-        rms_before_rad: before.rms_rad,
-        rms_after_rad: after.rms_rad,
-    }
-}
-
-/// The columns of the pulse table that carry a `_err` column, in order.
-pub const PULSE_MEASURED_COLUMNS: [&str; 17] = [
-    "theta_rad",
-    "phi_rad",
-    "r_s_m",
-    "r_k_m",
-    "theta_x_rad",
-    "theta_y_rad",
-    "r_x_m",
-    "r_y_m",
-    "c_m_x",
-    "c_m_y",
-    "c_m_z",
-    "c_m_s",
-    "c_m_k",
-    "c_L_x",
-    "c_L_y",
-    "c_L_s",
-    "c_L_k",
-];
-
-fn measured_of(r: &PulseRecord, name: &str) -> Measured {
-    match name {
-        "theta_rad" => r.theta,
-        "phi_rad" => r.phi,
-        "r_s_m" => r.r_s,
-        "r_k_m" => r.r_k,
-        "theta_x_rad" => r.theta_x,
-        "theta_y_rad" => r.theta_y,
-        "r_x_m" => r.r_x,
-        "r_y_m" => r.r_y,
-        "c_m_x" => r.c_m_x,
-        "c_m_y" => r.c_m_y,
-        "c_m_z" => r.c_m_z,
-        "c_m_s" => r.c_m_s,
-        "c_m_k" => r.c_m_k,
-        "c_L_x" => r.c_L_x,
-        "c_L_y" => r.c_L_y,
-        "c_L_s" => r.c_L_s,
-        "c_L_k" => r.c_L_k,
-        "x_m" => r.x,
-        "y_m" => r.y,
-        "z_m" => r.z,
-        "dp_x_Ns" => r.dp[0],
-        "dp_y_Ns" => r.dp[1],
-        "dp_z_Ns" => r.dp[2],
-        "dL_x_Nms" => r.dl[0],
-        "dL_y_Nms" => r.dl[1],
-        "dL_z_Nms" => r.dl[2],
-        "t_s" => r.t,
-        _ => Measured::new(f64::NAN, f64::NAN),
+        position_m: [mv(pos.x, pos_var.x), mv(pos.y, pos_var.y), mv(pos.z, pos_var.z)],
+        geometry: Geometry {
+            theta_rad: mv(theta, ang_var[0]),
+            phi_rad: mv(phi, ang_var[1]),
+            r_s_m: r_s,
+            r_k_m: r_k,
+            theta_x_rad: mv(theta_x, ang_var[2]),
+            theta_y_rad: mv(theta_y, ang_var[3]),
+            r_x_m: mv(r.x, pos_cov[(0, 0)]),
+            r_y_m: mv(r.y, pos_cov[(1, 1)]),
+        },
+        dp_n_s: [mv(dp.x, dp_var.x), mv(dp.y, dp_var.y), mv(dp.z, dp_var.z)],
+        dl_n_m_s: [mv(dl.x, dl_var.x), mv(dl.y, dl_var.y), mv(dl.z, dl_var.z)],
+        coefficients: Coefficients {
+            c_m_x: Measured::new(dp.x / e, dp_var.x.sqrt() / e),
+            c_m_y: Measured::new(dp.y / e, dp_var.y.sqrt() / e),
+            c_m_z: Measured::new(dp.z / e, dp_var.z.sqrt() / e),
+            c_m_s,
+            c_m_k,
+            c_L_x: Measured::new(-dl.y / e, dl_var.y.sqrt() / e),
+            c_L_y: Measured::new(dl.x / e, dl_var.x.sqrt() / e),
+            c_L_s: c_l_s,
+            c_L_k: c_l_k,
+        },
+        detail: FitDetail {
+            corr_prev: [0.0; 9],
+            n_frames_before: before.n_frames,
+            n_frames_after: after.n_frames,
+            rms_before_m: before.rms_m,
+            rms_after_m: after.rms_m,
+            rms_before_rad: before.rms_rad,
+            rms_after_rad: after.rms_rad,
+        },
     }
 }
 
 fn push(t: &mut Table, name: &str, data: ColumnData) {
     // Every column is built from the same slice of records: equal lengths and
     // distinct names hold by construction.
-    t.push(name, data).expect("pulse/pose table columns are built with equal lengths and distinct names");
-}
-
-/// The pulse table: `flight, pulse, t_s, energy_J, x_m, y_m, z_m`, the
-/// fitter's geometry and coefficient columns (θ, φ, r_s, r_k, θx, θy, r_x,
-/// r_y, c_m_*, c_L_*), their `_err` columns, `dp_*_Ns`, `dL_*_Nms` and their
-/// `_err`, `x_m_err`, `y_m_err`, `z_m_err`, `t_s_err`, and the quality
-/// columns `n_frames_before, n_frames_after, rms_before_m, rms_after_m,
-/// rms_before_rad, rms_after_rad`.
-pub fn pulse_table(records: &[PulseRecord]) -> Table {
-    let mut t = Table::new();
-    let f64s = |name: &str| records.iter().map(|r| measured_of(r, name).value).collect::<Vec<_>>();
-    let errs = |name: &str| records.iter().map(|r| measured_of(r, name).err).collect::<Vec<_>>();
-    push(&mut t, "flight", ColumnData::I64(records.iter().map(|r| i64::from(r.flight)).collect()));
-    push(&mut t, "pulse", ColumnData::I64(records.iter().map(|r| i64::from(r.pulse)).collect()));
-    push(&mut t, "t_s", ColumnData::F64(f64s("t_s")));
-    push(&mut t, "energy_J", ColumnData::F64(records.iter().map(|r| r.energy_j).collect()));
-    for name in ["x_m", "y_m", "z_m"] {
-        push(&mut t, name, ColumnData::F64(f64s(name)));
-    }
-    for name in PULSE_MEASURED_COLUMNS {
-        push(&mut t, name, ColumnData::F64(f64s(name)));
-    }
-    for name in PULSE_MEASURED_COLUMNS {
-        push(&mut t, &format!("{name}_err"), ColumnData::F64(errs(name)));
-    }
-    for (c, name) in COEFFICIENT_COLUMNS.iter().enumerate() {
-        push(
-            &mut t,
-            &format!("{name}{CORR_PREV_SUFFIX}"),
-            ColumnData::F64(records.iter().map(|r| r.corr_prev[c]).collect()),
-        );
-    }
-    let impulses = ["dp_x_Ns", "dp_y_Ns", "dp_z_Ns", "dL_x_Nms", "dL_y_Nms", "dL_z_Nms"];
-    for name in impulses {
-        push(&mut t, name, ColumnData::F64(f64s(name)));
-    }
-    for name in impulses.iter().chain(&["x_m", "y_m", "z_m", "t_s"]) {
-        push(&mut t, &format!("{name}_err"), ColumnData::F64(errs(name)));
-    }
-    push(&mut t, "n_frames_before", ColumnData::I64(records.iter().map(|r| r.n_frames_before as i64).collect()));
-    push(&mut t, "n_frames_after", ColumnData::I64(records.iter().map(|r| r.n_frames_after as i64).collect()));
-    push(&mut t, "rms_before_m", ColumnData::F64(records.iter().map(|r| r.rms_before_m).collect()));
-    push(&mut t, "rms_after_m", ColumnData::F64(records.iter().map(|r| r.rms_after_m).collect()));
-    push(&mut t, "rms_before_rad", ColumnData::F64(records.iter().map(|r| r.rms_before_rad).collect()));
-    push(&mut t, "rms_after_rad", ColumnData::F64(records.iter().map(|r| r.rms_after_rad).collect()));
-    t
+    t.push(name, data).expect("pose table columns are built with equal lengths and distinct names");
 }
 
 /// The per-frame pose table:

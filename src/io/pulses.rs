@@ -1,12 +1,12 @@
 //! Reading a pulse table (CSV or Parquet) into [`PulseTable`].
 //!
-//! The columns are those of [`crate::fit::pulse_table`]; unknown columns are
+//! The columns are those of [`crate::pulses`]; unknown columns are
 //! ignored. Errors name the file and, where one is at fault, the column.
 
 use std::path::{Path, PathBuf};
 
-use crate::fit::pulse_table::{PulseTable, PulseTableError};
 use crate::io::table::{TableReadError, read_table};
+use crate::pulses::{PulseTable, PulseTableError};
 
 /// Why a pulse table could not be read.
 #[derive(Debug, thiserror::Error)]

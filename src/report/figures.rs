@@ -21,24 +21,25 @@ use crate::craft::Craft;
 use crate::fit::coupling_fit::{FieldData, FieldReport};
 use crate::fit::models::ModelKind;
 use crate::geometry::Attitude;
+use crate::ingest::ExcludedPulse;
 use crate::ingest::camera::Rig;
 use crate::ingest::pose::Pose;
 use crate::ingest::tracks::Tracks;
-use crate::ingest::{ExcludedPulse, PulseRecord};
+use crate::pulses::MeasuredPulse;
 use crate::stability::{Criteria, Drive, FlightMatrix, PlaneSlopes, Verdict};
 
 const RED: &str = "#d62728";
 const GREY: &str = "#7f7f7f";
 
 /// The kept pulses of one flight, in time order.
-pub fn flight_pulses(pulses: &[PulseRecord], flight: u32) -> Vec<&PulseRecord> {
-    let mut v: Vec<&PulseRecord> = pulses.iter().filter(|p| p.flight == flight).collect();
-    v.sort_by(|a, b| a.t.value.total_cmp(&b.t.value));
+pub fn flight_pulses(pulses: &[MeasuredPulse], flight: u32) -> Vec<&MeasuredPulse> {
+    let mut v: Vec<&MeasuredPulse> = pulses.iter().filter(|p| p.flight == flight).collect();
+    v.sort_by(|a, b| a.t_s.value.total_cmp(&b.t_s.value));
     v
 }
 
 /// The flights present in the pulse table or the poses, ascending.
-pub fn flights(pulses: &[PulseRecord], poses: &[Pose]) -> Vec<u32> {
+pub fn flights(pulses: &[MeasuredPulse], poses: &[Pose]) -> Vec<u32> {
     let mut f: Vec<u32> = pulses.iter().map(|p| p.flight).chain(poses.iter().map(|p| p.flight)).collect();
     f.sort_unstable();
     f.dedup();
@@ -48,7 +49,7 @@ pub fn flights(pulses: &[PulseRecord], poses: &[Pose]) -> Vec<u32> {
 /// Fig. 1 from the data: θx(r_x) and θy(r_y) of every flight, one polyline
 /// per flight through its kept pulses in time order (series `flight N`),
 /// the pulses marked, quadrants I–IV as in the paper (I: r > 0, θ > 0).
-pub fn portrait(pulses: &[PulseRecord], flights: &[u32]) -> Figure {
+pub fn portrait(pulses: &[MeasuredPulse], flights: &[u32]) -> Figure {
     let mut cx = Chart::new("θx(r_x), every flight (Fig. 1)", "r_x [m]", "θx [rad]");
     let mut cy = Chart::new("θy(r_y), every flight (Fig. 1)", "r_y [m]", "θy [rad]");
     for c in [&mut cx, &mut cy] {
@@ -63,8 +64,12 @@ pub fn portrait(pulses: &[PulseRecord], flights: &[u32]) -> Figure {
         }
         let col = color(i);
         for (c, pick) in [
-            (&mut cx, (|p: &PulseRecord| (p.r_x.value, p.theta_x.value)) as fn(&PulseRecord) -> (f64, f64)),
-            (&mut cy, |p: &PulseRecord| (p.r_y.value, p.theta_y.value)),
+            (
+                &mut cx,
+                (|p: &MeasuredPulse| (p.geometry.r_x_m.value, p.geometry.theta_x_rad.value))
+                    as fn(&MeasuredPulse) -> (f64, f64),
+            ),
+            (&mut cy, |p: &MeasuredPulse| (p.geometry.r_y_m.value, p.geometry.theta_y_rad.value)),
         ] {
             let pts: Vec<(f64, f64)> = ps.iter().map(|p| pick(p)).collect();
             c.marks.push(Mark::Line {
@@ -115,7 +120,7 @@ impl Default for PoseFrame {
 pub fn flight_time_series(
     flight: u32,
     poses: &[&Pose],
-    pulses: &[&PulseRecord],
+    pulses: &[&MeasuredPulse],
     excluded: &[&ExcludedPulse],
     frame: &PoseFrame,
 ) -> Figure {
@@ -143,22 +148,22 @@ pub fn flight_time_series(
         legend: false,
     };
     let pt =
-        |f: &dyn Fn(&PulseRecord) -> f64| -> Vec<(f64, f64)> { pulses.iter().map(|p| (p.t.value, f(p))).collect() };
+        |f: &dyn Fn(&MeasuredPulse) -> f64| -> Vec<(f64, f64)> { pulses.iter().map(|p| (p.t_s.value, f(p))).collect() };
     let mut r = Chart::new(format!("flight {flight}: r(t)"), "t [s]", "r [m]")
         .mark(line("r_x", series(&|p| p.0.x), 0))
         .mark(line("r_y", series(&|p| p.0.y), 1))
-        .mark(dots("pulses r_x", pt(&|p| p.r_x.value), 0))
-        .mark(dots("pulses r_y", pt(&|p| p.r_y.value), 1));
+        .mark(dots("pulses r_x", pt(&|p| p.geometry.r_x_m.value), 0))
+        .mark(dots("pulses r_y", pt(&|p| p.geometry.r_y_m.value), 1));
     r.note = "paper's units: ×10³ → mm".into();
     let mut th = Chart::new(format!("flight {flight}: θ(t)"), "t [s]", "θ [rad]")
         .mark(line("θx", series(&|p| p.1.theta_x_rad), 0))
         .mark(line("θy", series(&|p| p.1.theta_y_rad), 1))
-        .mark(dots("pulses θx", pt(&|p| p.theta_x.value), 0))
-        .mark(dots("pulses θy", pt(&|p| p.theta_y.value), 1));
+        .mark(dots("pulses θx", pt(&|p| p.geometry.theta_x_rad.value), 0))
+        .mark(dots("pulses θy", pt(&|p| p.geometry.theta_y_rad.value), 1));
     th.note = "paper's units: ×57.30 → deg".into();
     let mut z = Chart::new(format!("flight {flight}: z(t)"), "t [s]", "z [m]")
         .mark(line("z", series(&|p| p.0.z), 2))
-        .mark(dots("pulses z", pt(&|p| p.z.value), 2));
+        .mark(dots("pulses z", pt(&|p| p.position_m[2].value), 2));
     z.note = "dots: kept pulses; red dashed: excluded pulses".into();
     for c in [&mut r, &mut th, &mut z] {
         c.size_px = (400.0, 300.0);

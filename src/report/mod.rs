@@ -19,8 +19,9 @@ use std::path::PathBuf;
 
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
-use crate::fit::pulse_table::PulseTable;
-use crate::ingest::{Pose, PulseRecord, Rig, Summary, Tracks};
+use crate::ingest::{Pose, Rig, Summary, Tracks};
+use crate::pulses::MeasuredPulse;
+use crate::pulses::PulseTable;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, Drive, PlaneSlopes, Uncertainty};
 
@@ -49,7 +50,7 @@ pub struct ReportInput<'a> {
     /// (name, path) of each output file.
     pub outputs: Vec<(String, PathBuf)>,
     pub summary: &'a Summary,
-    pub pulses: &'a [PulseRecord],
+    pub pulses: &'a [MeasuredPulse],
     pub poses: &'a [Pose],
     pub tracks: &'a Tracks,
     pub rig: Option<&'a Rig>,

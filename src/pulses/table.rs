@@ -1,29 +1,14 @@
-//! The pulse table: one row per laser pulse, with the pose at the pulse and
-//! the per-pulse coupling coefficients (paper Eq. (17)), all SI.
+//! [`PulseTable`]: the pulse table as the fit reads it, numeric columns by
+//! name (one row per laser pulse, paper Eq. (17), all SI).
 //!
-//! Column names are exact: geometry [`GEOMETRY_COLUMNS`], coefficients
-//! [`COEFFICIENT_COLUMNS`], optional 1σ uncertainties `<coefficient>_err`, and
-//! the optional [`OPTIONAL_COLUMNS`]. Reading CSV/Parquet is
-//! [`crate::io::pulses`]; this type knows nothing of files except the name it
-//! came from, which every error carries.
+//! Only the columns of [`super::columns`] are kept ([`is_known_column`]).
+//! Reading CSV/Parquet is [`crate::io::pulses`]; this type knows nothing of
+//! files except the name it came from, which every error carries.
 
 use std::collections::BTreeMap;
 
+use super::columns::is_known_column;
 use crate::table::{ColumnData, Table};
-
-/// Pose columns: θ, φ (rad), plane-of-inclination offsets, x/y projections.
-pub const GEOMETRY_COLUMNS: [&str; 8] =
-    ["theta_rad", "phi_rad", "r_s_m", "r_k_m", "theta_x_rad", "theta_y_rad", "r_x_m", "r_y_m"];
-/// Coupling coefficients: c_m in N·s/J, c_L in N·m·s/J (docs/conventions.md).
-pub const COEFFICIENT_COLUMNS: [&str; 9] =
-    ["c_m_x", "c_m_y", "c_m_z", "c_m_s", "c_m_k", "c_L_x", "c_L_y", "c_L_s", "c_L_k"];
-/// Optional bookkeeping columns.
-pub const OPTIONAL_COLUMNS: [&str; 4] = ["flight", "pulse", "t_s", "energy_J"];
-/// Suffix of an uncertainty column.
-pub const ERR_SUFFIX: &str = "_err";
-/// Suffix of a coefficient's error correlation with the previous pulse of
-/// the same flight (the row with `pulse` − 1); 0 where there is none.
-pub const CORR_PREV_SUFFIX: &str = "_corr_prev";
 
 /// Numeric columns of a pulse table, by name.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -42,17 +27,6 @@ pub enum PulseTableError {
     NotNumeric { source_name: String, column: String },
     #[error("{source_name}: column {column:?} has {found} rows, expected {expected}")]
     Length { source_name: String, column: String, expected: usize, found: usize },
-}
-
-/// True for the names the pulse table defines (geometry, coefficients, their
-/// `_err` and `_corr_prev` columns and the optional columns).
-pub fn is_known_column(name: &str) -> bool {
-    let base = name.strip_suffix(ERR_SUFFIX).or_else(|| name.strip_suffix(CORR_PREV_SUFFIX)).unwrap_or(name);
-    GEOMETRY_COLUMNS.contains(&name)
-        || COEFFICIENT_COLUMNS.contains(&name)
-        || COEFFICIENT_COLUMNS.contains(&base)
-        || (name.ends_with(ERR_SUFFIX) && GEOMETRY_COLUMNS.contains(&base))
-        || OPTIONAL_COLUMNS.contains(&name)
 }
 
 impl PulseTable {
@@ -161,7 +135,6 @@ mod tests {
 
     #[test]
     fn known_columns_and_errors() {
-        assert!(is_known_column("c_L_s_err") && is_known_column("r_x_m") && !is_known_column("c_q"));
         let t = Table::new()
             .with_f64("theta_rad", vec![0.1, 0.2])
             .unwrap()
@@ -192,6 +165,5 @@ mod tests {
         let p = PulseTable::from_table("f.csv", &t).unwrap();
         assert_eq!(p.get("flight").unwrap(), [0.0, 0.0, 1.0, 0.0, 2.0]);
         assert!(p.has("c_m_s_corr_prev") && p.has("theta_rad_err"));
-        assert!(!is_known_column("theta_rad_corr_prev"));
     }
 }

@@ -1,0 +1,26 @@
+//! The pulse table: the contract between the two halves of the pipeline.
+//!
+//! Ingest writes one row per laser pulse (the pose at the pulse, the
+//! impulses Δp, ΔL and the per-pulse coupling coefficients of paper
+//! Eq. (17), all SI, with 1σ errors); the fit reads the geometry and
+//! coefficient columns. Both depend on this module and neither on the other.
+//!
+//! * [`columns`]: the column names, their units and suffixes (`_err`,
+//!   `_corr_prev`), and [`Field`], the nine coefficients by name;
+//! * [`record`]: [`Pulse`], the one per-pulse record type of ingest
+//!   (values with errors, [`MeasuredPulse`]) and of the simulators (exact
+//!   values), with typed views by [`Field`] and [`GeometryColumn`];
+//! * [`table`]: [`PulseTable`], the numeric columns by name as the fit reads
+//!   them; [`record::to_table`] writes ingest's records in the contract's
+//!   column order. The file readers and writers are in [`crate::io`].
+
+pub mod columns;
+pub mod record;
+pub mod table;
+
+pub use columns::{
+    COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX, ERR_SUFFIX, Field, GEOMETRY_COLUMNS, GeometryColumn, IMPULSE_COLUMNS,
+    MEASURED_COLUMNS, OPTIONAL_COLUMNS, QUALITY_COLUMNS, is_known_column,
+};
+pub use record::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse, to_table};
+pub use table::{PulseTable, PulseTableError};
