@@ -152,7 +152,7 @@ fn occlusion_of_a_simple_geometry() {
     let seen_by = |scene: &SceneParams, roll: f64| -> Vec<Vec<String>> {
         let pose = Pose {
             com_m: Vector3::new(0.0, 0.0, 0.06),
-            rotation: nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), roll),
+            orientation: nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll),
         };
         scene
             .cameras()

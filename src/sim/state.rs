@@ -15,6 +15,12 @@
 //! solution R(τ) = Rot(L̂, |L|·τ/J_t) · R · Rot(ẑ_body, Ω_b·τ) with the body
 //! rate Ω_b = (L·n)·(1/J_a − 1/J_t); the lab angular velocity is
 //! ω = L/J_t + Ω_b·n, and J·ω = L holds exactly.
+//!
+//! [`RigidState`] carries the axis only (all the pulse loop needs);
+//! [`BodyState`] adds the full orientation for the recorded frames and the
+//! synthetic cameras ([`crate::sim::synth`]), and [`Pose`] is what a camera
+//! sees of it. A beam that is not vertical gives gravity a lateral part
+//! ([`Gravity`]).
 
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -84,10 +90,80 @@ impl RigidState {
         self.t_s += dt_s;
     }
 
+    /// The lateral part of gravity (x, y), m/s², over a ballistic segment of
+    /// `dt_s` (a beam that is not vertical); nothing when it is zero.
+    #[inline(always)]
+    pub fn drift_lateral(&mut self, dt_s: f64, g_lateral_m_per_s2: [f64; 2]) {
+        let [gx, gy] = g_lateral_m_per_s2;
+        if gx != 0.0 || gy != 0.0 {
+            self.position_m.x += 0.5 * gx * dt_s * dt_s;
+            self.position_m.y += 0.5 * gy * dt_s * dt_s;
+            self.velocity_m_per_s.x += gx * dt_s;
+            self.velocity_m_per_s.y += gy * dt_s;
+        }
+    }
+
     /// Translational kinetic plus potential energy per unit mass,
     /// ½|v|² + g·z, J/kg (conserved between pulses).
     pub fn specific_mechanical_energy(&self, g_m_per_s2: f64) -> f64 {
         0.5 * self.velocity_m_per_s.norm_squared() + g_m_per_s2 * self.position_m.z
+    }
+}
+
+/// Gravity in the simulation (beam) frame, m/s²: |g_z| along −z and the
+/// lateral part (x, y) of a beam that is not vertical.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gravity {
+    pub g_m_per_s2: f64,
+    pub lateral_m_per_s2: [f64; 2],
+}
+
+/// The pose of the craft: centre of mass in the lab and body → lab orientation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    pub com_m: Vector3<f64>,
+    pub orientation: UnitQuaternion<f64>,
+}
+
+impl Pose {
+    /// The lab position of a body-frame point, for a centre of mass at
+    /// `com_body` (body frame).
+    pub fn to_lab(&self, com_body: &Vector3<f64>, p_body: &Vector3<f64>) -> Vector3<f64> {
+        self.com_m + self.orientation * (p_body - com_body)
+    }
+
+    /// The symmetry axis n (body +z) in the lab.
+    pub fn axis(&self) -> Vector3<f64> {
+        self.orientation * Vector3::z()
+    }
+}
+
+/// A [`RigidState`] with the full orientation (body → lab), which the markers
+/// need: the roll about the axis that the axis alone does not give.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    pub state: RigidState,
+    pub orientation: UnitQuaternion<f64>,
+}
+
+impl BodyState {
+    /// The exact free flight after `dt_s`: [`RigidState::drift`] with the
+    /// lateral part of gravity, and the torque-free orientation
+    /// ([`propagate_orientation`]).
+    pub fn advanced(&self, mass: &MassProperties, gravity: &Gravity, dt_s: f64) -> BodyState {
+        let mut state = self.state;
+        state.drift(dt_s, gravity.g_m_per_s2, mass.inertia_transverse_kg_m2);
+        state.drift_lateral(dt_s, gravity.lateral_m_per_s2);
+        let orientation = propagate_orientation(&self.orientation, &self.state.angular_momentum, mass, dt_s);
+        BodyState { state, orientation }
+    }
+
+    pub fn t_s(&self) -> f64 {
+        self.state.t_s
+    }
+
+    pub fn pose(&self) -> Pose {
+        Pose { com_m: self.state.position_m, orientation: self.orientation }
     }
 }
 
@@ -181,5 +257,29 @@ mod tests {
         // And the axis from the quaternion equals the Rodrigues axis.
         let n_rod = precess_axis(&(q0 * Vector3::z()), &l, t / m.inertia_transverse_kg_m2);
         assert!((n - n_rod).norm() < 1e-14);
+    }
+
+    #[test]
+    fn torque_free_axis_cones_about_l_and_returns_after_a_period() {
+        let m = mass();
+        let g = Gravity { g_m_per_s2: 9.80665, lateral_m_per_s2: [0.0, 0.0] };
+        let q = orientation_from_angles(0.1, 0.0, 0.3);
+        let l = Vector3::new(1e-5, 2e-5, 3e-5);
+        let n0 = q * Vector3::z();
+        let st = RigidState {
+            t_s: 0.0,
+            position_m: Vector3::zeros(),
+            velocity_m_per_s: Vector3::zeros(),
+            axis: n0,
+            angular_momentum: l,
+        };
+        let s0 = BodyState { state: st, orientation: q };
+        // n·L is conserved, and the quaternion's axis is the Rodrigues axis.
+        let s = s0.advanced(&m, &g, 0.37);
+        assert!((s.pose().axis().dot(&l) - n0.dot(&l)).abs() < 1e-18);
+        assert!((s.pose().axis() - s.state.axis).norm() < 1e-14);
+        // After one precession period the axis is back.
+        let tp = 2.0 * std::f64::consts::PI * m.inertia_transverse_kg_m2 / l.norm();
+        assert!((s0.advanced(&m, &g, tp).pose().axis() - n0).norm() < 1e-12);
     }
 }

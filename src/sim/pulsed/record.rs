@@ -7,7 +7,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::FlightSummary;
 use super::kernel::Coupled;
 use crate::geometry::Attitude;
-use crate::sim::state::{MassProperties, RigidState, propagate_orientation};
+use crate::sim::state::{BodyState, Gravity, MassProperties, RigidState, propagate_orientation};
 use crate::table::{ColumnData, Table};
 
 /// One applied pulse, with the state just before it.
@@ -96,7 +96,7 @@ impl Observer for NoObserver {
 
 pub(super) struct Recorder {
     mass: MassProperties,
-    g: f64,
+    gravity: Gravity,
     pulses: Vec<PulseRecord>,
     frames: Vec<Frame>,
     fps: Option<f64>,
@@ -110,7 +110,7 @@ impl Recorder {
     /// `beam` (room for up to `n_max` pulses, at most 2²⁰ reserved).
     pub(super) fn new(
         mass: MassProperties,
-        g: f64,
+        gravity: Gravity,
         fps: Option<f64>,
         q: UnitQuaternion<f64>,
         beam: [f64; 2],
@@ -118,7 +118,7 @@ impl Recorder {
     ) -> Self {
         Recorder {
             mass,
-            g,
+            gravity,
             pulses: Vec::with_capacity(n_max.min(1 << 20) as usize),
             frames: Vec::new(),
             fps,
@@ -157,11 +157,10 @@ impl Recorder {
                 break;
             }
             let tau = (tj - t0).max(0.0);
-            let mut s = *start;
-            s.drift(tau, self.g, self.mass.inertia_transverse_kg_m2);
+            let body = BodyState { state: *start, orientation: self.q }.advanced(&self.mass, &self.gravity, tau);
+            let mut s = body.state;
             s.t_s = tj;
-            let q = propagate_orientation(&self.q, &start.angular_momentum, &self.mass, tau);
-            let f = self.frame(&s, q);
+            let f = self.frame(&s, body.orientation);
             self.frames.push(f);
             self.next_frame += 1;
         }

@@ -16,7 +16,7 @@ use crate::coeffs::CoefficientFile;
 use crate::coupling::CouplingModel;
 use crate::geometry::Attitude;
 use crate::sim::SimError;
-use crate::sim::state::{MassProperties, RigidState, orientation_from_angles};
+use crate::sim::state::{Gravity, MassProperties, RigidState, orientation_from_angles};
 
 /// The prepared simulator: a coupling model and a configuration, checked and
 /// turned into the constants of the inner loop.
@@ -72,6 +72,12 @@ impl PulsedSim {
     /// The mass properties in use (J_a = J_t when the file has none).
     pub fn mass_properties(&self) -> MassProperties {
         self.mass
+    }
+
+    /// Gravity in the simulation frame ([`PulsedConfig::g_m_per_s2`] and
+    /// [`PulsedConfig::g_lateral_m_per_s2`]).
+    pub fn gravity(&self) -> Gravity {
+        Gravity { g_m_per_s2: self.config.g_m_per_s2, lateral_m_per_s2: self.config.g_lateral_m_per_s2 }
     }
 
     /// Maximum number of pulses, ⌈t_s·f⌉.
@@ -146,7 +152,7 @@ impl PulsedSim {
         }
         let st = self.initial_state(launch)?;
         let q = orientation_from_angles(launch.theta_rad, launch.phi_rad, launch.roll_rad);
-        let mut rec = Recorder::new(self.mass, self.config.g_m_per_s2, fps, q, self.config.beam_xy_m, self.n_max);
+        let mut rec = Recorder::new(self.mass, self.gravity(), fps, q, self.config.beam_xy_m, self.n_max);
         let summary = match &self.kernel {
             AnyKernel::Plane(k) => self.run(k, st, launch.seed, beam, &mut rec),
             AnyKernel::Xy(k) => self.run(k, st, launch.seed, beam, &mut rec),
@@ -225,19 +231,6 @@ impl PulsedSim {
         for r in results.into_iter().take(chunk.len()) {
             // Every lane of the chunk ends with a result or its launch error.
             out.push(r.unwrap_or_else(|| Err(SimError::invalid("lockstep lane", "a finished flight", "none"))));
-        }
-    }
-
-    /// The lateral part of gravity over a ballistic segment of `dt` s
-    /// ([`PulsedConfig::g_lateral_m_per_s2`]); nothing when it is zero.
-    #[inline(always)]
-    fn drift_lateral(&self, st: &mut RigidState, dt: f64) {
-        let [gx, gy] = self.config.g_lateral_m_per_s2;
-        if gx != 0.0 || gy != 0.0 {
-            st.position_m.x += 0.5 * gx * dt * dt;
-            st.position_m.y += 0.5 * gy * dt * dt;
-            st.velocity_m_per_s.x += gx * dt;
-            st.velocity_m_per_s.y += gy * dt;
         }
     }
 
@@ -329,7 +322,7 @@ impl PulsedSim {
                 obs.segment(st, tau);
             }
             st.drift(tau, g, jt);
-            self.drift_lateral(st, tau);
+            st.drift_lateral(tau, cfg.g_lateral_m_per_s2);
             st.t_s = t_k + tau;
             st.position_m.z = 0.0;
             return Some(DropReason::Ground);
@@ -338,7 +331,7 @@ impl PulsedSim {
             obs.segment(st, dt);
         }
         st.drift(dt, g, jt);
-        self.drift_lateral(st, dt);
+        st.drift_lateral(dt, cfg.g_lateral_m_per_s2);
         st.t_s = t_stop;
         *z_max = z_max.max(st.position_m.z);
         None
