@@ -7,13 +7,13 @@ use std::process::ExitCode;
 use anyhow::Context;
 use serde::Serialize;
 
+use super::args::{BeamRadius, parse_range};
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Scale, Series, write_figure};
 use fitcoupling::sim::studies::alignment::{
     AlignmentPoint, Sweep, gain_per_decade, linear_theory_gain, logspace, quasi_sweep,
 };
-use fitcoupling::sim::studies::map::parse_range;
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
 use fitcoupling::sim::studies::{DropLimits, StudySetup};
@@ -39,9 +39,8 @@ pub struct Args {
     /// Longest flight simulated, s.
     #[arg(long, default_value_t = 30.0)]
     pub duration_s: f64,
-    /// Drop-off radius, m.
-    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
-    pub beam_radius_m: f64,
+    #[command(flatten)]
+    pub radius: BeamRadius,
     /// Drop-off inclination, rad.
     #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_THETA_MAX_RAD)]
     pub theta_max_rad: f64,
@@ -84,7 +83,7 @@ fn positive(name: &str, v: f64) -> anyhow::Result<f64> {
 }
 
 fn log_range(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
-    let (a, b, n) = parse_range(&format!("--{name}"), s)?;
+    let (a, b, n) = parse_range(name, s)?;
     anyhow::ensure!(a > 0.0 && b > 0.0, "--{name}: log-spaced values must be positive, found {s}");
     Ok(logspace(a, b, n))
 }
@@ -93,7 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let file = read_coefficients(&a.coeffs)?;
     let setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
     let limits = DropLimits {
-        r_max_m: positive("beam-radius-m", a.beam_radius_m)?,
+        r_max_m: positive("beam-radius-m", a.radius.beam_radius_m)?,
         theta_max_rad: positive("theta-max-rad", a.theta_max_rad)?,
     };
     positive("duration-s", a.duration_s)?;

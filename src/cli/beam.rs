@@ -6,10 +6,11 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use super::args::{StudyFlight, parse_list, parse_range};
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
 use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
-use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::table::{ColumnData, Table};
 
 /// Beam positioning: before each pulse the beam moves towards the measured
@@ -37,17 +38,8 @@ pub struct Args {
     /// Launch inclinations θ0, rad (comma-separated).
     #[arg(long, default_value = "0,0.005", allow_hyphen_values = true)]
     pub theta0: String,
-    /// Simulated time per flight, s.
-    #[arg(long, default_value_t = 10.0)]
-    pub duration_s: f64,
-    /// Drop-off radius, m.
-    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
-    pub beam_radius_m: f64,
-    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
-    #[arg(long)]
-    pub inertia_axial_kg_m2: Option<f64>,
-    #[arg(long, default_value_t = 20_111)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub flight: StudyFlight,
     /// Data out (CSV or Parquet by extension).
     #[arg(long, default_value = "beam.csv")]
     pub out: PathBuf,
@@ -57,23 +49,22 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
-    let (lo, hi, n) = parse_range("--gain", &a.gain)?;
+    let setup = a.flight.inertia.load_setup(&a.coeffs)?;
+    let (lo, hi, n) = parse_range("gain", &a.gain)?;
     let gains = Axis::new(lo, hi, n)?.values();
     let latencies: Vec<usize> = a
         .latency
         .split(',')
         .map(|s| s.trim().parse::<usize>().with_context(|| format!("--latency: {s:?} is not a pulse count")))
         .collect::<anyhow::Result<_>>()?;
-    let spins = super::simulate::parse_list("spin-rpm", &a.spin_rpm)?;
+    let spins = parse_list("spin-rpm", &a.spin_rpm)?;
     let (base, launches) = super::simulate::hover_study_setup(
         &setup,
         &super::simulate::HoverStudyArgs {
             coeffs: &a.coeffs,
             r0: &a.r0,
             theta0: &a.theta0,
-            duration_s: a.duration_s,
-            beam_radius_m: a.beam_radius_m,
+            flight: &a.flight,
             out: &a.out,
             plot: &a.plot,
         },
@@ -84,17 +75,17 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         spins_rpm: &spins,
         noise_m: a.noise_m,
         launches: &launches,
-        seed: a.seed,
+        seed: a.flight.seed,
     };
     let pts = beam_study(&setup, &base, &study)?;
     write_table(&a.out, &table(&pts)?)?;
-    write_figure(&a.plot, &figure(&pts, &spins, &latencies, a.duration_s))?;
+    write_figure(&a.plot, &figure(&pts, &spins, &latencies, a.flight.duration_s))?;
     println!(
         "Beam positioning (paper §4.5): hover at P = {} W, noise σ = {} m, {} launches, {} s",
         base.power_w,
         a.noise_m,
         launches.len(),
-        a.duration_s
+        a.flight.duration_s
     );
     println!("{:>9} {:>8} {:>6} {:>12} {:>8}", "spin/rpm", "latency", "gain", "mean t/s", "full");
     for p in &pts {

@@ -10,13 +10,13 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
+use super::args::{AxialInertia, BeamRadius, parse_range};
 use fitcoupling::coupling::AltitudeFactor;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
 use fitcoupling::sim::studies::map::{
-    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, parse_range, sweep_chunks,
-    to_table,
+    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, sweep_chunks, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
@@ -60,9 +60,8 @@ pub struct Args {
     /// Axial spin rate at launch, rpm (pulsed model).
     #[arg(long, default_value_t = 0.0)]
     pub spin_rpm: f64,
-    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
-    #[arg(long)]
-    pub inertia_axial_kg_m2: Option<f64>,
+    #[command(flatten)]
+    pub inertia: AxialInertia,
     /// Relative 1σ pulse-energy jitter, seeded per cell (pulsed model).
     #[arg(long, default_value_t = 0.0)]
     pub jitter: f64,
@@ -84,9 +83,8 @@ pub struct Args {
     /// that diverges from the ground up).
     #[arg(long, requires = "z_rayleigh_m", allow_hyphen_values = true)]
     pub z_focus_m: Option<f64>,
-    /// Drop-off radius, m.
-    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
-    pub beam_radius_m: f64,
+    #[command(flatten)]
+    pub radius: BeamRadius,
     /// Drop-off inclination in the quasi mode, rad.
     #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_THETA_MAX_RAD)]
     pub theta_max_rad: f64,
@@ -162,7 +160,7 @@ fn progress_bar(n: u64, quiet: bool) -> ProgressBar {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let mut setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
+    let mut setup = a.inertia.load_setup(&a.coeffs)?;
     if let Some(z_rayleigh_m) = a.z_rayleigh_m {
         let z_focus_m = a.z_focus_m.unwrap_or(0.0);
         anyhow::ensure!(
@@ -179,14 +177,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         "--jitter: expected a finite non-negative number, found {}",
         a.jitter
     );
-    let (r_a, r_b, r_n) = parse_range("--r0", &a.r0)?;
-    let (t_a, t_b, t_n) = parse_range("--theta0", &a.theta0)?;
+    let (r_a, r_b, r_n) = parse_range("r0", &a.r0)?;
+    let (t_a, t_b, t_n) = parse_range("theta0", &a.theta0)?;
     let grid = Grid { r0_m: Axis::new(r_a, r_b, r_n)?, theta0_rad: Axis::new(t_a, t_b, t_n)? };
     for (name, v) in [
         ("power-W", a.power_w),
         ("energy-J", a.energy_j),
         ("duration-s", a.duration_s),
-        ("beam-radius-m", a.beam_radius_m),
+        ("beam-radius-m", a.radius.beam_radius_m),
         ("theta-max-rad", a.theta_max_rad),
     ] {
         anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
@@ -196,7 +194,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         None => Shard::ALL,
     };
     fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
-    let limits = DropLimits { r_max_m: a.beam_radius_m, theta_max_rad: a.theta_max_rad };
+    let limits = DropLimits { r_max_m: a.radius.beam_radius_m, theta_max_rad: a.theta_max_rad };
     let rep_rate_hz = a.power_w / a.energy_j;
     let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
     let quasi = QuasiLinear::new(&m, a.power_w, limits, a.duration_s);
@@ -208,7 +206,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 power_w: a.power_w,
                 energy_j: a.energy_j,
                 duration_s: a.duration_s,
-                beam_radius_m: a.beam_radius_m,
+                beam_radius_m: a.radius.beam_radius_m,
                 jitter_rel: a.jitter,
                 z0_m: a.z0_m,
                 spin_rpm: a.spin_rpm,

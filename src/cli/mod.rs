@@ -4,6 +4,7 @@
 //! `run` function; this file only lists them.
 
 mod alignment;
+mod args;
 mod beam;
 mod fit;
 mod ingest;

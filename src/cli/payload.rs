@@ -6,12 +6,13 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use super::args::parse_range;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
 use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::alignment::logspace;
-use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::studies::payload::{
     ALUMINIUM_KG_M3, PayloadRow, PayloadStudy, crossings, input_covariance, payload_for_com_z, study,
 };
@@ -77,7 +78,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let file = read_coefficients(&a.coeffs)?;
     let setup = StudySetup::from_file(&file).with_context(|| a.coeffs.display().to_string())?;
-    let (lo, hi, n) = parse_range("--mass-kg", &a.mass_kg)?;
+    let (lo, hi, n) = parse_range("mass-kg", &a.mass_kg)?;
     anyhow::ensure!(lo >= 0.0 && hi >= 0.0, "--mass-kg: payload masses must be non-negative, found {}", a.mass_kg);
     let masses = if a.log {
         anyhow::ensure!(lo > 0.0, "--mass-kg with --log: A must be positive, found {lo}");
@@ -93,6 +94,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for (name, v) in [("z-m", a.z_m), ("com-z-m", a.com_z_m)] {
         anyhow::ensure!(v.is_finite(), "--{name}: expected a finite number, found {v}");
     }
+    // The study checks these too; here the message names the option.
+    for (name, v) in [("diameter-m", a.diameter_m), ("density-kg-m3", a.density_kg_m3)] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
+    }
+    anyhow::ensure!(
+        a.pendulum_scale.is_finite() && a.pendulum_scale >= 0.0,
+        "--pendulum-scale: expected a finite number ≥ 0, found {}",
+        a.pendulum_scale
+    );
+    anyhow::ensure!(a.at_com_z_m.is_finite(), "--at-com-z-m: expected a finite height, found {}", a.at_com_z_m);
     fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
     fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
     let mut cov5 = input_covariance(&setup);

@@ -4,12 +4,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
+use super::args::{AxialInertia, BeamRadius, StudyFlight, parse_list};
 
-use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Panel, Series, write_figure};
-use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use fitcoupling::sim::{FixedBeam, QuasiOptions, QuasiParams, QuasiTrajectory, solve_linear, solve_nonlinear};
 use fitcoupling::table::{ColumnData, Table};
@@ -43,15 +41,13 @@ pub struct Args {
     /// Mean laser power, W (default: the file's E_L·f).
     #[arg(long = "power-W", alias = "power-w")]
     pub power_w: Option<f64>,
-    /// Drop-off radius, m.
-    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
-    pub beam_radius_m: f64,
+    #[command(flatten)]
+    pub radius: BeamRadius,
     /// Axial spin rate at launch, rpm (pulsed mode).
     #[arg(long, default_value_t = 0.0)]
     pub spin_rpm: f64,
-    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
-    #[arg(long)]
-    pub inertia_axial_kg_m2: Option<f64>,
+    #[command(flatten)]
+    pub inertia: AxialInertia,
     /// Launch altitude, m (pulsed mode; the hover experiment's 6 cm).
     #[arg(long, default_value_t = 0.06)]
     pub z0_m: f64,
@@ -78,16 +74,6 @@ pub enum Mode {
     Pulsed,
 }
 
-pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
-    s.split(',')
-        .map(|p| {
-            let v: f64 = p.trim().parse().with_context(|| format!("--{name}: {p:?} is not a number"))?;
-            anyhow::ensure!(v.is_finite(), "--{name}: expected finite numbers, found {v}");
-            Ok(v)
-        })
-        .collect()
-}
-
 /// What the hover studies (spin, beam) check before they run: the paired
 /// launches from `--r0`/`--theta0`, a positive duration and beam radius, and
 /// outputs that are not the coefficient file; returns the hover options of
@@ -97,15 +83,16 @@ pub(crate) fn hover_study_setup(
     l: &HoverStudyArgs<'_>,
 ) -> anyhow::Result<(fitcoupling::sim::studies::pulsed::PulsedMapOptions, Vec<(f64, f64)>)> {
     let launches = pair(&parse_list("r0", l.r0)?, &parse_list("theta0", l.theta0)?)?;
-    for (name, v) in [("duration-s", l.duration_s), ("beam-radius-m", l.beam_radius_m)] {
+    let (duration_s, beam_radius_m) = (l.flight.duration_s, l.flight.radius.beam_radius_m);
+    for (name, v) in [("duration-s", duration_s), ("beam-radius-m", beam_radius_m)] {
         anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
     }
     for out in [l.out, l.plot] {
         fitcoupling::io::ensure_not_input(out, &[l.coeffs])?;
     }
     let base = fitcoupling::sim::studies::pulsed::PulsedMapOptions {
-        beam_radius_m: l.beam_radius_m,
-        ..fitcoupling::sim::studies::pulsed::PulsedMapOptions::hover(setup, l.duration_s)
+        beam_radius_m,
+        ..fitcoupling::sim::studies::pulsed::PulsedMapOptions::hover(setup, duration_s)
     };
     Ok((base, launches))
 }
@@ -115,8 +102,7 @@ pub(crate) struct HoverStudyArgs<'a> {
     pub coeffs: &'a std::path::Path,
     pub r0: &'a str,
     pub theta0: &'a str,
-    pub duration_s: f64,
-    pub beam_radius_m: f64,
+    pub flight: &'a StudyFlight,
     pub out: &'a std::path::Path,
     pub plot: &'a std::path::Path,
 }
@@ -148,28 +134,13 @@ pub(crate) struct Track {
     pub theta_rad: Vec<f64>,
 }
 
-/// Read a coefficient file into a study set-up, with the optional
-/// `--inertia-axial-kg-m2` override (shared by simulate, map, spin and beam).
-pub fn load_setup(coeffs: &std::path::Path, inertia_axial_kg_m2: Option<f64>) -> anyhow::Result<StudySetup> {
-    let file = read_coefficients(coeffs)?;
-    let mut setup = StudySetup::from_file(&file).with_context(|| coeffs.display().to_string())?;
-    if let Some(ja) = inertia_axial_kg_m2 {
-        anyhow::ensure!(
-            ja.is_finite() && ja > 0.0,
-            "--inertia-axial-kg-m2: expected a finite positive number, found {ja}"
-        );
-        setup.inertia_axial_kg_m2 = ja;
-    }
-    Ok(setup)
-}
-
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let setup = load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
+    let setup = a.inertia.load_setup(&a.coeffs)?;
     let launches = pair(&parse_list("r0", &a.r0)?, &parse_list("theta0", &a.theta0)?)?;
     for (name, v) in [
         ("duration", a.duration),
         ("dt-s", a.dt_s),
-        ("beam-radius-m", a.beam_radius_m),
+        ("beam-radius-m", a.radius.beam_radius_m),
         ("theta-max-rad", a.theta_max_rad),
     ] {
         anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
@@ -193,7 +164,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 power_w: power,
                 energy_j: setup.pulse_energy_j,
                 duration_s: a.duration,
-                beam_radius_m: a.beam_radius_m,
+                beam_radius_m: a.radius.beam_radius_m,
                 z0_m: a.z0_m,
                 spin_rpm: a.spin_rpm,
                 ..PulsedMapOptions::fig6()
@@ -211,7 +182,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let qopts = QuasiOptions {
         duration_s: a.duration,
         sample_dt_s: a.dt_s,
-        r_limit_m: a.beam_radius_m,
+        r_limit_m: a.radius.beam_radius_m,
         theta_limit_rad: a.theta_max_rad,
         ..QuasiOptions::default()
     };

@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::args::{StudyFlight, parse_range};
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
-use fitcoupling::sim::studies::map::{Axis, parse_range};
+use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};
 use fitcoupling::table::{ColumnData, Table};
 
@@ -26,17 +27,8 @@ pub struct Args {
     /// Launch inclinations θ0, rad (comma-separated).
     #[arg(long, default_value = "0,0.005,0.01", allow_hyphen_values = true)]
     pub theta0: String,
-    /// Simulated time per flight, s.
-    #[arg(long, default_value_t = 10.0)]
-    pub duration_s: f64,
-    /// Drop-off radius, m.
-    #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_BEAM_RADIUS_M)]
-    pub beam_radius_m: f64,
-    /// Axial moment of inertia, kg·m² (default: the file's, else J_t).
-    #[arg(long)]
-    pub inertia_axial_kg_m2: Option<f64>,
-    #[arg(long, default_value_t = 20_111)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub flight: StudyFlight,
     /// Data out (CSV or Parquet by extension).
     #[arg(long, default_value = "spin.csv")]
     pub out: PathBuf,
@@ -46,8 +38,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let setup = super::simulate::load_setup(&a.coeffs, a.inertia_axial_kg_m2)?;
-    let (lo, hi, n) = parse_range("--spin-rpm", &a.spin_rpm)?;
+    let setup = a.flight.inertia.load_setup(&a.coeffs)?;
+    let (lo, hi, n) = parse_range("spin-rpm", &a.spin_rpm)?;
     let spins = Axis::new(lo, hi, n)?.values();
     let (base, launches) = super::simulate::hover_study_setup(
         &setup,
@@ -55,21 +47,20 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             coeffs: &a.coeffs,
             r0: &a.r0,
             theta0: &a.theta0,
-            duration_s: a.duration_s,
-            beam_radius_m: a.beam_radius_m,
+            flight: &a.flight,
             out: &a.out,
             plot: &a.plot,
         },
     )?;
-    let pts = spin_study(&setup, &base, &spins, &launches, a.seed)?;
+    let pts = spin_study(&setup, &base, &spins, &launches, a.flight.seed)?;
     write_table(&a.out, &table(&pts)?)?;
-    write_figure(&a.plot, &figure(&pts, a.duration_s))?;
+    write_figure(&a.plot, &figure(&pts, a.flight.duration_s))?;
     println!(
         "Spin stabilisation (paper §4.4): hover at P = {} W, J_a = {} kg·m², {} launches, {} s",
         base.power_w,
         setup.inertia_axial_kg_m2,
         launches.len(),
-        a.duration_s
+        a.flight.duration_s
     );
     println!(
         "{:>9} {:>12} {:>12} {:>10} {:>12} {:>12}",

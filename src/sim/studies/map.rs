@@ -50,22 +50,6 @@ impl Axis {
     }
 }
 
-/// Parse `A:B:N` (start, stop, count); `what` names the option in errors.
-pub fn parse_range(what: &str, s: &str) -> Result<(f64, f64, usize), StudiesError> {
-    let bad = || invalid(what, "A:B:N (start:stop:count, e.g. -0.002:0.002:101)", s);
-    let parts: Vec<&str> = s.split(':').collect();
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let a: f64 = parts[0].trim().parse().map_err(|_| bad())?;
-    let b: f64 = parts[1].trim().parse().map_err(|_| bad())?;
-    let n: usize = parts[2].trim().parse().map_err(|_| bad())?;
-    if !(a.is_finite() && b.is_finite()) || n == 0 {
-        return Err(bad());
-    }
-    Ok((a, b, n))
-}
-
 /// The launch grid: r0 along x, θ0 along y.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grid {

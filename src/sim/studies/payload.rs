@@ -228,12 +228,12 @@ struct Prepared {
 }
 
 fn prepare(setup: &StudySetup, cfg: &PayloadStudy) -> Result<Prepared, StudiesError> {
-    positive("--diameter-m", cfg.diameter_m)?;
-    positive("--density-kg-m3", cfg.density_kg_m3)?;
+    positive("diameter_m", cfg.diameter_m)?;
+    positive("density_kg_m3", cfg.density_kg_m3)?;
     if !(cfg.pendulum_scale.is_finite() && cfg.pendulum_scale >= 0.0) {
-        return Err(super::invalid("--pendulum-scale", "a finite number ≥ 0", cfg.pendulum_scale));
+        return Err(super::invalid("pendulum_scale", "a finite number ≥ 0", cfg.pendulum_scale));
     }
-    for (what, v) in [("--z-m", cfg.platform_z_m), ("--com-z-m", cfg.craft_com_z_m)] {
+    for (what, v) in [("platform_z_m", cfg.platform_z_m), ("craft_com_z_m", cfg.craft_com_z_m)] {
         if !v.is_finite() {
             return Err(super::invalid(what, "a finite height", v));
         }
@@ -251,7 +251,7 @@ fn prepare(setup: &StudySetup, cfg: &PayloadStudy) -> Result<Prepared, StudiesEr
 impl Prepared {
     fn loaded(&self, cfg: &PayloadStudy, mp: f64) -> Result<Combined, StudiesError> {
         if !(mp.is_finite() && mp >= 0.0) {
-            return Err(super::invalid("--mass-kg", "finite non-negative payload masses", mp));
+            return Err(super::invalid("payload mass", "a finite non-negative mass", mp));
         }
         Ok(if mp == 0.0 {
             Combined { body: self.craft, shift_m: 0.0 }
@@ -338,7 +338,7 @@ pub fn study(
 pub fn payload_for_com_z(setup: &StudySetup, cfg: &PayloadStudy, com_z_m: f64) -> Result<Option<f64>, StudiesError> {
     let prep = prepare(setup, cfg)?;
     if !com_z_m.is_finite() {
-        return Err(super::invalid("--at-com-z-m", "a finite height", com_z_m));
+        return Err(super::invalid("target centre-of-mass height", "a finite height", com_z_m));
     }
     let zc = prep.craft.com_z_m;
     if com_z_m == zc {
