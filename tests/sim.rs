@@ -175,9 +175,9 @@ fn spinning_craft_under_repeated_torque_impulses_precesses_at_torque_over_ja_ws(
     let p = &flight.pulses;
     // Unwrapped φ against t, fitted by least squares.
     let mut phi = Vec::with_capacity(p.len());
-    let mut acc = p[0].phi_rad;
+    let mut acc = p[0].geometry.phi_rad;
     for w in p.windows(2) {
-        let mut d = w[1].phi_rad - w[0].phi_rad;
+        let mut d = w[1].geometry.phi_rad - w[0].geometry.phi_rad;
         if d > std::f64::consts::PI {
             d -= 2.0 * std::f64::consts::PI;
         }
@@ -196,13 +196,13 @@ fn spinning_craft_under_repeated_torque_impulses_precesses_at_torque_over_ja_ws(
     assert!((slope - want).abs() < 0.01 * want, "precession {slope} rad/s vs τ/(J_a ω_s) = {want}");
     // The axis went around by a fair angle, and the inclination stayed put
     // (gyroscopic stiffness: no toppling).
-    assert!(acc - p[0].phi_rad > 1.0);
+    assert!(acc - p[0].geometry.phi_rad > 1.0);
     for r in p {
-        assert!((r.theta_rad - theta0).abs() < 0.02 * theta0, "θ = {}", r.theta_rad);
+        assert!((r.geometry.theta_rad - theta0).abs() < 0.02 * theta0, "θ = {}", r.geometry.theta_rad);
     }
     // Without spin the same torque topples the craft: θ grows.
     let still = sim.simulate(&Launch { spin_rad_per_s: 0.0, ..launch }, &mut FixedBeam([0.0; 2]), None).unwrap();
-    assert!(still.pulses.iter().any(|r| r.theta_rad > 10.0 * theta0));
+    assert!(still.pulses.iter().any(|r| r.geometry.theta_rad > 10.0 * theta0));
 }
 
 fn planar_sim(rate: f64, power: f64, duration: f64) -> PulsedSim {
@@ -240,9 +240,9 @@ fn pulsed_motion_converges_to_the_quasi_continuous_solution() {
         assert!((rec.t_s - t_cmp).abs() < 1e-12);
         // Planar: the axis stays in the x–z plane and y stays 0.
         assert_eq!(rec.position_m[1], 0.0);
-        assert_eq!(rec.axis[1], 0.0);
+        assert_eq!(rec.detail.axis[1], 0.0);
         let er = (rec.position_m[0] - exact.r_m).abs() / scale;
-        let et = (rec.theta_x_rad - exact.theta_rad).abs() / (exact.theta_rad.abs().max(1e-3));
+        let et = (rec.geometry.theta_x_rad - exact.theta_rad).abs() / (exact.theta_rad.abs().max(1e-3));
         errors.push(er.max(et));
     }
     for w in errors.windows(2) {
@@ -275,7 +275,8 @@ fn pulsed_motion_converges_to_the_nonlinear_quasi_solution() {
         let sim = PulsedSim::new(&CouplingModel { plane: Some(plane), xy: None, axial: None }, &c).unwrap();
         let flight = sim.simulate(&Launch::at_rest([r0, 0.0, 0.1], th0, 0.0), &mut FixedBeam([0.0; 2]), None).unwrap();
         let rec = &flight.pulses[(t_cmp * rate).round() as usize];
-        let err = ((rec.position_m[0] - end.r_m) / 1e-3).abs().max(((rec.theta_x_rad - end.theta_rad) / 1e-2).abs());
+        let err =
+            ((rec.position_m[0] - end.r_m) / 1e-3).abs().max(((rec.geometry.theta_x_rad - end.theta_rad) / 1e-2).abs());
         assert!(err < prev / 3.0, "rate {rate}: error {err} after {prev}");
         prev = err;
     }
@@ -329,7 +330,7 @@ fn drop_off_reasons() {
     let f = sim.simulate(&launch, &mut FixedBeam([0.0; 2]), None).unwrap();
     assert_eq!(f.summary.reason, DropReason::OffBeam);
     let last = f.pulses.last().unwrap();
-    assert!(last.offset_m[0].hypot(last.offset_m[1]) <= 0.01);
+    assert!(last.geometry.r_x_m.hypot(last.geometry.r_y_m) <= 0.01);
     assert_eq!(f.summary.n_pulses as usize, f.pulses.len());
     assert!((f.summary.duration_s - f.pulses.len() as f64 / 25.0).abs() < 1e-12);
     // The fast path gives the identical summary.
@@ -379,7 +380,7 @@ fn hover_default_lifts_by_half_g_t_squared_per_pulse() {
     let f = s.simulate(&Launch::at_rest([0.0, 0.0, 0.06], 0.0, 0.0), &mut FixedBeam([0.0; 2]), None).unwrap();
     let t = 1.0 / 25.0;
     for (k, r) in f.pulses.iter().enumerate() {
-        assert!(r.velocity_m_per_s[2].abs() < 1e-12);
+        assert!(r.detail.velocity_m_per_s[2].abs() < 1e-12);
         let want = 0.06 + k as f64 * 0.5 * G0_M_PER_S2 * t * t;
         assert!((r.position_m[2] - want).abs() < 1e-12);
         assert!((r.dp_n_s[2] - 0.070 * G0_M_PER_S2 * t).abs() < 1e-15);
@@ -422,7 +423,7 @@ fn xy_model_matches_the_plane_model_in_both_planes() {
         for (p, q) in fa.pulses.iter().zip(&fb.pulses) {
             for i in 0..3 {
                 assert!((p.position_m[i] - q.position_m[i]).abs() < 1e-9 * scale.max(1.0));
-                assert!((p.axis[i] - q.axis[i]).abs() < 1e-9);
+                assert!((p.detail.axis[i] - q.detail.axis[i]).abs() < 1e-9);
             }
         }
     }
@@ -443,14 +444,14 @@ fn beam_feedback_and_schedules() {
     let mut fb = BeamFeedback::new(1.0, 0, 0.0, 1, [0.0; 2]).unwrap();
     let f = sim.simulate(&launch, &mut fb, None).unwrap();
     assert_eq!(f.summary.reason, DropReason::Duration);
-    assert!(f.pulses.iter().all(|p| p.offset_m == [0.0, 0.0]));
+    assert!(f.pulses.iter().all(|p| [p.geometry.r_x_m, p.geometry.r_y_m] == [0.0, 0.0]));
     // Latency 3: the beam at pulse k is the position measured at pulse k−3.
     let mut fb = BeamFeedback::new(1.0, 3, 0.0, 1, [0.0; 2]).unwrap();
     let f = sim.simulate(&launch, &mut fb, None).unwrap();
     for k in 3..f.pulses.len() {
-        assert_eq!(f.pulses[k].beam_m, [f.pulses[k - 3].position_m[0], f.pulses[k - 3].position_m[1]]);
+        assert_eq!(f.pulses[k].detail.beam_m, [f.pulses[k - 3].position_m[0], f.pulses[k - 3].position_m[1]]);
     }
-    assert_eq!(f.pulses[2].beam_m, [0.0, 0.0]);
+    assert_eq!(f.pulses[2].detail.beam_m, [0.0, 0.0]);
     // Noise is seeded: same seed, same flight; another seed, another flight.
     let run =
         |seed| sim.simulate(&launch, &mut BeamFeedback::new(0.5, 1, 1e-4, seed, [0.0; 2]).unwrap(), None).unwrap();
@@ -461,7 +462,7 @@ fn beam_feedback_and_schedules() {
     assert_eq!(s.at(0.25), [0.25e-3, -0.5e-3]);
     assert_eq!(s.at(3.0), [1e-3, -2e-3]);
     let f = sim.simulate(&launch, &mut s, None).unwrap();
-    assert!((f.pulses[5].beam_m[0] - 0.2e-3).abs() < 1e-15);
+    assert!((f.pulses[5].detail.beam_m[0] - 0.2e-3).abs() < 1e-15);
     assert!(matches!(
         BeamSchedule::new(vec![[0.0, 0.0, 0.0], [0.0, 1.0, 1.0]]),
         Err(SimError::Schedule { row: 1, .. })
@@ -469,7 +470,7 @@ fn beam_feedback_and_schedules() {
     // A closure: the beam follows a circle.
     let mut circle = BeamFn(|_k: u64, t: f64, _s: &fitcoupling::sim::RigidState| [1e-3 * t.cos(), 1e-3 * t.sin()]);
     let f = sim.simulate(&launch, &mut circle, None).unwrap();
-    assert!((f.pulses[10].beam_m[1] - 1e-3 * (0.4f64).sin()).abs() < 1e-15);
+    assert!((f.pulses[10].detail.beam_m[1] - 1e-3 * (0.4f64).sin()).abs() < 1e-15);
 }
 
 #[test]
@@ -529,14 +530,15 @@ fn tables_and_markers() {
     // Δp = E·(c_m_s·s + c_m_k·k + c_m_z·ẑ), ΔL = E·(c_L_k·s − c_L_s·k), and
     // the craft leans towards −s (docs/conventions.md).
     for p in &f.pulses {
-        let (s, k) = fitcoupling::geometry::plane_basis(p.phi_rad);
-        assert!(Vector3::from(p.axis).dot(&s) <= 0.0);
-        let dp = (s * p.c_m_s + k * p.c_m_k + Vector3::z() * p.c_m_z) * p.energy_j;
-        let dl = (s * p.c_L_k - k * p.c_L_s) * p.energy_j;
+        let (s, k) = fitcoupling::geometry::plane_basis(p.geometry.phi_rad);
+        assert!(Vector3::from(p.detail.axis).dot(&s) <= 0.0);
+        let dp =
+            (s * p.coefficients.c_m_s + k * p.coefficients.c_m_k + Vector3::z() * p.coefficients.c_m_z) * p.energy_j;
+        let dl = (s * p.coefficients.c_L_k - k * p.coefficients.c_L_s) * p.energy_j;
         assert!((dp - Vector3::from(p.dp_n_s)).norm() < 1e-15);
         assert!((dl - Vector3::from(p.dl_n_m_s)).norm() < 1e-18);
-        let cs = eq19_plane().c_m_s.eval(p.theta_rad, p.r_s_m, p.r_k_m);
-        assert!((cs - p.c_m_s).abs() < 1e-15);
+        let cs = eq19_plane().c_m_s.eval(p.geometry.theta_rad, p.geometry.r_s_m, p.geometry.r_k_m);
+        assert!((cs - p.coefficients.c_m_s).abs() < 1e-15);
     }
 }
 
@@ -679,7 +681,7 @@ fn coupling_falling_with_altitude_holds_the_hover_at_c0_f_p_equal_m_g() {
     assert!(worst < 1e-9, "equilibrium drifts by {worst:e} m");
     // The recorded c_m_z carries f(z): c_m_z·E = m·g·T at z*.
     let f = sim.simulate(&Launch::at_rest([0.0, 0.0, z_star], 0.0, 0.0), &mut FixedBeam([0.0, 0.0]), None).unwrap();
-    assert!((f.pulses[0].c_m_z * e - m * g * dt).abs() < 1e-12 * m * g * dt);
+    assert!((f.pulses[0].coefficients.c_m_z * e - m * g * dt).abs() < 1e-12 * m * g * dt);
 
     // Above the focus the equilibrium is stable: 2 mm stays 2 mm.
     let a = 2e-3;
@@ -765,7 +767,9 @@ fn without_an_altitude_factor_nothing_changes() {
     let fc = PulsedSim::from_coefficients(&with).unwrap().simulate(&l, &mut FixedBeam([0.0, 0.0]), None).unwrap();
     let z0 = fc.pulses[0].position_m[2];
     assert!(
-        (fc.pulses[0].c_m_z - 2.0e-4 * ax.altitude.unwrap().eval(z0) / (1.0 + (0.0015f64 / 0.008).powi(2))).abs()
+        (fc.pulses[0].coefficients.c_m_z
+            - 2.0e-4 * ax.altitude.unwrap().eval(z0) / (1.0 + (0.0015f64 / 0.008).powi(2)))
+        .abs()
             < 1e-18
     );
     assert_ne!(fc.summary, fa.summary);

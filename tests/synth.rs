@@ -232,20 +232,27 @@ fn truth_pulses_follow_the_truth_coefficients() {
     let mut n = 0;
     for f in &truth.flights {
         for p in &f.pulses {
-            let (th, rs, rk) = (p.theta_rad, p.r_s_m, p.r_k_m);
+            let (th, rs, rk) = (p.geometry.theta_rad, p.geometry.r_s_m, p.geometry.r_k_m);
             let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-9);
-            assert!(close(p.c_m_s, plane.c_m_s.eval(th, rs, rk)));
-            assert!(close(p.c_L_s, plane.c_L_s.eval(th, rs, rk)));
-            assert!(close(p.c_m_k, plane.c_m_k.eval(th, rs, rk)));
-            assert!(close(p.c_L_k, plane.c_L_k.eval(th, rs, rk)));
-            assert!(close(p.c_m_z, axial.eval(th, (rs * rs + rk * rk).sqrt())));
+            assert!(close(p.coefficients.c_m_s, plane.c_m_s.eval(th, rs, rk)));
+            assert!(close(p.coefficients.c_L_s, plane.c_L_s.eval(th, rs, rk)));
+            assert!(close(p.coefficients.c_m_k, plane.c_m_k.eval(th, rs, rk)));
+            assert!(close(p.coefficients.c_L_k, plane.c_L_k.eval(th, rs, rk)));
+            assert!(close(p.coefficients.c_m_z, axial.eval(th, (rs * rs + rk * rk).sqrt())));
             // Δp = E·(c_m_s·s + c_m_k·k + c_m_z·ẑ), ΔL = E·(c_L_k·s − c_L_s·k).
-            let (s, k) = fitcoupling::geometry::plane_basis(p.phi_rad);
-            let dp = p.energy_j * (p.c_m_s * s + p.c_m_k * k + p.c_m_z * Vector3::z());
-            let dl = p.energy_j * (p.c_L_k * s - p.c_L_s * k);
+            let (s, k) = fitcoupling::geometry::plane_basis(p.geometry.phi_rad);
+            let dp = p.energy_j
+                * (p.coefficients.c_m_s * s + p.coefficients.c_m_k * k + p.coefficients.c_m_z * Vector3::z());
+            let dl = p.energy_j * (p.coefficients.c_L_k * s - p.coefficients.c_L_s * k);
             // c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E.
-            assert!((p.c_L_x + p.dl_n_m_s[1] / p.energy_j).abs() <= 1e-12 * p.c_L_x.abs().max(1e-12));
-            assert!((p.c_L_y - p.dl_n_m_s[0] / p.energy_j).abs() <= 1e-12 * p.c_L_y.abs().max(1e-12));
+            assert!(
+                (p.coefficients.c_L_x + p.dl_n_m_s[1] / p.energy_j).abs()
+                    <= 1e-12 * p.coefficients.c_L_x.abs().max(1e-12)
+            );
+            assert!(
+                (p.coefficients.c_L_y - p.dl_n_m_s[0] / p.energy_j).abs()
+                    <= 1e-12 * p.coefficients.c_L_y.abs().max(1e-12)
+            );
             assert!((dp - Vector3::from(p.dp_n_s)).norm() <= 1e-12 * dp.norm());
             assert!((dl - Vector3::from(p.dl_n_m_s)).norm() <= 1e-12 * dl.norm().max(1e-12));
             n += 1;
@@ -305,7 +312,7 @@ fn parity_near_perfect_alignment_leaves_the_beam() {
         let quasi = f
             .pulses
             .iter()
-            .position(|p| p.offset_m[0].hypot(p.offset_m[1]) > 1e-3 || p.theta_rad > 1f64.to_radians())
+            .position(|p| p.geometry.r_x_m.hypot(p.geometry.r_y_m) > 1e-3 || p.geometry.theta_rad > 1f64.to_radians())
             .unwrap_or(f.pulses.len());
         println!(
             "| {:.0e} m | {:.0e} rad | {:.2} | {} | {} | {} |",
@@ -468,8 +475,8 @@ fn sizing_through_the_ingest() {
         for p in &out.pulses {
             let t = &e.truth.flights[(p.flight - 1) as usize].pulses[(p.pulse - 1) as usize];
             assert!((t.t_s - p.t_s.value).abs() < 1e-6);
-            dm.push(p.coefficients.c_m_s.value - t.c_m_s);
-            dl.push(p.coefficients.c_L_s.value - t.c_L_s);
+            dm.push(p.coefficients.c_m_s.value - t.coefficients.c_m_s);
+            dl.push(p.coefficients.c_L_s.value - t.coefficients.c_L_s);
         }
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
         let plane = truth.coupling_model().plane.unwrap();
@@ -529,6 +536,30 @@ fn sizing_through_the_ingest() {
             assert!(u.p_beam_riding > 0.9);
         } else {
             assert!(u.p_beam_riding < 0.1);
+        }
+    }
+}
+
+/// A pulse of `truth.json` is the simulator's record read back: every field
+/// the file carries survives the round trip bit for bit, the flight number
+/// comes from the enclosing flight, and the angular momentum (not in the
+/// file) is `None`.
+#[test]
+fn truth_pulses_round_trip_through_json() {
+    use fitcoupling::sim::synth::{SynthConfig, generate};
+    let truth = read_coefficients(Path::new(&fixture("truth_hover.json"))).unwrap();
+    let mut cfg = SynthConfig { flights: 2, ..Default::default() };
+    cfg.flight.duration_s = 0.3;
+    let e = generate(&truth, &cfg).unwrap();
+    let back: SynthTruth = serde_json::from_str(&serde_json::to_string(&e.truth).unwrap()).unwrap();
+    for (f, g) in e.truth.flights.iter().zip(&back.flights) {
+        assert!(!f.pulses.is_empty());
+        for (p, q) in f.pulses.iter().zip(&g.pulses) {
+            assert_eq!(q.flight, f.flight);
+            assert!(p.detail.angular_momentum.is_some() && q.detail.angular_momentum.is_none());
+            let mut p = *p;
+            p.detail.angular_momentum = None;
+            assert_eq!(p, *q);
         }
     }
 }

@@ -193,11 +193,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 let launch = pm.launch(r0, th0, run as u64);
                 let flight = pm.sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None)?;
                 for p in &flight.pulses {
-                    table.push(run, r0, th0, p.t_s, p.offset_m[0], p.theta_x_rad, p.velocity_m_per_s[0], f64::NAN);
-                    table.push_3d(p.position_m, p.offset_m[1], p.theta_y_rad);
+                    let g = &p.geometry;
+                    table.push(run, r0, th0, p.t_s, g.r_x_m, g.theta_x_rad, p.detail.velocity_m_per_s[0], f64::NAN);
+                    table.push_3d(p.position_m, g.r_y_m, g.theta_y_rad);
                     tr.t_s.push(p.t_s);
-                    tr.r_m.push(p.offset_m[0]);
-                    tr.theta_rad.push(p.theta_x_rad);
+                    tr.r_m.push(g.r_x_m);
+                    tr.theta_rad.push(g.theta_x_rad);
                 }
                 (flight.summary.duration_s, reason(flight.summary.reason).as_str())
             }

@@ -46,7 +46,7 @@ pub mod run;
 
 pub use beam::{BeamControl, BeamFeedback, BeamFn, BeamSchedule, FixedBeam};
 pub use config::{Launch, PulsedConfig};
-pub use record::{Flight, Frame, PulseRecord, frames_table, pulses_table};
+pub use record::{Flight, Frame, PulseRecord, PulseState, frames_table, pulses_table};
 pub use run::{LANES, PulsedSim, flight_summary};
 
 /// Why a pulsed flight ended.

@@ -7,43 +7,32 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::FlightSummary;
 use super::kernel::Coupled;
 use crate::geometry::Attitude;
+use crate::pulses::{Coefficients, Geometry, Pulse};
 use crate::sim::state::{BodyState, Gravity, MassProperties, RigidState, propagate_orientation};
 use crate::table::{ColumnData, Table};
 
-/// One applied pulse, with the state just before it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[allow(non_snake_case)]
-pub struct PulseRecord {
-    pub index: u64,
-    pub t_s: f64,
-    pub position_m: [f64; 3],
-    /// Velocity just before the pulse.
+/// What the simulator knows of a pulse beyond the pulse-table fields of
+/// [`crate::pulses::Pulse`]: the state just before it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PulseState {
+    /// Velocity of the centre of mass just before the pulse, m/s.
     pub velocity_m_per_s: [f64; 3],
+    /// Symmetry axis n just before the pulse (lab frame).
     pub axis: [f64; 3],
-    pub theta_rad: f64,
-    pub phi_rad: f64,
-    pub theta_x_rad: f64,
-    pub theta_y_rad: f64,
+    /// Beam axis (x, y) at the pulse, m (a synthetic experiment flies with
+    /// the beam on the beam frame's axis: 0 in a record read from `truth.json`).
     pub beam_m: [f64; 2],
-    /// Offset of the centre of mass from the beam axis, (x, y), m.
-    pub offset_m: [f64; 2],
-    pub r_s_m: f64,
-    pub r_k_m: f64,
-    #[doc(alias = "energy_J")]
-    pub energy_j: f64,
-    /// Δp, N·s.
-    pub dp_n_s: [f64; 3],
-    /// ΔL, N·m·s.
-    pub dl_n_m_s: [f64; 3],
-    /// Angular momentum just before the pulse, N·m·s.
-    pub angular_momentum: [f64; 3],
-    /// Coupling coefficients of this pulse in the plane of inclination, SI.
-    pub c_m_s: f64,
-    pub c_m_k: f64,
-    pub c_m_z: f64,
-    pub c_L_s: f64,
-    pub c_L_k: f64,
+    /// Angular momentum just before the pulse, N·m·s; `None` in a record read
+    /// from `truth.json`, which does not carry it.
+    pub angular_momentum: Option<[f64; 3]>,
 }
+
+/// One applied pulse: the pulse-table record of [`crate::pulses`] with exact
+/// values (the pose just before the pulse, the impulses it gave and its nine
+/// coefficients) and the simulator's [`PulseState`]. `pulse` is 1-based;
+/// `flight` is 0 from [`super::PulsedSim::simulate`] (one flight), the
+/// flight's number in a synthetic experiment ([`crate::sim::synth`]).
+pub type PulseRecord = Pulse<f64, PulseState>;
 
 /// The state at one camera frame, with the full orientation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -179,30 +168,45 @@ impl Observer for Recorder {
         let oy = pre.position_m.y - beam[1];
         let dp = [c.cm[0] * energy, c.cm[1] * energy, c.cm[2] * energy];
         let dl = [c.cl[0] * energy, c.cl[1] * energy, 0.0];
+        let per = |x: f64| if energy > 0.0 { x / energy } else { 0.0 };
         self.pulses.push(PulseRecord {
-            index: k,
+            flight: 0,
+            pulse: u32::try_from(k + 1).unwrap_or(u32::MAX),
             t_s: pre.t_s,
-            position_m: pre.position_m.into(),
-            velocity_m_per_s: pre.velocity_m_per_s.into(),
-            axis: n.into(),
-            theta_rad: c.theta,
-            phi_rad: c.s[1].atan2(c.s[0]),
-            theta_x_rad: att.theta_x_rad,
-            theta_y_rad: att.theta_y_rad,
-            beam_m: beam,
-            offset_m: [ox, oy],
-            r_s_m: ox * s[0] + oy * s[1],
-            r_k_m: ox * kv[0] + oy * kv[1],
             energy_j: energy,
+            position_m: pre.position_m.into(),
+            geometry: Geometry {
+                theta_rad: c.theta,
+                phi_rad: c.s[1].atan2(c.s[0]),
+                r_s_m: ox * s[0] + oy * s[1],
+                r_k_m: ox * kv[0] + oy * kv[1],
+                theta_x_rad: att.theta_x_rad,
+                theta_y_rad: att.theta_y_rad,
+                r_x_m: ox,
+                r_y_m: oy,
+            },
             dp_n_s: dp,
             dl_n_m_s: dl,
-            angular_momentum: pre.angular_momentum.into(),
-            c_m_s: c.cm[0] * s[0] + c.cm[1] * s[1],
-            c_m_k: c.cm[0] * kv[0] + c.cm[1] * kv[1],
-            c_m_z: c.cm[2],
-            // c_L_e = (ΔL/E)·(e × ẑ), e × ẑ = (e_y, −e_x).
-            c_L_s: c.cl[0] * s[1] - c.cl[1] * s[0],
-            c_L_k: c.cl[0] * kv[1] - c.cl[1] * kv[0],
+            coefficients: Coefficients {
+                // The x/y coefficients as measured, Δp/E and ΔL/E, with
+                // c_L_e = ΔL·(e × ẑ)/E (crate::geometry::tilt_axis).
+                c_m_x: per(dp[0]),
+                c_m_y: per(dp[1]),
+                c_m_z: c.cm[2],
+                c_m_s: c.cm[0] * s[0] + c.cm[1] * s[1],
+                c_m_k: c.cm[0] * kv[0] + c.cm[1] * kv[1],
+                c_L_x: per(-dl[1]),
+                c_L_y: per(dl[0]),
+                // c_L_e = (ΔL/E)·(e × ẑ), e × ẑ = (e_y, −e_x).
+                c_L_s: c.cl[0] * s[1] - c.cl[1] * s[0],
+                c_L_k: c.cl[0] * kv[1] - c.cl[1] * kv[0],
+            },
+            detail: PulseState {
+                velocity_m_per_s: pre.velocity_m_per_s.into(),
+                axis: n.into(),
+                beam_m: beam,
+                angular_momentum: Some(pre.angular_momentum.into()),
+            },
         });
     }
 
@@ -233,27 +237,28 @@ pub fn pulses_table(pulses: &[PulseRecord]) -> Table {
     push_cols(
         &mut t,
         vec![
-            ("pulse", ColumnData::I64(pulses.iter().map(|p| p.index as i64).collect())),
+            // (`pulse` here is the 0-based index of the pulse in its flight)
+            ("pulse", ColumnData::I64(pulses.iter().map(|p| i64::from(p.pulse) - 1).collect())),
             ("t_s", f(&|p| p.t_s)),
             ("r_x_m", f(&|p| p.position_m[0])),
             ("r_y_m", f(&|p| p.position_m[1])),
             ("r_z_m", f(&|p| p.position_m[2])),
-            ("v_x_m_per_s", f(&|p| p.velocity_m_per_s[0])),
-            ("v_y_m_per_s", f(&|p| p.velocity_m_per_s[1])),
-            ("v_z_m_per_s", f(&|p| p.velocity_m_per_s[2])),
-            ("n_x", f(&|p| p.axis[0])),
-            ("n_y", f(&|p| p.axis[1])),
-            ("n_z", f(&|p| p.axis[2])),
-            ("theta_rad", f(&|p| p.theta_rad)),
-            ("phi_rad", f(&|p| p.phi_rad)),
-            ("theta_x_rad", f(&|p| p.theta_x_rad)),
-            ("theta_y_rad", f(&|p| p.theta_y_rad)),
-            ("beam_x_m", f(&|p| p.beam_m[0])),
-            ("beam_y_m", f(&|p| p.beam_m[1])),
-            ("offset_x_m", f(&|p| p.offset_m[0])),
-            ("offset_y_m", f(&|p| p.offset_m[1])),
-            ("r_s_m", f(&|p| p.r_s_m)),
-            ("r_k_m", f(&|p| p.r_k_m)),
+            ("v_x_m_per_s", f(&|p| p.detail.velocity_m_per_s[0])),
+            ("v_y_m_per_s", f(&|p| p.detail.velocity_m_per_s[1])),
+            ("v_z_m_per_s", f(&|p| p.detail.velocity_m_per_s[2])),
+            ("n_x", f(&|p| p.detail.axis[0])),
+            ("n_y", f(&|p| p.detail.axis[1])),
+            ("n_z", f(&|p| p.detail.axis[2])),
+            ("theta_rad", f(&|p| p.geometry.theta_rad)),
+            ("phi_rad", f(&|p| p.geometry.phi_rad)),
+            ("theta_x_rad", f(&|p| p.geometry.theta_x_rad)),
+            ("theta_y_rad", f(&|p| p.geometry.theta_y_rad)),
+            ("beam_x_m", f(&|p| p.detail.beam_m[0])),
+            ("beam_y_m", f(&|p| p.detail.beam_m[1])),
+            ("offset_x_m", f(&|p| p.geometry.r_x_m)),
+            ("offset_y_m", f(&|p| p.geometry.r_y_m)),
+            ("r_s_m", f(&|p| p.geometry.r_s_m)),
+            ("r_k_m", f(&|p| p.geometry.r_k_m)),
             ("energy_J", f(&|p| p.energy_j)),
             ("dp_x_N_s", f(&|p| p.dp_n_s[0])),
             ("dp_y_N_s", f(&|p| p.dp_n_s[1])),
@@ -261,14 +266,14 @@ pub fn pulses_table(pulses: &[PulseRecord]) -> Table {
             ("dL_x_N_m_s", f(&|p| p.dl_n_m_s[0])),
             ("dL_y_N_m_s", f(&|p| p.dl_n_m_s[1])),
             ("dL_z_N_m_s", f(&|p| p.dl_n_m_s[2])),
-            ("L_x_N_m_s", f(&|p| p.angular_momentum[0])),
-            ("L_y_N_m_s", f(&|p| p.angular_momentum[1])),
-            ("L_z_N_m_s", f(&|p| p.angular_momentum[2])),
-            ("c_m_s_N_s_per_J", f(&|p| p.c_m_s)),
-            ("c_m_k_N_s_per_J", f(&|p| p.c_m_k)),
-            ("c_m_z_N_s_per_J", f(&|p| p.c_m_z)),
-            ("c_L_s_N_m_s_per_J", f(&|p| p.c_L_s)),
-            ("c_L_k_N_m_s_per_J", f(&|p| p.c_L_k)),
+            ("L_x_N_m_s", f(&|p| p.detail.angular_momentum.map_or(f64::NAN, |l| l[0]))),
+            ("L_y_N_m_s", f(&|p| p.detail.angular_momentum.map_or(f64::NAN, |l| l[1]))),
+            ("L_z_N_m_s", f(&|p| p.detail.angular_momentum.map_or(f64::NAN, |l| l[2]))),
+            ("c_m_s_N_s_per_J", f(&|p| p.coefficients.c_m_s)),
+            ("c_m_k_N_s_per_J", f(&|p| p.coefficients.c_m_k)),
+            ("c_m_z_N_s_per_J", f(&|p| p.coefficients.c_m_z)),
+            ("c_L_s_N_m_s_per_J", f(&|p| p.coefficients.c_L_s)),
+            ("c_L_k_N_m_s_per_J", f(&|p| p.coefficients.c_L_k)),
         ],
     );
     t

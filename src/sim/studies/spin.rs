@@ -53,8 +53,8 @@ pub fn spin_study(
                 full += 1;
             }
             for p in &flight.pulses {
-                th_max = th_max.max(p.theta_rad);
-                r_max = r_max.max(p.offset_m[0].hypot(p.offset_m[1]));
+                th_max = th_max.max(p.geometry.theta_rad);
+                r_max = r_max.max(p.geometry.r_x_m.hypot(p.geometry.r_y_m));
             }
         }
         let n = durs.len() as f64;

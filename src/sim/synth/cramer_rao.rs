@@ -113,13 +113,13 @@ pub fn precision_estimate(truth: &SynthTruth, dlts: &[Dlt]) -> Result<PrecisionE
         for (k, p) in f.pulses.iter().enumerate() {
             let (Some(Some(cb)), Some(Some(ca))) = (seg_cov.get(k), seg_cov.get(k + 1)) else { continue };
             let c: Matrix6<f64> = cb + ca;
-            let (s, kv) = crate::geometry::plane_basis(p.phi_rad);
+            let (s, kv) = crate::geometry::plane_basis(p.geometry.phi_rad);
             let e = p.energy_j;
             let vs = Vector6::new(s.x, s.y, s.z, 0.0, 0.0, 0.0);
             let wk = Vector6::new(0.0, 0.0, 0.0, kv.x, kv.y, kv.z);
             let var_m = (vs.transpose() * c * vs)[(0, 0)] * (m / e).powi(2);
             let var_l = (wk.transpose() * c * wk)[(0, 0)] * (jt / e).powi(2);
-            let (th, rs, rk) = (p.theta_rad, p.r_s_m, p.r_k_m);
+            let (th, rs, rk) = (p.geometry.theta_rad, p.geometry.r_s_m, p.geometry.r_k_m);
             let dm = |f: &crate::coupling::PlaneField| {
                 let d = crate::coupling::lorentz(th, f.sigma_theta)
                     * crate::coupling::lorentz(rs, f.sigma_s)

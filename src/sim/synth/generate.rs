@@ -148,7 +148,7 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
                 flight,
                 message: format!("pulse {} is missing from the reconstruction", k + 1),
             })?;
-            let dn = (before.pose().axis() - Vector3::from(p.axis)).norm();
+            let dn = (before.pose().axis() - Vector3::from(p.detail.axis)).norm();
             let dx = (before.state.position_m - Vector3::from(p.position_m)).norm();
             if !(dn < 1e-9 && dx < 1e-9) {
                 return Err(SynthError::Flight {
@@ -174,38 +174,10 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
         );
         tracks.extend(obs);
         let mut pulses = Vec::with_capacity(flown.pulses.len());
-        for (k, p) in flown.pulses.iter().enumerate() {
+        for p in &flown.pulses {
             let t = round_to(p.t_s + lead, 1e-9);
             laser.push(crate::ingest::tracks::LaserPulse { flight, t_s: t, energy_j: p.energy_j });
-            let e = p.energy_j;
-            let per = |x: f64| if e > 0.0 { x / e } else { 0.0 };
-            pulses.push(PulseTruth {
-                pulse: k as u64 + 1,
-                t_s: t,
-                energy_j: e,
-                position_m: p.position_m,
-                velocity_m_per_s: p.velocity_m_per_s,
-                axis: p.axis,
-                theta_rad: p.theta_rad,
-                phi_rad: p.phi_rad,
-                theta_x_rad: p.theta_x_rad,
-                theta_y_rad: p.theta_y_rad,
-                offset_m: p.offset_m,
-                r_s_m: p.r_s_m,
-                r_k_m: p.r_k_m,
-                dp_n_s: p.dp_n_s,
-                dl_n_m_s: p.dl_n_m_s,
-                c_m_s: p.c_m_s,
-                c_L_s: p.c_L_s,
-                c_m_k: p.c_m_k,
-                c_L_k: p.c_L_k,
-                c_m_x: per(p.dp_n_s[0]),
-                // c_L_e = ΔL·(e × ẑ)/E (crate::geometry::tilt_axis).
-                c_L_x: per(-p.dl_n_m_s[1]),
-                c_m_y: per(p.dp_n_s[1]),
-                c_L_y: per(p.dl_n_m_s[0]),
-                c_m_z: p.c_m_z,
-            });
+            pulses.push(PulseTruth { flight, t_s: t, ..*p });
         }
         flights.push(FlightTruth {
             flight,

@@ -10,6 +10,7 @@ use super::config::SynthConfig;
 use super::path::{Kick, PiecewiseFlight};
 use super::scene::{Marker, Pinhole, hover_markers};
 use crate::craft::Craft;
+use crate::sim::pulsed::PulseRecord;
 use crate::sim::state::{BodyState, Gravity, MassProperties, RigidState};
 
 /// The drawn launch of one flight.
@@ -26,41 +27,140 @@ pub struct LaunchTruth {
     pub jitter_seed: u64,
 }
 
-/// The truth of one pulse: the pose just before it and the impulses it gave.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[allow(non_snake_case)]
-pub struct PulseTruth {
-    /// 1-based number of the pulse in its flight (row order of laser.csv).
-    pub pulse: u64,
-    /// Time in the files' clock, s.
-    pub t_s: f64,
-    #[serde(rename = "energy_J")]
-    pub energy_j: f64,
-    /// Centre of mass and its velocity just before the pulse.
-    pub position_m: [f64; 3],
-    pub velocity_m_per_s: [f64; 3],
-    pub axis: [f64; 3],
-    pub theta_rad: f64,
-    pub phi_rad: f64,
-    pub theta_x_rad: f64,
-    pub theta_y_rad: f64,
-    /// Offset (x, y) of the centre of mass from the beam axis, m.
-    pub offset_m: [f64; 2],
-    pub r_s_m: f64,
-    pub r_k_m: f64,
-    #[serde(rename = "dp_N_s")]
-    pub dp_n_s: [f64; 3],
-    #[serde(rename = "dL_N_m_s")]
-    pub dl_n_m_s: [f64; 3],
-    pub c_m_s: f64,
-    pub c_L_s: f64,
-    pub c_m_k: f64,
-    pub c_L_k: f64,
-    pub c_m_x: f64,
-    pub c_L_x: f64,
-    pub c_m_y: f64,
-    pub c_L_y: f64,
-    pub c_m_z: f64,
+/// The truth of one pulse: the simulator's record ([`PulseRecord`]: the pose
+/// just before the pulse, the impulses it gave and its coefficients) with
+/// the flight's number and the time in the files' clock. In `truth.json`
+/// through [`pulse_json`], without the beam position and the angular
+/// momentum.
+pub type PulseTruth = PulseRecord;
+
+/// `truth.json`'s form of a pulse: the keys (and their order) of the
+/// `fitcoupling-synth-truth/1` files. The flight is the enclosing
+/// [`FlightTruth`]'s.
+pub mod pulse_json {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use crate::pulses::{Coefficients, Geometry};
+    use crate::sim::pulsed::{PulseRecord, PulseState};
+
+    #[derive(Serialize, Deserialize)]
+    #[allow(non_snake_case)]
+    struct Json {
+        /// 1-based number of the pulse in its flight (row order of laser.csv).
+        pulse: u32,
+        /// Time in the files' clock, s.
+        t_s: f64,
+        #[serde(rename = "energy_J")]
+        energy_j: f64,
+        /// Centre of mass and its velocity just before the pulse.
+        position_m: [f64; 3],
+        velocity_m_per_s: [f64; 3],
+        axis: [f64; 3],
+        theta_rad: f64,
+        phi_rad: f64,
+        theta_x_rad: f64,
+        theta_y_rad: f64,
+        /// Offset (x, y) of the centre of mass from the beam axis, m.
+        offset_m: [f64; 2],
+        r_s_m: f64,
+        r_k_m: f64,
+        #[serde(rename = "dp_N_s")]
+        dp_n_s: [f64; 3],
+        #[serde(rename = "dL_N_m_s")]
+        dl_n_m_s: [f64; 3],
+        c_m_s: f64,
+        c_L_s: f64,
+        c_m_k: f64,
+        c_L_k: f64,
+        c_m_x: f64,
+        c_L_x: f64,
+        c_m_y: f64,
+        c_L_y: f64,
+        c_m_z: f64,
+    }
+
+    impl From<&PulseRecord> for Json {
+        fn from(p: &PulseRecord) -> Self {
+            let (g, c) = (&p.geometry, &p.coefficients);
+            Json {
+                pulse: p.pulse,
+                t_s: p.t_s,
+                energy_j: p.energy_j,
+                position_m: p.position_m,
+                velocity_m_per_s: p.detail.velocity_m_per_s,
+                axis: p.detail.axis,
+                theta_rad: g.theta_rad,
+                phi_rad: g.phi_rad,
+                theta_x_rad: g.theta_x_rad,
+                theta_y_rad: g.theta_y_rad,
+                offset_m: [g.r_x_m, g.r_y_m],
+                r_s_m: g.r_s_m,
+                r_k_m: g.r_k_m,
+                dp_n_s: p.dp_n_s,
+                dl_n_m_s: p.dl_n_m_s,
+                c_m_s: c.c_m_s,
+                c_L_s: c.c_L_s,
+                c_m_k: c.c_m_k,
+                c_L_k: c.c_L_k,
+                c_m_x: c.c_m_x,
+                c_L_x: c.c_L_x,
+                c_m_y: c.c_m_y,
+                c_L_y: c.c_L_y,
+                c_m_z: c.c_m_z,
+            }
+        }
+    }
+
+    impl Json {
+        fn into_record(self, flight: u32) -> PulseRecord {
+            PulseRecord {
+                flight,
+                pulse: self.pulse,
+                t_s: self.t_s,
+                energy_j: self.energy_j,
+                position_m: self.position_m,
+                geometry: Geometry {
+                    theta_rad: self.theta_rad,
+                    phi_rad: self.phi_rad,
+                    r_s_m: self.r_s_m,
+                    r_k_m: self.r_k_m,
+                    theta_x_rad: self.theta_x_rad,
+                    theta_y_rad: self.theta_y_rad,
+                    r_x_m: self.offset_m[0],
+                    r_y_m: self.offset_m[1],
+                },
+                dp_n_s: self.dp_n_s,
+                dl_n_m_s: self.dl_n_m_s,
+                coefficients: Coefficients {
+                    c_m_x: self.c_m_x,
+                    c_m_y: self.c_m_y,
+                    c_m_z: self.c_m_z,
+                    c_m_s: self.c_m_s,
+                    c_m_k: self.c_m_k,
+                    c_L_x: self.c_L_x,
+                    c_L_y: self.c_L_y,
+                    c_L_s: self.c_L_s,
+                    c_L_k: self.c_L_k,
+                },
+                detail: PulseState {
+                    velocity_m_per_s: self.velocity_m_per_s,
+                    axis: self.axis,
+                    beam_m: [0.0, 0.0],
+                    angular_momentum: None,
+                },
+            }
+        }
+    }
+
+    pub fn serialize<S: Serializer>(pulses: &[PulseRecord], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(pulses.iter().map(Json::from))
+    }
+
+    /// The pulses of one flight (flight 0: [`super::FlightTruth`]'s reader
+    /// numbers them).
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<PulseRecord>, D::Error> {
+        Ok(Vec::<Json>::deserialize(d)?.into_iter().map(|j| j.into_record(0)).collect())
+    }
 }
 
 impl PulseTruth {
@@ -72,6 +172,7 @@ impl PulseTruth {
 
 /// The truth of one flight.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "FlightTruthJson")]
 pub struct FlightTruth {
     pub flight: u32,
     pub launch: LaunchTruth,
@@ -84,7 +185,40 @@ pub struct FlightTruth {
     pub n_pulses: u64,
     pub n_frames: usize,
     pub max_altitude_m: f64,
+    #[serde(with = "pulse_json")]
     pub pulses: Vec<PulseTruth>,
+}
+
+/// [`FlightTruth`] as read, before its pulses get the flight's number.
+#[derive(Deserialize)]
+struct FlightTruthJson {
+    flight: u32,
+    launch: LaunchTruth,
+    end_reason: String,
+    duration_s: f64,
+    t_end_s: f64,
+    n_pulses: u64,
+    n_frames: usize,
+    max_altitude_m: f64,
+    #[serde(with = "pulse_json")]
+    pulses: Vec<PulseTruth>,
+}
+
+impl From<FlightTruthJson> for FlightTruth {
+    fn from(f: FlightTruthJson) -> Self {
+        let pulses = f.pulses.into_iter().map(|p| PulseTruth { flight: f.flight, ..p }).collect();
+        FlightTruth {
+            flight: f.flight,
+            launch: f.launch,
+            end_reason: f.end_reason,
+            duration_s: f.duration_s,
+            t_end_s: f.t_end_s,
+            n_pulses: f.n_pulses,
+            n_frames: f.n_frames,
+            max_altitude_m: f.max_altitude_m,
+            pulses,
+        }
+    }
 }
 
 /// The tag of `truth.json`.
