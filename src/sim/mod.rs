@@ -1,7 +1,7 @@
 //! Flight simulation: quasi-continuous (Eq. (3)/(4)) and pulsed 3D flight
 //! (paper §3.B.3), the substrate of the synthetic experiments and studies.
 //!
-//! * [`state`]: rigid-body state and its exact torque-free, ballistic
+//! * [`state`]: rigid-body state (with and without the full orientation) and its exact torque-free, ballistic
 //!   propagation between pulses;
 //! * [`pulsed`]: the pulsed simulator ([`PulsedSim`]), its fast path
 //!   [`flight_summary`] for launch maps, beam control (schedule, closure,
@@ -22,12 +22,12 @@ pub mod synth;
 pub use ode::OdeError;
 pub use pulsed::{
     BeamControl, BeamFeedback, BeamFn, BeamSchedule, DropReason, FixedBeam, Flight, FlightSummary, Frame, Launch,
-    PulseRecord, PulsedConfig, PulsedSim, flight_summary, frames_table, pulses_table,
+    PulseRecord, PulseState, PulsedConfig, PulsedSim, flight_summary, frames_table, pulses_table,
 };
 pub use quasi::{
     QuasiEnd, QuasiOptions, QuasiParams, QuasiSample, QuasiTrajectory, quasi_table, solve_linear, solve_nonlinear,
 };
-pub use state::{MassProperties, RigidState};
+pub use state::{BodyState, Gravity, MassProperties, Pose, RigidState};
 
 use crate::coeffs::CoeffsError;
 

@@ -44,7 +44,8 @@ pub struct PulsedConfig {
     /// Lateral (x, y) components of gravity, m/s²: a beam (the z axis) that is
     /// not vertical (issue 11; `fitcoupling synth --beam-axis`). Zero by
     /// default, and then the flight is bit-identical to the vertical beam's.
-    /// Not applied to the frames of [`PulsedSim::simulate`]'s recorder.
+    /// The recorded frames of [`super::PulsedSim::simulate`] move under it too
+    /// ([`crate::sim::state::BodyState::advanced`]).
     pub g_lateral_m_per_s2: [f64; 2],
     /// c_m_z (N·s/J) used when the model has no axial field; `None` means the
     /// hover value m·g/P.
@@ -57,7 +58,7 @@ pub struct PulsedConfig {
     /// Drop-off when c_m_z·P < m·g at every pulse for this long, s (0: at
     /// the first such pulse; ∞: never); c_m_z without its altitude factor.
     pub low_thrust_time_s: f64,
-    /// Beam axis (x, y) for [`PulsedSim::flight_summary`], m.
+    /// Beam axis (x, y) for [`super::PulsedSim::flight_summary`], m.
     pub beam_xy_m: [f64; 2],
 }
 

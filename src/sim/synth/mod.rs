@@ -26,7 +26,7 @@
 //! The pieces: [`scene`] (shell, markers, cameras, scene parameters),
 //! [`config`] (launch, flight and lab settings), [`path`] (the exact flight
 //! path through the pulses), [`render`] (marker tracks), [`truth`]
-//! (`truth.json`), [`generate`] (the experiment) and [`cramer_rao`] (the
+//! (`truth.json`), [`generate`](mod@generate) (the experiment) and [`cramer_rao`] (the
 //! expected precision).
 
 pub mod config;

@@ -230,7 +230,7 @@ pub struct SceneParams {
     pub pixel_round_px: f64,
     /// Radial lens distortion k1 of every camera (OpenCV/Argus model, about
     /// the principal point, f = `focal_px`), applied to the rendered pixels;
-    /// `None`: ideal pinhole cameras. See [`lens_profiles`].
+    /// `None`: ideal pinhole cameras. See [`super::lens_profiles`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lens_k1: Option<f64>,
 }
