@@ -6,16 +6,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
-use fitcoupling::ingest::distortion::read_cameras;
-use fitcoupling::ingest::lab::{BeamAxis, GravitySetting, LabFile, gravity_vector};
-use fitcoupling::ingest::{IngestConfig, ingest, pose_table};
-use fitcoupling::io::dltdv::shift_times;
+use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
+use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
+use fitcoupling::ingest::{IngestConfig, pose_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
-use fitcoupling::io::sidecar::Experiment;
-use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, load_experiment};
+use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::parse_marker_map;
 use fitcoupling::pulses;
@@ -89,13 +87,13 @@ pub struct InputArgs {
 }
 
 impl InputArgs {
-    /// The experiment to load for `tracks`: flags first, sidecars otherwise.
-    pub fn spec(&self, tracks: &Path) -> anyhow::Result<ExperimentSpec> {
+    /// The files to read for `tracks`: flags first, sidecars otherwise.
+    pub fn inputs(&self, tracks: &Path) -> anyhow::Result<CampaignInputs> {
         let marker_map = match &self.marker_map {
             Some(s) => parse_marker_map(s)?,
             None => BTreeMap::new(),
         };
-        Ok(ExperimentSpec {
+        let experiment = ExperimentSpec {
             tracks: tracks.to_path_buf(),
             format: self.format.map(|f| match f {
                 Format::Tidy => TrackFormat::Tidy,
@@ -112,57 +110,44 @@ impl InputArgs {
             fps: self.fps,
             marker_map,
             lab: self.lab.clone(),
-        })
+        };
+        Ok(CampaignInputs { experiment, cameras: self.cameras.clone(), t0_s: self.t0_s })
     }
 
-    /// The gravity and beam settings of the ingest: flags first, then
-    /// `lab.json` (`lab`), else the gravity estimate and the vertical beam.
-    pub fn lab_config(&self, lab: &LabFile, cfg: &mut IngestConfig) -> anyhow::Result<()> {
+    /// The gravity and beam flags, checked (lab.json's settings apply
+    /// where they are not given).
+    pub fn lab_options(&self) -> anyhow::Result<LabOptions> {
         let three = |flag: &str, v: &[f64]| -> anyhow::Result<[f64; 3]> {
             <[f64; 3]>::try_from(v)
                 .map_err(|_| anyhow::anyhow!("--{flag}: expected three comma-separated numbers, found {}", v.len()))
         };
-        cfg.gravity = match (&self.gravity, lab.gravity_m_s2) {
-            (Some(g), _) => GravitySetting::Given(gravity_vector("--gravity", three("gravity", g)?)?),
-            (None, Some(g)) => GravitySetting::Given(g),
-            (None, None) if self.fit_gravity_magnitude => GravitySetting::Estimate { magnitude_m_s2: None },
-            (None, None) => GravitySetting::Estimate {
-                magnitude_m_s2: Some(self.gravity_magnitude.unwrap_or(fitcoupling::ingest::lab::G0)),
-            },
+        let gravity_m_s2 = match &self.gravity {
+            Some(g) => Some(gravity_vector("--gravity", three("gravity", g)?)?),
+            None => None,
         };
-        cfg.beam = match (&self.beam_point_m, &self.beam_direction) {
+        let gravity_magnitude_m_s2 =
+            if self.fit_gravity_magnitude { None } else { Some(self.gravity_magnitude.unwrap_or(G0)) };
+        let beam = match (&self.beam_point_m, &self.beam_direction) {
             (Some(p), Some(d)) => Some(BeamAxis::new(
                 "--beam-point-m/--beam-direction",
                 three("beam-point-m", p)?,
                 three("beam-direction", d)?,
             )?),
-            _ => lab.beam,
+            _ => None,
         };
-        Ok(())
+        Ok(LabOptions { gravity_m_s2, gravity_magnitude_m_s2, beam })
     }
 }
 
-/// Apply the DLTdv time base (`--t0-s`) and the lens profiles (`--cameras`,
-/// or `cameras.json` beside the tracks) to the tracks as read; returns the
-/// profile file used.
-pub fn prepare_tracks(input: &InputArgs, exp: &mut Experiment) -> anyhow::Result<Option<PathBuf>> {
-    if let Some(t0) = input.t0_s {
-        if exp.format != TrackFormat::Dltdv {
-            bail!("--t0-s: only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)");
+/// A campaign error with the flag it concerns, where one does.
+pub fn with_flags(err: CampaignError) -> anyhow::Error {
+    match err {
+        CampaignError::TimeBaseNotDltdv { .. } => {
+            anyhow::anyhow!("--t0-s: only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)")
         }
-        if !t0.is_finite() {
-            bail!("--t0-s: expected a finite time in s, found {t0}");
-        }
-        shift_times(&mut exp.tracks.tracks, t0);
+        CampaignError::BadTimeBase { t0_s, .. } => anyhow::anyhow!("--t0-s: expected a finite time in s, found {t0_s}"),
+        e => e.into(),
     }
-    let cameras = input
-        .cameras
-        .clone()
-        .or_else(|| super::triangulate::beside(&exp.paths.tracks, super::triangulate::CAMERAS_SIDECAR));
-    if let Some(p) = &cameras {
-        read_cameras(p)?.undistort_tracks(&mut exp.tracks.tracks, &exp.paths.tracks)?;
-    }
-    Ok(cameras)
 }
 
 /// Marker tracks → poses → laser pulses → the pulse table (paper §3.A).
@@ -199,11 +184,9 @@ fn same_path(a: &Path, b: &Path) -> bool {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let spec = a.input.spec(&a.tracks)?;
-    let mut exp = load_experiment(&spec)?;
-    let cameras = prepare_tracks(&a.input, &mut exp)?;
-    let mut inputs = exp.paths.inputs();
-    inputs.extend(cameras.as_deref());
+    let lab = a.input.lab_options()?;
+    let loaded = campaign::load(&a.input.inputs(&a.tracks)?).map_err(with_flags)?;
+    let inputs = loaded.input_paths();
     ensure_not_input(&a.out, &inputs)?;
     if let Some(p) = &a.poses {
         ensure_not_input(p, &inputs)?;
@@ -218,12 +201,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(n) = a.min_frames {
         cfg.min_frames_per_segment = n;
     }
-    a.input.lab_config(&exp.lab, &mut cfg)?;
-    let mut out = ingest(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg)
-        .with_context(|| format!("{}: ingest", exp.paths.tracks.display()))?;
-    // The readers drop missing (NaN) observations; count them in the summary.
-    out.summary.observations += exp.tracks.n_missing;
-    out.summary.missing_observations += exp.tracks.n_missing;
+    let out = campaign::ingest(&loaded, &cfg, &lab, &mut |_, _, _| {}).map_err(with_flags)?;
+    let exp = &loaded.experiment;
     write_table(&a.out, &pulses::to_table(&out.pulses))?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {

@@ -1,29 +1,29 @@
-//! The main job, `fitcoupling TRACKS`: ingest → fit (plane, xy, axial) →
-//! stability, from a flight campaign's tracks to `coefficients.json`,
-//! `pulses.parquet` and a report a physicist reads (`report.md`, and
-//! `report.json` for machines).
+//! The main job, `fitcoupling TRACKS`: the flags parsed into
+//! [`CampaignInputs`](fitcoupling::campaign::CampaignInputs) and
+//! [`CampaignOptions`], [`fitcoupling::campaign`] run with a progress bar,
+//! and its outputs written atomically as soon as each exists:
+//! `pulses.parquet`, `coefficients.json`, then the reports of
+//! [`fitcoupling::report`] (`report.md`, `report.json`, `report.html` and
+//! `figures/`).
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Serialize;
 
-use fitcoupling::coeffs::{CraftSection, LaserSection};
-use fitcoupling::fit::coupling_fit::{FieldReport, Selection, fit_table};
-use fitcoupling::ingest::{IngestConfig, IngestPass, LaserSource, ingest_with_progress, pose_table};
+use fitcoupling::campaign::{self, Campaign, CampaignError, CampaignOptions, Progress, Stage};
+use fitcoupling::ingest::{IngestOutput, IngestPass, pose_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
 use fitcoupling::io::json::write_json;
-use fitcoupling::io::sidecar::load_experiment;
+use fitcoupling::io::sidecar::Experiment;
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::write_atomic;
-use fitcoupling::pulses::{self, PulseTable};
-use fitcoupling::stability::headline::Headline;
-use fitcoupling::stability::{self, Analysis, Uncertainty, UncertaintyOptions};
+use fitcoupling::report::{self, RenderOptions, ReportInput};
+use fitcoupling::stability::UncertaintyOptions;
+use fitcoupling::table::Table;
 
 /// Options of the main job (`fitcoupling TRACKS [options]`).
 #[derive(Debug, clap::Args)]
@@ -56,58 +56,17 @@ pub struct Args {
     pub no_figures: bool,
 }
 
-#[derive(Serialize)]
-struct JsonReport<'a> {
-    format: &'static str,
-    tracks: String,
-    inputs: BTreeMap<&'static str, String>,
-    outputs: BTreeMap<&'static str, String>,
-    ingest: IngestJson,
-    fits: &'a [FieldReport],
-    /// The verdict the data support, with its conditions (or `undetermined`).
-    headline: &'a Headline,
-    stability: &'a Analysis,
-    uncertainty: Option<&'a Uncertainty>,
-}
-
-#[derive(Serialize)]
-struct IngestJson {
-    flights: usize,
-    frames: usize,
-    observations: usize,
-    poses: usize,
-    poses_rejected: usize,
-    pulses_kept: usize,
-    pulses_excluded: usize,
-    /// Gravity, lab tilt, beam axis, campaign alignment (issue 11) and their warnings.
-    lab: Option<fitcoupling::ingest::lab::LabSummary>,
-    lab_warnings: Vec<String>,
-}
-
 /// The default output folder: `<dir>/<stem>.fitcoupling/` next to the tracks.
 fn default_out_dir(tracks: &Path) -> PathBuf {
     let stem = tracks.file_stem().map_or_else(|| "tracks".into(), |s| s.to_string_lossy().into_owned());
     tracks.parent().unwrap_or(Path::new(".")).join(format!("{stem}.fitcoupling"))
 }
 
-/// Median spacing of the logged pulses within each flight → rep rate, Hz.
-fn rep_rate_from_log(laser: &LaserSource) -> Option<f64> {
-    match laser {
-        LaserSource::RepRate { rep_rate_hz, .. } => Some(*rep_rate_hz),
-        LaserSource::Log(pulses) => {
-            let mut by_flight: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-            for p in pulses {
-                by_flight.entry(p.flight).or_default().push(p.t_s);
-            }
-            let mut dt: Vec<f64> = Vec::new();
-            for ts in by_flight.values_mut() {
-                ts.sort_by(f64::total_cmp);
-                dt.extend(ts.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0));
-            }
-            dt.sort_by(f64::total_cmp);
-            dt.get(dt.len() / 2).map(|d| 1.0 / d)
-        }
-    }
+/// The command line as typed: arguments joined with spaces, quoted where needed.
+fn command_line() -> String {
+    let quote =
+        |s: String| if s.contains([' ', '"', '\'', '$']) { format!("'{}'", s.replace('\'', "'\\''")) } else { s };
+    std::env::args().map(quote).collect::<Vec<_>>().join(" ")
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -123,151 +82,90 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
 
     bar.set_message("reading tracks");
-    let spec = a.input.spec(&tracks)?;
-    let mut exp = load_experiment(&spec)?;
-    let cameras = super::ingest::prepare_tracks(&a.input, &mut exp)?;
+    let inputs = a.input.inputs(&tracks)?;
+    let lab = a.input.lab_options()?;
+    let loaded = campaign::load(&inputs).map_err(super::ingest::with_flags)?;
     if let Some(p) = a.poses.as_ref().filter(|p| !is_replay_path(p) && p.as_os_str() != "poses.parquet") {
         anyhow::bail!("--poses {}: expected no value (poses.parquet) or a .mcap file (Foxglove replay)", p.display());
     }
     let out_dir = a.out_dir.clone().unwrap_or_else(|| default_out_dir(&tracks));
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
-    let mut inputs = exp.paths.inputs();
-    inputs.extend(cameras.as_deref());
-    if let Some(p) = a.poses.as_ref().filter(|p| is_replay_path(p)) {
-        ensure_not_input(p, &inputs)?;
-    }
     let out = |name: &str| out_dir.join(name);
-    for name in ["coefficients.json", "pulses.parquet", "report.md", "report.json", "report.html", "poses.parquet"] {
-        ensure_not_input(&out(name), &inputs)?;
+    let input_paths = loaded.input_paths();
+    if let Some(p) = a.poses.as_ref().filter(|p| is_replay_path(p)) {
+        ensure_not_input(p, &input_paths)?;
     }
+    for name in report::OUTPUTS.iter().chain(&["poses.parquet"]) {
+        ensure_not_input(&out(name), &input_paths)?;
+    }
+    drop(input_paths);
     bar.inc(1);
 
-    bar.set_message("ingest: triangulation, poses, pulse segments");
-    let mut ing_cfg = IngestConfig::default();
-    a.input.lab_config(&exp.lab, &mut ing_cfg)?;
-    let mut per_flight = |pass: IngestPass, done: usize, n: usize| {
-        let what = match pass {
-            IngestPass::Poses => "triangulation and poses",
-            IngestPass::Segments => "segments and pulses",
+    let options = CampaignOptions {
+        lab,
+        fit: a.model.options(),
+        uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
+        pulse_table_name: Some(out("pulses.parquet").display().to_string()),
+        ..CampaignOptions::default()
+    };
+    // Each step's results are written as soon as they exist; a failed write stops the campaign.
+    let mut failed: Option<anyhow::Error> = None;
+    let mut on_progress = |p: Progress<'_>| {
+        let written = match p {
+            Progress::Stage(stage) => {
+                bar.set_message(match stage {
+                    Stage::Ingest => "ingest: triangulation, poses, pulse segments",
+                    Stage::Fit => "fit: plane, xy and axial models",
+                    Stage::Stability => "stability: criteria and Monte Carlo",
+                });
+                Ok(())
+            }
+            Progress::Flight { pass, done, n } => {
+                let what = match pass {
+                    IngestPass::Poses => "triangulation and poses",
+                    IngestPass::Segments => "segments and pulses",
+                };
+                bar.set_message(format!("ingest, {what}: flight {done}/{n}"));
+                Ok(())
+            }
+            Progress::Ingested { experiment, ingest, pulse_table } => {
+                bar.inc(1);
+                write_pulses(&out_dir, a.poses.as_deref(), experiment, ingest, pulse_table)
+            }
+            Progress::Fitted { coefficients } => {
+                bar.inc(1);
+                write_json(&out("coefficients.json"), coefficients).map_err(anyhow::Error::from)
+            }
         };
-        bar.set_message(format!("ingest, {what}: flight {done}/{n}"));
-    };
-    let mut ing =
-        ingest_with_progress(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &ing_cfg, &mut per_flight)
-            .with_context(|| format!("{}: ingest", exp.paths.tracks.display()))?;
-    ing.summary.observations += exp.tracks.n_missing;
-    ing.summary.missing_observations += exp.tracks.n_missing;
-    let ptable = pulses::to_table(&ing.pulses);
-    write_table(&out("pulses.parquet"), &ptable)?;
-    if let Some(p) = &a.poses {
-        write_table(&out("poses.parquet"), &pose_table(&ing.poses))?;
-        if is_replay_path(p) {
-            write_replay(p, &ing.poses, &ptable, &exp.craft, &BeamLine::from_lab(ing.summary.lab.as_ref()))?;
+        match written {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                failed = Some(e);
+                ControlFlow::Break(())
+            }
         }
-    }
-    bar.inc(1);
-
-    bar.set_message("fit: plane, xy and axial models");
-    let table = PulseTable::from_table(out("pulses.parquet").display().to_string(), &ptable)?;
-    let fit_options = a.model.options();
-    let fitted = fit_table(&table, Selection::All, &fit_options)?;
-    let craft = CraftSection {
-        mass_kg: exp.craft.mass_kg,
-        inertia_transverse_kg_m2: exp.craft.inertia_transverse_kg_m2,
-        inertia_axial_kg_m2: Some(exp.craft.inertia_axial_kg_m2),
     };
-    let energy = table.median_energy_j();
-    let rep_rate = rep_rate_from_log(&exp.laser);
-    let laser = match (energy, rep_rate) {
-        (Some(e), Some(f)) => Some(LaserSection { pulse_energy_j: e, rep_rate_hz: f }),
-        _ => None,
+    let result = campaign::run_loaded(loaded, &options, &mut on_progress);
+    let c = match result {
+        Ok(c) => c,
+        Err(_) if failed.is_some() => return Err(failed.take().expect("checked")),
+        Err(CampaignError::Stability { source, .. }) => {
+            return Err(anyhow::Error::new(source).context(out("coefficients.json").display().to_string()));
+        }
+        Err(e) => return Err(super::ingest::with_flags(e)),
     };
-    let coeffs = fitted.coefficient_file(Some(craft), laser);
-    coeffs.validate().context("internal: the fitted coefficient file does not validate")?;
-    write_json(&out("coefficients.json"), &coeffs)?;
-    bar.inc(1);
-
-    bar.set_message("stability: criteria and Monte Carlo");
-    let input = stability::input_from_file(&coeffs).with_context(|| out("coefficients.json").display().to_string())?;
-    let analysis = Analysis::new(&input.slopes, &input.drive);
-    let unc = input.covariance.map(|c| {
-        stability::uncertainty::propagate(
-            &input.slopes,
-            c,
-            &input.drive,
-            &UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
-        )
-    });
     bar.inc(1);
 
     bar.set_message("writing the report");
-    let mut paths_in = BTreeMap::new();
-    paths_in.insert("tracks", exp.paths.tracks.display().to_string());
-    paths_in.insert("craft", exp.paths.craft.display().to_string());
-    if let Some(d) = &exp.paths.dlt {
-        paths_in.insert("dlt", d.display().to_string());
-    }
-    if let Some(l) = &exp.paths.laser {
-        paths_in.insert("laser", l.display().to_string());
-    }
-    let mut paths_out = BTreeMap::new();
-    for name in ["coefficients.json", "pulses.parquet", "report.md", "report.json", "report.html"] {
-        paths_out.insert(name, out(name).display().to_string());
-    }
-    let headline = stability::headline::headline(&fitted.reports, &analysis, unc.as_ref(), fit_options.linear);
-    let md = render_markdown(
-        &tracks,
-        &paths_in,
-        &ing.summary,
-        &fitted.reports,
-        &headline,
-        &analysis,
-        &input.slopes,
-        unc.as_ref(),
-    );
-    write_atomic(&out("report.md"), md.as_bytes())?;
-    let s = &ing.summary;
-    let json = JsonReport {
-        format: "fitcoupling-report/1",
-        tracks: tracks.display().to_string(),
-        inputs: paths_in,
-        outputs: paths_out,
-        ingest: IngestJson {
-            flights: s.flights.len(),
-            frames: s.frames,
-            observations: s.observations,
-            poses: s.poses,
-            poses_rejected: s.poses_rejected,
-            pulses_kept: s.pulses_kept,
-            pulses_excluded: s.pulses_excluded,
-            lab: s.lab.clone(),
-            lab_warnings: s.lab.as_ref().map(|l| l.warnings()).unwrap_or_default(),
-        },
-        fits: &fitted.reports,
-        headline: &headline,
-        stability: &analysis,
-        uncertainty: unc.as_ref(),
-    };
-    write_json(&out("report.json"), &json)?;
-    write_html_report(
-        &a,
-        &tracks,
-        &exp,
-        &ing,
-        &table,
-        &fitted,
-        &analysis,
-        &input,
-        unc.as_ref(),
-        &headline,
-        &out_dir,
-        &bar,
-    )?;
+    write_atomic(&out("report.md"), report::markdown::render(&c).as_bytes())?;
+    write_json(&out("report.json"), &report::json::campaign(&c, &out_dir))?;
+    write_html_report(&c, &out_dir, !a.no_figures, &bar)?;
     bar.inc(1);
     bar.finish_and_clear();
 
     if !a.quiet {
+        let s = &c.ingest.summary;
         println!(
             "{}: {} flights, {} pulses kept ({} excluded)",
             tracks.display(),
@@ -275,78 +173,45 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             s.pulses_kept,
             s.pulses_excluded
         );
-        println!("{}", headline.line());
-        match &unc {
+        println!("{}", c.headline.line());
+        match &c.uncertainty {
             Some(u) => println!(
                 "point estimate: {}; P(beam-riding) = {:.3}; δ = {:.3e} ± {:.2e} J⁻²s⁻²",
-                analysis.verdict, u.p_beam_riding, analysis.delta, u.delta.stderr
+                c.analysis.verdict, u.p_beam_riding, c.analysis.delta, u.delta.stderr
             ),
-            None => println!("point estimate: {} (no covariance: no probability)", analysis.verdict),
+            None => println!("point estimate: {} (no covariance: no probability)", c.analysis.verdict),
         }
         println!("wrote {}", out_dir.display());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// report.html and, unless `--no-figures`, `figures/*.svg` (issue 12); the
-/// bar counts the flights drawn.
-#[allow(clippy::too_many_arguments)]
-fn write_html_report(
-    a: &Args,
-    tracks: &Path,
-    exp: &fitcoupling::io::sidecar::Experiment,
-    ing: &fitcoupling::ingest::IngestOutput,
-    table: &PulseTable,
-    fitted: &fitcoupling::fit::coupling_fit::TableFit,
-    analysis: &Analysis,
-    input: &stability::StabilityInput,
-    unc: Option<&Uncertainty>,
-    headline: &Headline,
+/// pulses.parquet and, with `--poses`, poses.parquet and the Foxglove replay.
+fn write_pulses(
     out_dir: &Path,
-    bar: &ProgressBar,
+    poses: Option<&Path>,
+    exp: &Experiment,
+    ing: &IngestOutput,
+    ptable: &Table,
 ) -> anyhow::Result<()> {
-    use fitcoupling::report::{RenderOptions, ReportInput, render};
-    let p = &exp.paths;
-    let mut inputs = vec![("tracks".to_string(), p.tracks.clone()), ("craft".to_string(), p.craft.clone())];
-    inputs.extend(p.dlt.iter().map(|d| ("dlt".to_string(), d.clone())));
-    inputs.extend(p.laser.iter().map(|l| ("laser".to_string(), l.clone())));
-    let outputs = ["coefficients.json", "pulses.parquet", "report.md", "report.json", "report.html"]
-        .map(|n| (n.to_string(), out_dir.join(n)))
-        .to_vec();
-    let quote =
-        |s: String| if s.contains([' ', '"', '\'', '$']) { format!("'{}'", s.replace('\'', "'\\''")) } else { s };
-    let ri = ReportInput {
-        tracks_path: tracks.to_path_buf(),
-        command_line: std::env::args().map(quote).collect::<Vec<_>>().join(" "),
-        inputs,
-        outputs,
-        summary: &ing.summary,
-        pulses: &ing.pulses,
-        poses: &ing.poses,
-        tracks: &exp.tracks.tracks,
-        rig: exp.rig.as_ref(),
-        craft: &exp.craft,
-        pose_frame: ing.summary.lab.as_ref().map_or_else(fitcoupling::report::figures::PoseFrame::default, |l| {
-            let f = l.beam_frame();
-            fitcoupling::report::figures::PoseFrame { rotation: f.rotation, origin_m: f.origin_m }
-        }),
-        table,
-        fit_options: &a.model.options(),
-        fits: &fitted.reports,
-        fit_texts: fitted.reports.iter().map(super::fit::render_report).collect(),
-        skipped: &fitted.skipped,
-        analysis,
-        slopes: &input.slopes,
-        drive: &input.drive,
-        uncertainty: unc,
-        headline: Some(headline),
-        stability_text: super::stability::render_table(analysis, &input.slopes, None, unc),
-        lab_tilt: ing.summary.lab.as_ref().map(fitcoupling::ingest::lab::LabSummary::rows),
-    };
+    write_table(&out_dir.join("pulses.parquet"), ptable)?;
+    if let Some(p) = poses {
+        write_table(&out_dir.join("poses.parquet"), &pose_table(&ing.poses))?;
+        if is_replay_path(p) {
+            write_replay(p, &ing.poses, ptable, &exp.craft, &BeamLine::from_lab(ing.summary.lab.as_ref()))?;
+        }
+    }
+    Ok(())
+}
+
+/// report.html and, with `figures`, `figures/*.svg` (issue 12); the bar
+/// counts the flights drawn.
+fn write_html_report(c: &Campaign, out_dir: &Path, figures: bool, bar: &ProgressBar) -> anyhow::Result<()> {
+    let ri = ReportInput::new(c, out_dir, command_line());
     bar.set_message("report: figures per flight");
-    bar.inc_length(ing.summary.flights.len() as u64);
-    let opts = RenderOptions { figures: !a.no_figures, ..RenderOptions::default() };
-    let r = render(&ri, &opts, &mut || bar.inc(1))?;
+    bar.inc_length(c.ingest.summary.flights.len() as u64);
+    let opts = RenderOptions { figures, ..RenderOptions::default() };
+    let r = report::render(&ri, &opts, &mut || bar.inc(1))?;
     write_atomic(&out_dir.join("report.html"), r.html.as_bytes())?;
     if !r.figures.is_empty() {
         let dir = out_dir.join("figures");
@@ -359,67 +224,4 @@ fn write_html_report(
             .try_for_each(|(name, svg)| write_atomic(&dir.join(format!("{name}.svg")), svg.as_bytes()))?;
     }
     Ok(())
-}
-
-#[allow(clippy::too_many_arguments)]
-fn render_markdown(
-    tracks: &Path,
-    inputs: &BTreeMap<&'static str, String>,
-    summary: &fitcoupling::ingest::Summary,
-    fits: &[FieldReport],
-    headline: &Headline,
-    an: &Analysis,
-    slopes: &stability::PlaneSlopes,
-    unc: Option<&Uncertainty>,
-) -> String {
-    let mut o = String::new();
-    let _ = writeln!(o, "# fitcoupling report: {}\n", tracks.display());
-    let _ = writeln!(o, "fitcoupling {}\n", env!("CARGO_PKG_VERSION"));
-    let _ = writeln!(o, "## Inputs\n");
-    for (k, v) in inputs {
-        let _ = writeln!(o, "- {k}: `{v}`");
-    }
-    let _ = writeln!(o, "\n## Verdict\n");
-    let _ = writeln!(o, "**{}**\n", headline.line());
-    for r in &headline.reasons {
-        let _ = writeln!(o, "- undetermined because {r}");
-    }
-    if !headline.reasons.is_empty() {
-        let _ = writeln!(o);
-    }
-    let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
-    if let Some(u) = unc {
-        let _ = writeln!(
-            o,
-            "P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}, P(unstable-divergent) = {:.3} \
-             (Monte Carlo over the fitted covariance, {} draws, seed {}).\n",
-            u.p_beam_riding, u.p_unstable_oscillatory, u.p_unstable_divergent, u.mc_samples, u.mc_seed
-        );
-        let _ = writeln!(
-            o,
-            "δ balances two nearly equal terms, (a−d)² and −4bc: read the verdict with its probability. \
-             δ = {:.3e} ± {:.2e} J⁻²s⁻² (delta method), Monte Carlo 95% [{:.3e}, {:.3e}].\n",
-            an.delta, u.delta.stderr, u.delta.mc_quantiles[0], u.delta.mc_quantiles[4]
-        );
-    }
-    if let Some(lab) = &summary.lab {
-        let _ = writeln!(o, "## Lab frame\n");
-        for (k, v) in lab.rows() {
-            let _ = if k == "warning" { writeln!(o, "- **warning**: {v}") } else { writeln!(o, "- {k}: {v}") };
-        }
-        let _ = writeln!(o);
-    }
-    let _ = writeln!(o, "## Beam-riding criteria (paper §2)\n");
-    let _ = writeln!(o, "```text");
-    o.push_str(&super::stability::render_table(an, slopes, None, unc));
-    let _ = writeln!(o, "```\n");
-    let _ = writeln!(o, "## Fits (paper Eqs. 18, 21 and the axial model)\n");
-    let _ = writeln!(o, "```text");
-    for r in fits {
-        o.push_str(&super::fit::render_report(r));
-    }
-    let _ = writeln!(o, "```\n");
-    let _ = writeln!(o, "## Data quality\n");
-    let _ = writeln!(o, "```text\n{summary}```");
-    o
 }

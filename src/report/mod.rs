@@ -7,74 +7,57 @@
 //! ([`figures`]); [`html`] assembles the page. No scripts, no external
 //! URLs or fonts; `<details>` folds the long parts without JavaScript.
 //!
-//! The CLI gathers the results in a [`ReportInput`] and calls [`render`];
-//! it writes [`Rendered::html`] and, unless figures are off, each of
+//! [`ReportInput::new`] gathers a [`Campaign`]'s results for [`render`];
+//! the caller writes [`Rendered::html`] and, unless figures are off, each of
 //! [`Rendered::figures`] as `figures/<name>.svg`.
+//!
+//! The other outputs of the main job render the same [`Campaign`], one file
+//! per format: [`markdown`] (report.md) and [`json`] (report.json, and the
+//! `--json` documents of `fit` and `stability`); [`fit_text`] and
+//! [`stability_text`] are the text reports that `fitcoupling fit` and
+//! `fitcoupling stability` print and the reports quote. Renderers compute
+//! nothing.
 
 pub mod figures;
+pub mod fit_text;
 pub mod html;
+mod input;
+pub mod json;
+pub mod markdown;
+pub mod stability_text;
 pub mod svg;
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
-use crate::craft::Craft;
-use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
-use crate::ingest::{Pose, Rig, Summary, Tracks};
-use crate::pulses::MeasuredPulse;
-use crate::pulses::PulseTable;
-use crate::stability::headline::Headline;
-use crate::stability::{Analysis, Drive, PlaneSlopes, Uncertainty};
+use crate::campaign::Campaign;
 
 pub use html::render;
+pub use input::{Optional, ReportInput};
+
+/// The files the main job writes into its output folder, and lists.
+pub const OUTPUTS: [&str; 5] = ["coefficients.json", "pulses.parquet", "report.md", "report.json", "report.html"];
+
+/// (role, path) of the input files the reports list: tracks, craft, and the
+/// DLT calibration and laser log when they were read.
+pub fn inputs(c: &Campaign) -> Vec<(&'static str, &Path)> {
+    let p = &c.experiment.paths;
+    let mut v = vec![("tracks", p.tracks.as_path()), ("craft", p.craft.as_path())];
+    v.extend(p.dlt.as_deref().map(|d| ("dlt", d)));
+    v.extend(p.laser.as_deref().map(|l| ("laser", l)));
+    v
+}
+
+/// [`inputs`] by role, as report.md and report.json list them.
+fn input_map(c: &Campaign) -> BTreeMap<&'static str, String> {
+    inputs(c).into_iter().map(|(k, p)| (k, p.display().to_string())).collect()
+}
 
 /// Why a report could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     #[error("{path}: cannot read the input to hash it: {source}")]
     Hash { path: PathBuf, source: std::io::Error },
-}
-
-/// A quantity that another stage may estimate (the lab tilt): rows
-/// of (name, value with its unit) when estimated, `None` when not; the
-/// report shows "not estimated" for `None`.
-pub type Optional = Option<Vec<(String, String)>>;
-
-/// Everything the report shows, borrowed from the main job.
-pub struct ReportInput<'a> {
-    /// The tracks path, as given.
-    pub tracks_path: PathBuf,
-    /// The command line, as typed (arguments joined with spaces, quoted where needed).
-    pub command_line: String,
-    /// (role, path) of each input file: tracks, craft, dlt, laser.
-    pub inputs: Vec<(String, PathBuf)>,
-    /// (name, path) of each output file.
-    pub outputs: Vec<(String, PathBuf)>,
-    pub summary: &'a Summary,
-    pub pulses: &'a [MeasuredPulse],
-    pub poses: &'a [Pose],
-    pub tracks: &'a Tracks,
-    pub rig: Option<&'a Rig>,
-    pub craft: &'a Craft,
-    /// The poses' frame → the pulse table's (beam) frame, for the time series.
-    pub pose_frame: figures::PoseFrame,
-    pub table: &'a PulseTable,
-    /// The options the fits were made with (to rebuild their rows).
-    pub fit_options: &'a CouplingFitOptions,
-    pub fits: &'a [FieldReport],
-    /// The lmfit-style text report of each fit, same order as `fits`.
-    pub fit_texts: Vec<String>,
-    pub skipped: &'a [Skipped],
-    pub analysis: &'a Analysis,
-    pub slopes: &'a PlaneSlopes,
-    pub drive: &'a Drive,
-    pub uncertainty: Option<&'a Uncertainty>,
-    /// The verdict the data support, with its conditions (report.json's `headline`).
-    pub headline: Option<&'a Headline>,
-    /// The Table 1 text of `fitcoupling stability`.
-    pub stability_text: String,
-    /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
-    /// estimated. Fill from the typed result once it lands.
-    pub lab_tilt: Optional,
 }
 
 /// The rendered report.

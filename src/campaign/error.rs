@@ -1,0 +1,56 @@
+//! Why a campaign could not be run: one enum for the whole main job, each
+//! variant naming the file (or the setting) and what was expected. A
+//! variant that wraps a cause says where it happened and leaves the cause to
+//! [`std::error::Error::source`] (print the chain, e.g. with `{:#}` of anyhow).
+
+use std::path::PathBuf;
+
+use crate::coeffs::CoeffsError;
+use crate::fit::coupling_fit::CouplingFitError;
+use crate::ingest::IngestError;
+use crate::ingest::distortion::DistortionError;
+use crate::ingest::lab::LabError;
+use crate::io::sidecar::SidecarError;
+use crate::pulses::PulseTableError;
+
+/// Why [`super::run`] (or one of its steps) failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The tracks or a sidecar (craft, DLT, laser, lab frame) could not be
+    /// found, read or checked against the others.
+    #[error(transparent)]
+    Experiment(#[from] SidecarError),
+    /// The lens profiles could not be read or applied to the tracks.
+    #[error(transparent)]
+    Cameras(#[from] DistortionError),
+    /// A time base for the first row was given for tracks that carry their own times.
+    #[error(
+        "{tracks}: a time base for the first row is only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)"
+    )]
+    TimeBaseNotDltdv { tracks: PathBuf },
+    /// The time base of the first xypts.csv row is not a finite time.
+    #[error("{tracks}: time base of the first row: expected a finite time in s, found {t0_s}")]
+    BadTimeBase { tracks: PathBuf, t0_s: f64 },
+    /// A lab-frame option (gravity, beam axis) is not valid.
+    #[error(transparent)]
+    Lab(#[from] LabError),
+    /// Triangulation, poses or segments failed.
+    #[error("{tracks}: ingest")]
+    Ingest { tracks: PathBuf, source: IngestError },
+    /// The ingest's pulse table is not a valid pulse table.
+    #[error(transparent)]
+    PulseTable(#[from] PulseTableError),
+    /// The coupling models could not be fitted to the pulse table.
+    #[error(transparent)]
+    Fit(#[from] CouplingFitError),
+    /// The fitted coefficient file is not a valid fitcoupling-coefficients/1 file (a bug).
+    #[error("internal: the fitted coefficient file does not validate")]
+    InvalidCoefficients { source: CoeffsError },
+    /// The fitted coefficients lack what the stability analysis needs
+    /// (craft, laser, plane.c_m_s and plane.c_L_s).
+    #[error("{tracks}: the fitted coefficients")]
+    Stability { tracks: PathBuf, source: CoeffsError },
+    /// The progress callback asked to stop (after [`super::Progress`] it could not handle).
+    #[error("stopped by the caller")]
+    Stopped,
+}

@@ -1,0 +1,60 @@
+//! The campaign's one call into [`crate::ingest`]: the lab frame resolved
+//! (options first, then lab.json, else the gravity estimate and the vertical
+//! beam), then tracks → poses → pulses, with the observations the readers
+//! dropped counted in the summary.
+
+use nalgebra::Vector3;
+
+use super::{CampaignError, Loaded};
+use crate::ingest::lab::{BeamAxis, G0, GravitySetting, LabFile, gravity_vector};
+use crate::ingest::{IngestConfig, IngestOutput, IngestPass, ingest_with_progress};
+
+/// The lab-frame choices that override lab.json.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabOptions {
+    /// The free-fall acceleration in the calibration frame, m/s² (checked
+    /// with [`gravity_vector`]); `None`: lab.json's, else estimated.
+    pub gravity_m_s2: Option<Vector3<f64>>,
+    /// |g| of the gravity estimate, which then fits the direction only, m/s²;
+    /// `None`: |g| fitted too (its error is then not propagated to c_m_z).
+    pub gravity_magnitude_m_s2: Option<f64>,
+    /// The beam axis; `None`: lab.json's, else the vertical −ĝ through the origin.
+    pub beam: Option<BeamAxis>,
+}
+
+impl Default for LabOptions {
+    /// lab.json's, else the estimated direction with |g| = g₀.
+    fn default() -> Self {
+        LabOptions { gravity_m_s2: None, gravity_magnitude_m_s2: Some(G0), beam: None }
+    }
+}
+
+impl LabOptions {
+    /// `cfg` with the gravity and beam settings of these options over `lab` (lab.json).
+    pub fn apply(&self, lab: &LabFile, cfg: &IngestConfig) -> Result<IngestConfig, CampaignError> {
+        let gravity = match (self.gravity_m_s2, lab.gravity_m_s2) {
+            (Some(g), _) => GravitySetting::Given(gravity_vector("gravity", g.into())?),
+            (None, Some(g)) => GravitySetting::Given(g),
+            (None, None) => GravitySetting::Estimate { magnitude_m_s2: self.gravity_magnitude_m_s2 },
+        };
+        Ok(IngestConfig { gravity, beam: self.beam.or(lab.beam), ..cfg.clone() })
+    }
+}
+
+/// Tracks → poses → pulses with `cfg` (gravity and beam from `lab` over
+/// lab.json); `progress` hears of each flight of each pass.
+pub fn ingest(
+    loaded: &Loaded,
+    cfg: &IngestConfig,
+    lab: &LabOptions,
+    progress: &mut dyn FnMut(IngestPass, usize, usize),
+) -> Result<IngestOutput, CampaignError> {
+    let exp = &loaded.experiment;
+    let cfg = lab.apply(&exp.lab, cfg)?;
+    let mut out = ingest_with_progress(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg, progress)
+        .map_err(|source| CampaignError::Ingest { tracks: exp.paths.tracks.clone(), source })?;
+    // The readers drop missing (NaN) observations; count them in the summary.
+    out.summary.observations += exp.tracks.n_missing;
+    out.summary.missing_observations += exp.tracks.n_missing;
+    Ok(out)
+}

@@ -1,0 +1,84 @@
+//! The campaign's inputs, read: the tracks (tidy CSV/Parquet, DLTdv/Argus
+//! xypts.csv or MCAP) with their sidecars found beside them (craft.json,
+//! dlt.csv, laser.csv, lab.json: [`crate::io::sidecar`]), the DLTdv time
+//! base, and the lens profiles (cameras.json) applied to the pixels before
+//! the DLT.
+
+use std::path::{Path, PathBuf};
+
+use super::CampaignError;
+use crate::ingest::distortion::read_cameras;
+use crate::io::dltdv::shift_times;
+use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, load_experiment};
+
+/// The lens-profile sidecar looked for beside the tracks.
+pub const CAMERAS_SIDECAR: &str = "cameras.json";
+
+/// What a campaign reads.
+#[derive(Debug, Clone, Default)]
+pub struct CampaignInputs {
+    /// The tracks and the sidecars named explicitly; those not named are
+    /// looked for beside the tracks ([`crate::io::sidecar::discover_sidecars`]).
+    pub experiment: ExperimentSpec,
+    /// Lens profiles (fitcoupling-cameras/1 or an Argus profile); `None`:
+    /// cameras.json beside the tracks, if there is one.
+    pub cameras: Option<PathBuf>,
+    /// Time of the first xypts.csv row in the laser log's clock, s (DLTdv
+    /// tracks only; `None`: row N at t = (N − 1)/fps).
+    pub t0_s: Option<f64>,
+}
+
+impl CampaignInputs {
+    /// The tracks at `tracks`, everything else from beside them.
+    pub fn beside(tracks: impl Into<PathBuf>) -> Self {
+        CampaignInputs {
+            experiment: ExperimentSpec { tracks: tracks.into(), ..Default::default() },
+            ..Default::default()
+        }
+    }
+}
+
+/// The inputs as read, ready for the ingest: build one yourself to run a
+/// campaign on an experiment already in memory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loaded {
+    /// Tracks (time base shifted, pixels undistorted), craft, rig, laser, lab frame and their paths.
+    pub experiment: Experiment,
+    /// The lens-profile file applied to the tracks, if any.
+    pub cameras: Option<PathBuf>,
+}
+
+impl Loaded {
+    /// Every file read, for a caller that must not overwrite an input.
+    pub fn input_paths(&self) -> Vec<&Path> {
+        let mut inputs = self.experiment.paths.inputs();
+        inputs.extend(self.cameras.as_deref());
+        inputs
+    }
+}
+
+/// `name` in the folder of `tracks`, if it is a file there.
+fn beside(tracks: &Path, name: &str) -> Option<PathBuf> {
+    let p = tracks.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(name);
+    p.is_file().then_some(p)
+}
+
+/// Read the experiment, apply the DLTdv time base and the lens profiles.
+pub fn load(inputs: &CampaignInputs) -> Result<Loaded, CampaignError> {
+    let mut experiment = load_experiment(&inputs.experiment)?;
+    if let Some(t0_s) = inputs.t0_s {
+        let tracks = experiment.paths.tracks.clone();
+        if experiment.format != TrackFormat::Dltdv {
+            return Err(CampaignError::TimeBaseNotDltdv { tracks });
+        }
+        if !t0_s.is_finite() {
+            return Err(CampaignError::BadTimeBase { tracks, t0_s });
+        }
+        shift_times(&mut experiment.tracks.tracks, t0_s);
+    }
+    let cameras = inputs.cameras.clone().or_else(|| beside(&experiment.paths.tracks, CAMERAS_SIDECAR));
+    if let Some(p) = &cameras {
+        read_cameras(p)?.undistort_tracks(&mut experiment.tracks.tracks, &experiment.paths.tracks)?;
+    }
+    Ok(Loaded { experiment, cameras })
+}

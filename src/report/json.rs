@@ -1,0 +1,97 @@
+//! The JSON documents: report.json of the main job (`fitcoupling-report/1`)
+//! and the `--json` outputs of `fitcoupling fit` and `fitcoupling stability`.
+//! Serde structs over the typed results; the quantities inside carry their
+//! units in their names (`power_W`, `kappa_per_s`, `pulse_energy_J`, …).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::campaign::Campaign;
+use crate::coeffs::{CraftSection, LaserSection};
+use crate::fit::coupling_fit::{FieldReport, Skipped};
+use crate::ingest::lab::LabSummary;
+use crate::stability::headline::Headline;
+use crate::stability::{Analysis, PlaneSlopes, Uncertainty};
+
+/// report.json.
+#[derive(Debug, Serialize)]
+pub struct CampaignJson<'a> {
+    pub format: &'static str,
+    pub tracks: String,
+    pub inputs: BTreeMap<&'static str, String>,
+    pub outputs: BTreeMap<&'static str, String>,
+    pub ingest: IngestJson,
+    pub fits: &'a [FieldReport],
+    /// The verdict the data support, with its conditions (or `undetermined`).
+    pub headline: &'a Headline,
+    pub stability: &'a Analysis,
+    pub uncertainty: Option<&'a Uncertainty>,
+}
+
+/// report.json's `ingest`: counts of the campaign's data.
+#[derive(Debug, Serialize)]
+pub struct IngestJson {
+    pub flights: usize,
+    pub frames: usize,
+    pub observations: usize,
+    pub poses: usize,
+    pub poses_rejected: usize,
+    pub pulses_kept: usize,
+    pub pulses_excluded: usize,
+    /// Gravity, lab tilt, beam axis, campaign alignment (issue 11) and their warnings.
+    pub lab: Option<LabSummary>,
+    pub lab_warnings: Vec<String>,
+}
+
+/// report.json of `c`, whose outputs are (to be) written into `out_dir`.
+pub fn campaign<'a>(c: &'a Campaign, out_dir: &Path) -> CampaignJson<'a> {
+    let s = &c.ingest.summary;
+    CampaignJson {
+        format: "fitcoupling-report/1",
+        tracks: c.experiment.paths.tracks.display().to_string(),
+        inputs: super::input_map(c),
+        outputs: super::OUTPUTS.iter().map(|n| (*n, out_dir.join(n).display().to_string())).collect(),
+        ingest: IngestJson {
+            flights: s.flights.len(),
+            frames: s.frames,
+            observations: s.observations,
+            poses: s.poses,
+            poses_rejected: s.poses_rejected,
+            pulses_kept: s.pulses_kept,
+            pulses_excluded: s.pulses_excluded,
+            lab: s.lab.clone(),
+            lab_warnings: c.lab_warnings(),
+        },
+        fits: &c.fits.reports,
+        headline: &c.headline,
+        stability: &c.analysis,
+        uncertainty: c.uncertainty.as_ref(),
+    }
+}
+
+/// `fitcoupling fit --json`: the fits of a pulse table and the file written.
+#[derive(Debug, Serialize)]
+pub struct FitJson<'a> {
+    pub input: String,
+    pub output: String,
+    pub fields: &'a [FieldReport],
+    pub skipped: &'a [Skipped],
+    pub craft: &'a Option<CraftSection>,
+    pub laser: &'a Option<LaserSection>,
+    pub notes: &'a [String],
+}
+
+/// `fitcoupling stability --json`: the analysis, the slopes, the phase φ
+/// (Eq. 11) when asked for, and the uncertainty when there is a covariance.
+#[derive(Debug, Serialize)]
+pub struct StabilityJson<'a> {
+    #[serde(flatten)]
+    pub analysis: &'a Analysis,
+    pub slopes: PlaneSlopes,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase_eq11_rad: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<&'a Uncertainty>,
+}

@@ -1,0 +1,66 @@
+//! report.md: the campaign for a physicist reading a terminal or a
+//! repository — the verdict with its probability, the lab frame, the
+//! criteria table (paper §2), every fit (Eqs. 18, 21 and the axial model)
+//! and the data quality.
+
+use std::fmt::Write as _;
+
+use super::fit_text::render_report;
+use super::stability_text::render_table;
+use crate::campaign::Campaign;
+
+/// The text of report.md.
+pub fn render(c: &Campaign) -> String {
+    let (an, unc, headline) = (&c.analysis, c.uncertainty.as_ref(), &c.headline);
+    let summary = &c.ingest.summary;
+    let mut o = String::new();
+    let _ = writeln!(o, "# fitcoupling report: {}\n", c.experiment.paths.tracks.display());
+    let _ = writeln!(o, "fitcoupling {}\n", env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(o, "## Inputs\n");
+    for (k, v) in super::input_map(c) {
+        let _ = writeln!(o, "- {k}: `{v}`");
+    }
+    let _ = writeln!(o, "\n## Verdict\n");
+    let _ = writeln!(o, "**{}**\n", headline.line());
+    for r in &headline.reasons {
+        let _ = writeln!(o, "- undetermined because {r}");
+    }
+    if !headline.reasons.is_empty() {
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
+    if let Some(u) = unc {
+        let _ = writeln!(
+            o,
+            "P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}, P(unstable-divergent) = {:.3} \
+             (Monte Carlo over the fitted covariance, {} draws, seed {}).\n",
+            u.p_beam_riding, u.p_unstable_oscillatory, u.p_unstable_divergent, u.mc_samples, u.mc_seed
+        );
+        let _ = writeln!(
+            o,
+            "δ balances two nearly equal terms, (a−d)² and −4bc: read the verdict with its probability. \
+             δ = {:.3e} ± {:.2e} J⁻²s⁻² (delta method), Monte Carlo 95% [{:.3e}, {:.3e}].\n",
+            an.delta, u.delta.stderr, u.delta.mc_quantiles[0], u.delta.mc_quantiles[4]
+        );
+    }
+    if let Some(lab) = &summary.lab {
+        let _ = writeln!(o, "## Lab frame\n");
+        for (k, v) in lab.rows() {
+            let _ = if k == "warning" { writeln!(o, "- **warning**: {v}") } else { writeln!(o, "- {k}: {v}") };
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o, "## Beam-riding criteria (paper §2)\n");
+    let _ = writeln!(o, "```text");
+    o.push_str(&render_table(an, &c.stability.slopes, None, unc));
+    let _ = writeln!(o, "```\n");
+    let _ = writeln!(o, "## Fits (paper Eqs. 18, 21 and the axial model)\n");
+    let _ = writeln!(o, "```text");
+    for r in &c.fits.reports {
+        o.push_str(&render_report(r));
+    }
+    let _ = writeln!(o, "```\n");
+    let _ = writeln!(o, "## Data quality\n");
+    let _ = writeln!(o, "```text\n{summary}```");
+    o
+}
