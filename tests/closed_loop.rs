@@ -1,25 +1,28 @@
 //! Closed-loop regression of the whole chain (issue 5): the synthetic
 //! experiments in `fixtures/` were rendered from known coefficients
-//! (`fixtures/truth_*.json`); `fitcoupling TRACKS` must recover them within
-//! its own error bars, give the paper's verdict with its probability, and not
-//! drift from the golden `coefficients.json` without someone noticing.
+//! (`fixtures/truth_*.json`); the main job (`fitcoupling::campaign::run`, in
+//! process) must recover them within its own error bars and give the
+//! paper's verdict with its probability. The golden `coefficients.json` is
+//! checked in tests/campaign.rs; the last test runs the binary.
 //!
 //! Sizing of `fixtures/hover_a` (30 flights, 0.15 px noise, seed 2) is in
 //! `docs/synthetic.md`: with it σ_δ ≈ 3.3e-5 J⁻²s⁻² against the truth's
 //! δ = −1.27e-4, so P(beam-riding) stays below 10%.
 
+#[path = "support/campaign.rs"]
+mod campaign_support;
 #[path = "support/chain.rs"]
 mod chain;
 
 use assert_cmd::Command;
-use serde_json::Value;
 
-use chain::{main_job, root, spread_stats, truth_analysis};
+use campaign_support::{compare, documents, main_job, strip_fit};
+use chain::{root, spread_stats, truth_analysis};
 
 #[test]
 fn hover_a_recovers_the_truth_within_its_error_bars() {
-    let dir = tempfile::tempdir().unwrap();
-    let (coeffs, report) = main_job(&root().join("fixtures/hover_a/tracks.csv"), dir.path());
+    let c = campaign_support::run(&root().join("fixtures/hover_a/tracks.csv"));
+    let (coeffs, report) = documents(&c, std::path::Path::new("out"));
     let truth = chain::truth_json("truth_hover.json");
 
     // The plane-model b's of c_m_s and c_L_s within 3 reported standard errors.
@@ -51,82 +54,23 @@ fn hover_a_recovers_the_truth_within_its_error_bars() {
     assert_eq!(st["verdict"], "unstable-oscillatory");
     let p = u["p_beam_riding"].as_f64().unwrap();
     assert!(p < 0.10, "P(beam-riding) = {p}");
-    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    let md = fitcoupling::report::markdown::render(&c);
     assert!(md.contains("P(beam-riding)") && md.contains("unstable-oscillatory"));
 }
 
 #[test]
 fn beam_riding_fixture_gives_beam_riding() {
-    let dir = tempfile::tempdir().unwrap();
-    let (_, report) = main_job(&root().join("fixtures/beam_riding/tracks.csv"), dir.path());
+    let (_, report) = main_job(&root().join("fixtures/beam_riding/tracks.csv"));
     assert_eq!(truth_analysis("truth_beam_riding.json").verdict.as_str(), "beam-riding");
     assert_eq!(report["stability"]["verdict"], "beam-riding");
-}
-
-/// Every number of the golden file, compared with a relative tolerance.
-/// `TOL_REL` = 1e-9: the chain is deterministic, so only a change of code or
-/// platform arithmetic moves the numbers; any such change must be looked at
-/// and the golden regenerated (`just golden-chain`).
-const TOL_REL: f64 = 1e-9;
-
-fn compare(path: &str, a: &Value, b: &Value, tol: f64) {
-    match (a, b) {
-        (Value::Number(x), Value::Number(y)) => {
-            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
-            let scale = x.abs().max(y.abs()).max(1e-300);
-            assert!((x - y).abs() <= tol * scale, "{path}: {x} vs golden {y}");
-        }
-        (Value::Object(x), Value::Object(y)) => {
-            let (kx, ky): (Vec<_>, Vec<_>) = (x.keys().collect(), y.keys().collect());
-            assert_eq!(kx, ky, "{path}: keys differ");
-            for (k, v) in x {
-                compare(&format!("{path}.{k}"), v, &y[k], tol);
-            }
-        }
-        (Value::Array(x), Value::Array(y)) => {
-            assert_eq!(x.len(), y.len(), "{path}: lengths differ");
-            for (i, (u, v)) in x.iter().zip(y).enumerate() {
-                compare(&format!("{path}[{i}]"), u, v, tol);
-            }
-        }
-        _ => assert_eq!(a, b, "{path}"),
-    }
-}
-
-/// The `fit` statistics (evaluation counts, termination reasons) are kept out
-/// of the comparison: they describe the optimiser's path, not the result.
-fn strip_fit(mut v: Value) -> Value {
-    for section in ["plane", "xy", "axial"] {
-        if let Some(obj) = v.get_mut(section).and_then(Value::as_object_mut) {
-            for field in obj.values_mut() {
-                if let Some(f) = field.as_object_mut() {
-                    f.remove("fit");
-                }
-            }
-        }
-    }
-    v
-}
-
-#[test]
-fn hover_a_matches_the_golden_coefficients() {
-    let dir = tempfile::tempdir().unwrap();
-    let (coeffs, _) = main_job(&root().join("fixtures/hover_a/tracks.csv"), dir.path());
-    let golden_path = root().join("tests/data/golden/hover_a_coefficients.json");
-    if std::env::var_os("FITCOUPLING_BLESS").is_some() {
-        std::fs::write(&golden_path, serde_json::to_string_pretty(&coeffs).unwrap() + "\n").unwrap();
-    }
-    let golden: Value = serde_json::from_str(&std::fs::read_to_string(&golden_path).unwrap()).unwrap();
-    compare("$", &strip_fit(coeffs), &strip_fit(golden), TOL_REL);
 }
 
 /// The MCAP copy of flight 1 gives the same coefficients as its CSV copy.
 #[test]
 fn mcap_and_csv_give_the_same_coefficients() {
-    let dir = tempfile::tempdir().unwrap();
     let base = root().join("fixtures/hover_a_flight1");
-    let (csv, _) = main_job(&base.join("tracks.csv"), &dir.path().join("csv"));
-    let (mcap, _) = main_job(&base.join("tracks.mcap"), &dir.path().join("mcap"));
+    let (csv, _) = main_job(&base.join("tracks.csv"));
+    let (mcap, _) = main_job(&base.join("tracks.mcap"));
     compare("$", &strip_fit(mcap), &strip_fit(csv), 1e-9);
 }
 
@@ -199,7 +143,7 @@ fn whole_chain_error_bars_are_calibrated() {
     for seed in 101..151u64 {
         let exp = dir.path().join(format!("seed{seed}"));
         chain::synth("truth_hover.json", &exp, seed, 0.15, &[]);
-        let (c, rep) = main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        let (c, rep) = main_job(&exp.join("tracks.csv"));
         for (j, key) in CRITERIA.iter().enumerate() {
             crit[j].push(chain::criterion(&rep, key));
         }
@@ -254,8 +198,8 @@ fn whole_chain_error_bars_are_calibrated() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
-/// Without --out-dir the results go to TRACKS_STEM.fitcoupling/ next to the
-/// input, and no input file changes.
+/// The binary: without --out-dir the results go to TRACKS_STEM.fitcoupling/
+/// next to the input, and no input file changes.
 #[test]
 fn default_output_folder_and_inputs_untouched() {
     let dir = tempfile::tempdir().unwrap();

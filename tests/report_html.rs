@@ -8,6 +8,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+#[path = "support/campaign.rs"]
+mod campaign_support;
+
 use assert_cmd::Command;
 use fitcoupling::io::table::read_table;
 
@@ -318,15 +321,12 @@ fn no_figures_writes_the_report_without_figures() {
 
 #[test]
 fn normalised_residuals_match_the_fits_reduced_chi2() {
-    use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Selection, field_data, fit_table};
-    use fitcoupling::pulses::PulseTable;
+    use fitcoupling::fit::coupling_fit::field_data;
     use fitcoupling::report::figures::normalised_residuals;
-    let path = run_dir().join("pulses.parquet");
-    let table = PulseTable::from_table(path.display().to_string(), &read_table(&path).unwrap()).unwrap();
-    let opts = CouplingFitOptions::default();
-    let fitted = fit_table(&table, Selection::All, &opts).unwrap();
-    for r in &fitted.reports {
-        let data = field_data(&table, &r.field, &opts).unwrap();
+    // In process: the campaign's own pulse table and fits.
+    let c = campaign_support::run(&fixture());
+    for r in &c.fits.reports {
+        let data = field_data(&c.table, &r.field, &c.fit_options).unwrap();
         let (fitted_values, z) = normalised_residuals(r, &data);
         assert_eq!(fitted_values.len(), data.design.n_points());
         let n = z.len() as f64;
