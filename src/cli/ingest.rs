@@ -1,6 +1,8 @@
 //! `fitcoupling ingest`: marker tracks → poses → per-pulse Δp, ΔL and
 //! coupling coefficients (paper §3.A, Eqs. (1), (2), (17)), written as the
-//! pulse table.
+//! pulse table. The reading and the ingest are the main job's
+//! ([`fitcoupling::campaign::load`], [`fitcoupling::campaign::ingest`]);
+//! [`InputArgs`], shared with the main job, turns the flags into their inputs.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
