@@ -62,7 +62,7 @@ fn hover_a_matches_the_golden_coefficients_and_the_paper_verdict() {
     let (_, report) = documents(&c, Path::new("out"));
     assert_eq!(report["headline"], serde_json::to_value(h).unwrap());
     assert_eq!(report["ingest"]["pulses_kept"], s.pulses_kept);
-    let md = fitcoupling::report::markdown::render(&c);
+    let md = campaign_support::markdown(&c);
     assert!(md.contains(&format!("**{}**", h.line())), "{md}");
 }
 
@@ -153,7 +153,7 @@ fn binary_writes_what_the_library_returns() {
     let (coeffs, report) = documents(&c, &out);
     assert_eq!(read("coefficients.json"), coeffs);
     assert_eq!(read("report.json"), report);
-    assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), fitcoupling::report::markdown::render(&c));
+    assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), campaign_support::markdown(&c));
     let pulses = fitcoupling::io::table::read_table(&out.join("pulses.parquet")).unwrap();
     assert_eq!(pulses.n_rows(), c.pulse_table.n_rows());
     assert!(out.join("report.html").is_file() && out.join("figures").is_dir());

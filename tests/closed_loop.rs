@@ -54,7 +54,7 @@ fn hover_a_recovers_the_truth_within_its_error_bars() {
     assert_eq!(st["verdict"], "unstable-oscillatory");
     let p = u["p_beam_riding"].as_f64().unwrap();
     assert!(p < 0.10, "P(beam-riding) = {p}");
-    let md = fitcoupling::report::markdown::render(&c);
+    let md = campaign_support::markdown(&c);
     assert!(md.contains("P(beam-riding)") && md.contains("unstable-oscillatory"));
 }
 

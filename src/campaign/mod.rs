@@ -5,14 +5,15 @@
 //! verdict, paper §2, with its Monte Carlo probability) → the headline.
 //!
 //! [`run`] returns a typed [`Campaign`] that holds everything the reports
-//! need ([`crate::report`] renders it as report.md, report.json and
-//! report.html); it writes no file. The `fitcoupling TRACKS` command parses
+//! need ([`Campaign::report_input`] lends it to [`crate::report`], which
+//! renders report.md, report.json and report.html); it writes no file. The `fitcoupling TRACKS` command parses
 //! its flags into [`CampaignInputs`] and [`CampaignOptions`], calls
 //! [`run_loaded`] with a progress callback, and writes the outputs.
 
 mod error;
 mod ingest;
 mod load;
+mod view;
 
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;

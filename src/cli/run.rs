@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use fitcoupling::campaign::{self, Campaign, CampaignError, CampaignOptions, Progress, Stage};
+use fitcoupling::campaign::{self, CampaignError, CampaignOptions, Progress, Stage};
 use fitcoupling::ingest::{IngestOutput, IngestPass, pose_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
@@ -158,9 +158,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     bar.inc(1);
 
     bar.set_message("writing the report");
-    write_atomic(&out("report.md"), report::markdown::render(&c).as_bytes())?;
-    write_json(&out("report.json"), &report::json::campaign(&c, &out_dir))?;
-    write_html_report(&c, &out_dir, !a.no_figures, &bar)?;
+    let ri = c.report_input(&out_dir, command_line());
+    write_atomic(&out("report.md"), report::markdown::render(&ri).as_bytes())?;
+    write_json(&out("report.json"), &report::json::report(&ri))?;
+    write_html_report(&ri, &out_dir, !a.no_figures, &bar)?;
     bar.inc(1);
     bar.finish_and_clear();
 
@@ -206,12 +207,11 @@ fn write_pulses(
 
 /// report.html and, with `figures`, `figures/*.svg` (issue 12); the bar
 /// counts the flights drawn.
-fn write_html_report(c: &Campaign, out_dir: &Path, figures: bool, bar: &ProgressBar) -> anyhow::Result<()> {
-    let ri = ReportInput::new(c, out_dir, command_line());
+fn write_html_report(ri: &ReportInput, out_dir: &Path, figures: bool, bar: &ProgressBar) -> anyhow::Result<()> {
     bar.set_message("report: figures per flight");
-    bar.inc_length(c.ingest.summary.flights.len() as u64);
+    bar.inc_length(ri.summary.flights.len() as u64);
     let opts = RenderOptions { figures, ..RenderOptions::default() };
-    let r = report::render(&ri, &opts, &mut || bar.inc(1))?;
+    let r = report::render(ri, &opts, &mut || bar.inc(1))?;
     write_atomic(&out_dir.join("report.html"), r.html.as_bytes())?;
     if !r.figures.is_empty() {
         let dir = out_dir.join("figures");

@@ -12,6 +12,8 @@ use std::path::Path;
 use sha2::{Digest, Sha256};
 
 use super::figures::{self, flight_pulses, flights};
+use super::fit_text::render_report;
+use super::stability_text::render_table;
 use super::svg::{Figure, figure_svg};
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
 use crate::fit::coupling_fit::{FieldReport, field_data};
@@ -368,8 +370,8 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
 
     // ── Fields ──
     let _ = writeln!(o, r#"<section id="fields"><h2>Fitted fields (Eqs. 18, 21 and the axial model)</h2>"#);
-    for (k, r) in inp.fits.iter().enumerate() {
-        field_html(&mut o, inp, r, inp.fit_texts.get(k).map(String::as_str).unwrap_or(""), opts, &mut figs);
+    for r in inp.fits {
+        field_html(&mut o, inp, r, &render_report(r), opts, &mut figs);
     }
     let _ = writeln!(o, "</section>");
 
@@ -618,7 +620,7 @@ fn criteria_html(o: &mut String, inp: &ReportInput, opts: &RenderOptions, figs: 
     let _ = writeln!(
         o,
         "<details><summary>Table 1 (as printed by <code>fitcoupling stability</code>)</summary><pre>{}</pre></details>",
-        esc(&inp.stability_text)
+        esc(&render_table(an, inp.slopes, None, inp.uncertainty))
     );
     let _ = writeln!(o, "</section>");
 }

@@ -4,11 +4,10 @@
 //! units in their names (`power_W`, `kappa_per_s`, `pulse_energy_J`, …).
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use serde::Serialize;
 
-use crate::campaign::Campaign;
+use super::ReportInput;
 use crate::coeffs::{CraftSection, LaserSection};
 use crate::fit::coupling_fit::{FieldReport, Skipped};
 use crate::ingest::lab::LabSummary;
@@ -17,15 +16,15 @@ use crate::stability::{Analysis, PlaneSlopes, Uncertainty};
 
 /// report.json.
 #[derive(Debug, Serialize)]
-pub struct CampaignJson<'a> {
+pub struct ReportJson<'a> {
     pub format: &'static str,
     pub tracks: String,
-    pub inputs: BTreeMap<&'static str, String>,
-    pub outputs: BTreeMap<&'static str, String>,
+    pub inputs: BTreeMap<String, String>,
+    pub outputs: BTreeMap<String, String>,
     pub ingest: IngestJson,
     pub fits: &'a [FieldReport],
     /// The verdict the data support, with its conditions (or `undetermined`).
-    pub headline: &'a Headline,
+    pub headline: Option<&'a Headline>,
     pub stability: &'a Analysis,
     pub uncertainty: Option<&'a Uncertainty>,
 }
@@ -45,14 +44,14 @@ pub struct IngestJson {
     pub lab_warnings: Vec<String>,
 }
 
-/// report.json of `c`, whose outputs are (to be) written into `out_dir`.
-pub fn campaign<'a>(c: &'a Campaign, out_dir: &Path) -> CampaignJson<'a> {
-    let s = &c.ingest.summary;
-    CampaignJson {
+/// report.json of the main job's results.
+pub fn report<'a>(inp: &ReportInput<'a>) -> ReportJson<'a> {
+    let s = inp.summary;
+    ReportJson {
         format: "fitcoupling-report/1",
-        tracks: c.experiment.paths.tracks.display().to_string(),
-        inputs: super::input_map(c),
-        outputs: super::OUTPUTS.iter().map(|n| (*n, out_dir.join(n).display().to_string())).collect(),
+        tracks: inp.tracks_path.display().to_string(),
+        inputs: super::input_map(inp),
+        outputs: inp.outputs.iter().map(|(k, p)| (k.clone(), p.display().to_string())).collect(),
         ingest: IngestJson {
             flights: s.flights.len(),
             frames: s.frames,
@@ -62,12 +61,12 @@ pub fn campaign<'a>(c: &'a Campaign, out_dir: &Path) -> CampaignJson<'a> {
             pulses_kept: s.pulses_kept,
             pulses_excluded: s.pulses_excluded,
             lab: s.lab.clone(),
-            lab_warnings: c.lab_warnings(),
+            lab_warnings: s.lab.as_ref().map(LabSummary::warnings).unwrap_or_default(),
         },
-        fits: &c.fits.reports,
-        headline: &c.headline,
-        stability: &c.analysis,
-        uncertainty: c.uncertainty.as_ref(),
+        fits: inp.fits,
+        headline: inp.headline,
+        stability: inp.analysis,
+        uncertainty: inp.uncertainty,
     }
 }
 

@@ -5,28 +5,29 @@
 
 use std::fmt::Write as _;
 
+use super::ReportInput;
 use super::fit_text::render_report;
 use super::stability_text::render_table;
-use crate::campaign::Campaign;
 
 /// The text of report.md.
-pub fn render(c: &Campaign) -> String {
-    let (an, unc, headline) = (&c.analysis, c.uncertainty.as_ref(), &c.headline);
-    let summary = &c.ingest.summary;
+pub fn render(inp: &ReportInput) -> String {
+    let (an, unc, summary) = (inp.analysis, inp.uncertainty, inp.summary);
     let mut o = String::new();
-    let _ = writeln!(o, "# fitcoupling report: {}\n", c.experiment.paths.tracks.display());
+    let _ = writeln!(o, "# fitcoupling report: {}\n", inp.tracks_path.display());
     let _ = writeln!(o, "fitcoupling {}\n", env!("CARGO_PKG_VERSION"));
     let _ = writeln!(o, "## Inputs\n");
-    for (k, v) in super::input_map(c) {
+    for (k, v) in super::input_map(inp) {
         let _ = writeln!(o, "- {k}: `{v}`");
     }
     let _ = writeln!(o, "\n## Verdict\n");
-    let _ = writeln!(o, "**{}**\n", headline.line());
-    for r in &headline.reasons {
-        let _ = writeln!(o, "- undetermined because {r}");
-    }
-    if !headline.reasons.is_empty() {
-        let _ = writeln!(o);
+    if let Some(headline) = inp.headline {
+        let _ = writeln!(o, "**{}**\n", headline.line());
+        for r in &headline.reasons {
+            let _ = writeln!(o, "- undetermined because {r}");
+        }
+        if !headline.reasons.is_empty() {
+            let _ = writeln!(o);
+        }
     }
     let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
     if let Some(u) = unc {
@@ -52,11 +53,11 @@ pub fn render(c: &Campaign) -> String {
     }
     let _ = writeln!(o, "## Beam-riding criteria (paper §2)\n");
     let _ = writeln!(o, "```text");
-    o.push_str(&render_table(an, &c.stability.slopes, None, unc));
+    o.push_str(&render_table(an, inp.slopes, None, unc));
     let _ = writeln!(o, "```\n");
     let _ = writeln!(o, "## Fits (paper Eqs. 18, 21 and the axial model)\n");
     let _ = writeln!(o, "```text");
-    for r in &c.fits.reports {
+    for r in inp.fits {
         o.push_str(&render_report(r));
     }
     let _ = writeln!(o, "```\n");

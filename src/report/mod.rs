@@ -7,16 +7,17 @@
 //! ([`figures`]); [`html`] assembles the page. No scripts, no external
 //! URLs or fonts; `<details>` folds the long parts without JavaScript.
 //!
-//! [`ReportInput::new`] gathers a [`Campaign`]'s results for [`render`];
-//! the caller writes [`Rendered::html`] and, unless figures are off, each of
-//! [`Rendered::figures`] as `figures/<name>.svg`.
+//! A [`ReportInput`] borrows the main job's results (the library's
+//! `campaign::Campaign::report_input` makes one); [`render`] turns it into
+//! the page, and the caller writes [`Rendered::html`] and, unless figures are
+//! off, each of [`Rendered::figures`] as `figures/<name>.svg`.
 //!
-//! The other outputs of the main job render the same [`Campaign`], one file
-//! per format: [`markdown`] (report.md) and [`json`] (report.json, and the
-//! `--json` documents of `fit` and `stability`); [`fit_text`] and
+//! The other outputs of the main job render the same [`ReportInput`], one
+//! file per format: [`markdown`] (report.md) and [`json`] (report.json, and
+//! the `--json` documents of `fit` and `stability`); [`fit_text`] and
 //! [`stability_text`] are the text reports that `fitcoupling fit` and
 //! `fitcoupling stability` print and the reports quote. Renderers compute
-//! nothing.
+//! nothing; this module imports no stage above the results it renders.
 
 pub mod figures;
 pub mod fit_text;
@@ -28,9 +29,7 @@ pub mod stability_text;
 pub mod svg;
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-
-use crate::campaign::Campaign;
+use std::path::PathBuf;
 
 pub use html::render;
 pub use input::{Optional, ReportInput};
@@ -38,19 +37,9 @@ pub use input::{Optional, ReportInput};
 /// The files the main job writes into its output folder, and lists.
 pub const OUTPUTS: [&str; 5] = ["coefficients.json", "pulses.parquet", "report.md", "report.json", "report.html"];
 
-/// (role, path) of the input files the reports list: tracks, craft, and the
-/// DLT calibration and laser log when they were read.
-pub fn inputs(c: &Campaign) -> Vec<(&'static str, &Path)> {
-    let p = &c.experiment.paths;
-    let mut v = vec![("tracks", p.tracks.as_path()), ("craft", p.craft.as_path())];
-    v.extend(p.dlt.as_deref().map(|d| ("dlt", d)));
-    v.extend(p.laser.as_deref().map(|l| ("laser", l)));
-    v
-}
-
-/// [`inputs`] by role, as report.md and report.json list them.
-fn input_map(c: &Campaign) -> BTreeMap<&'static str, String> {
-    inputs(c).into_iter().map(|(k, p)| (k, p.display().to_string())).collect()
+/// (role, path) of the input files, as report.md and report.json list them (by role).
+fn input_map(inp: &ReportInput) -> BTreeMap<String, String> {
+    inp.inputs.iter().map(|(k, p)| (k.clone(), p.display().to_string())).collect()
 }
 
 /// Why a report could not be written.

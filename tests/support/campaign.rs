@@ -20,8 +20,14 @@ pub fn run(tracks: &Path) -> Campaign {
 /// main job writes them (its outputs named in `out_dir`).
 pub fn documents(c: &Campaign, out_dir: &Path) -> (Value, Value) {
     let coefficients = serde_json::to_value(&c.coefficients).unwrap();
-    let report = serde_json::to_value(fitcoupling::report::json::campaign(c, out_dir)).unwrap();
+    let report =
+        serde_json::to_value(fitcoupling::report::json::report(&c.report_input(out_dir, String::new()))).unwrap();
     (coefficients, report)
+}
+
+/// report.md of a campaign.
+pub fn markdown(c: &Campaign) -> String {
+    fitcoupling::report::markdown::render(&c.report_input(Path::new("out"), String::new()))
 }
 
 /// [`run`] and [`documents`]: (coefficients, report).

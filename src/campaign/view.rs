@@ -1,0 +1,49 @@
+//! A campaign as its reports see it: [`Campaign::report_input`] borrows the
+//! results into a [`ReportInput`], which [`crate::report`] renders as
+//! report.md ([`crate::report::markdown`]), report.json
+//! ([`crate::report::json`]) and report.html ([`crate::report::render`]).
+
+use std::path::Path;
+
+use super::Campaign;
+use crate::ingest::lab::LabSummary;
+use crate::report::figures::PoseFrame;
+use crate::report::{OUTPUTS, ReportInput};
+
+impl Campaign {
+    /// The reports' view of this campaign, whose outputs are (to be) written
+    /// into `out_dir` by `command_line` (as typed, for the record; may be empty).
+    pub fn report_input(&self, out_dir: &Path, command_line: String) -> ReportInput<'_> {
+        let summary = &self.ingest.summary;
+        let p = &self.experiment.paths;
+        let mut inputs = vec![("tracks".to_string(), p.tracks.clone()), ("craft".to_string(), p.craft.clone())];
+        inputs.extend(p.dlt.iter().map(|d| ("dlt".to_string(), d.clone())));
+        inputs.extend(p.laser.iter().map(|l| ("laser".to_string(), l.clone())));
+        ReportInput {
+            tracks_path: p.tracks.clone(),
+            command_line,
+            inputs,
+            outputs: OUTPUTS.map(|n| (n.to_string(), out_dir.join(n))).to_vec(),
+            summary,
+            pulses: &self.ingest.pulses,
+            poses: &self.ingest.poses,
+            tracks: &self.experiment.tracks.tracks,
+            rig: self.experiment.rig.as_ref(),
+            craft: &self.experiment.craft,
+            pose_frame: summary.lab.as_ref().map_or_else(PoseFrame::default, |l| {
+                let f = l.beam_frame();
+                PoseFrame { rotation: f.rotation, origin_m: f.origin_m }
+            }),
+            table: &self.table,
+            fit_options: &self.fit_options,
+            fits: &self.fits.reports,
+            skipped: &self.fits.skipped,
+            analysis: &self.analysis,
+            slopes: &self.stability.slopes,
+            drive: &self.stability.drive,
+            uncertainty: self.uncertainty.as_ref(),
+            headline: Some(&self.headline),
+            lab_tilt: summary.lab.as_ref().map(LabSummary::rows),
+        }
+    }
+}
