@@ -6,9 +6,13 @@
 //!
 //! [`run`] returns a typed [`Campaign`] that holds everything the reports
 //! need ([`Campaign::report_input`] lends it to [`crate::report`], which
-//! renders report.md, report.json and report.html); it writes no file. The `fitcoupling TRACKS` command parses
-//! its flags into [`CampaignInputs`] and [`CampaignOptions`], calls
-//! [`run_loaded`] with a progress callback, and writes the outputs.
+//! renders report.md, report.json and report.html); it writes no file. The
+//! `fitcoupling TRACKS` command parses its flags into [`CampaignInputs`] and
+//! [`CampaignOptions`], calls [`load`] and [`run_loaded`] with a progress
+//! callback, and writes each output as soon as it exists.
+//!
+//! [`ingest`] is the one place that calls [`crate::ingest`]; the
+//! `fitcoupling ingest` command uses it too.
 
 mod error;
 mod ingest;
@@ -26,8 +30,7 @@ use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
 use crate::fit::coupling_fit::{CouplingFitOptions, Selection, TableFit, fit_table};
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
-use crate::pulses;
-use crate::pulses::PulseTable;
+use crate::pulses::{self, PulseTable};
 use crate::stability::headline::{Headline, headline};
 use crate::stability::{Analysis, StabilityInput, Uncertainty, UncertaintyOptions, input_from_file, uncertainty};
 use crate::table::Table;
