@@ -2,15 +2,19 @@
 //! `levenberg-marquardt` crate) and the paper's coupling models.
 //!
 //! * [`Problem`]: residuals and analytic Jacobian of a weighted fit;
-//! * [`lm::fit`]: the engine, returning a [`FitReport`] with covariance,
-//!   t-intervals, χ², AIC/BIC and an honest [`Termination`];
+//! * [`engine`]: the solver (checked Levenberg–Marquardt with restarts);
+//! * [`inference`]: covariance, t- and profile-likelihood intervals, χ²,
+//!   AIC/BIC at the solver's end point;
+//! * [`lm::fit`]: the two composed, returning a [`FitReport`] with an honest
+//!   [`Termination`];
 //! * [`models`]: Eq. (18), Eq. (21) and the axial model as problems, with
 //!   variable-projection start values ([`varpro`]).
 
 pub mod coupling_fit;
+pub mod engine;
+pub mod inference;
 pub mod lm;
 pub mod models;
-pub mod profile;
 pub mod scatter;
 pub mod varpro;
 pub mod whiten;
@@ -71,14 +75,14 @@ pub struct FitOptions {
     /// Restarts allowed when a run stops at a point that fails the checks.
     pub max_restarts: usize,
     /// Largest Gauss–Newton step, in standard errors, at an accepted end
-    /// point (the stationarity check of [`lm`]).
+    /// point (the stationarity check of [`engine`]).
     pub stationarity_tol: f64,
     /// Level of the Student-t intervals (e.g. 0.95).
     pub confidence_level: f64,
     /// Also compute profile-likelihood intervals at `confidence_level`.
     pub profile_intervals: bool,
     /// Hand MINPACK the compressed least-squares problem (R, Qᵀr) from the
-    /// normal equations instead of the n × p Jacobian (see [`lm`],
+    /// normal equations instead of the n × p Jacobian (see [`engine`],
     /// "Compressed problem"): for many points and well-scaled parameters.
     pub compress: bool,
 }
@@ -171,7 +175,7 @@ pub struct FitReport {
     /// Profile-likelihood intervals (lower, upper) at `confidence_level`, when
     /// requested and the fit converged (`None` otherwise); a side is `None`
     /// where the profile does not cross the level within the search range
-    /// (see [`profile`]).
+    /// (see [`inference::profile`]).
     pub profile_interval: Option<Vec<(Option<f64>, Option<f64>)>>,
     pub n_points: usize,
     pub dof: usize,
@@ -189,7 +193,7 @@ pub struct FitReport {
     /// Ratio of largest to smallest singular value of the weighted Jacobian.
     pub condition_number: f64,
     /// Length of the Gauss–Newton step from the reported point, in standard
-    /// errors (see [`lm`], "Termination checks").
+    /// errors (see [`engine`], "Termination checks").
     pub stationarity: f64,
     pub sigma_mode: SigmaMode,
     pub termination: Termination,

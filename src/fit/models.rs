@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::coeffs::{AXIAL_PARAMS, PLANE_PARAMS, XY_PARAMS};
 use crate::fit::Problem;
 use crate::fit::whiten::{Whitening, WhiteningError};
+use crate::pulses::Field;
 
 /// One of the paper's coupling models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -54,17 +55,21 @@ impl ModelKind {
     }
 
     /// The pulse-table coefficient columns this model is fitted to.
-    pub fn fields(self) -> &'static [&'static str] {
+    pub fn fields(self) -> &'static [Field] {
         match self {
-            ModelKind::Plane => &["c_m_s", "c_L_s", "c_m_k", "c_L_k"],
-            ModelKind::Xy => &["c_m_x", "c_L_x", "c_m_y", "c_L_y"],
-            ModelKind::Axial => &["c_m_z"],
+            ModelKind::Plane => &[Field::CmS, Field::ClS, Field::CmK, Field::ClK],
+            ModelKind::Xy => &[Field::CmX, Field::ClX, Field::CmY, Field::ClY],
+            ModelKind::Axial => &[Field::CmZ],
         }
     }
 
     /// The model of a coefficient column (`c_m_s` → plane, …).
-    pub fn of_field(field: &str) -> Option<ModelKind> {
-        ModelKind::ALL.into_iter().find(|m| m.fields().contains(&field))
+    pub fn of(field: Field) -> ModelKind {
+        match field {
+            Field::CmS | Field::ClS | Field::CmK | Field::ClK => ModelKind::Plane,
+            Field::CmX | Field::ClX | Field::CmY | Field::ClY => ModelKind::Xy,
+            Field::CmZ => ModelKind::Axial,
+        }
     }
 
     /// Physical parameter names: the linear ones, then the widths.

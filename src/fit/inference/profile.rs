@@ -1,7 +1,7 @@
 //! Profile-likelihood confidence intervals, as lmfit's `conf_interval`.
 //!
 //! For parameter i the profile χ²_i(v) is the minimum of χ² over the other
-//! parameters with p_i fixed at v (refitted by the engine of [`super::lm`],
+//! parameters with p_i fixed at v (refitted by the solver of [`crate::fit::engine`],
 //! warm-started from the neighbouring profile point). The interval ends are
 //! where the F-test probability that the restricted fit is worse reaches the
 //! confidence level α:
@@ -24,8 +24,9 @@
 //! with χ²_min = 0, gets `(None, None)`. A one-parameter problem has nothing
 //! to refit: χ²_1(v) = χ²(v).
 
-use super::lm::{Weighted, solve};
-use super::{FitOptions, FitReport, Problem};
+use crate::fit::engine::solve::solve;
+use crate::fit::engine::weighted::Weighted;
+use crate::fit::{FitOptions, FitReport, Problem};
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::brent::BrentRoot;
 use nalgebra::{DMatrix, DVector};
@@ -206,8 +207,8 @@ fn one_side<P: Problem>(cost: ProfileCost<'_, P>, centre: f64, se: f64, dir: f64
     None
 }
 
-#[cfg(test)]
 #[allow(clippy::needless_range_loop)]
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::fit::lm::fit;
