@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 
 use fitcoupling::coeffs::{CraftSection, LaserSection};
-use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Selection, SigmaChoice, fit_table};
+use fitcoupling::fit::coupling_fit::{CouplingFitError, CouplingFitOptions, Selection, SigmaChoice, fit_table};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
@@ -167,7 +167,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         errors_in_variables: !a.exact_geometry,
         ..a.model_opts.options()
     };
-    let fitted = fit_table(&table, selection, &opts)?;
+    let fitted = fit_table(&table, selection, &opts).map_err(|e| match e {
+        CouplingFitError::NeedsErrColumn { .. } => anyhow::Error::new(e).context("--sigma-mode absolute"),
+        e => e.into(),
+    })?;
     let file = fitted.coefficient_file(craft.clone(), laser.clone());
     file.validate().context("internal: the fitted coefficient file does not validate")?;
     write_json(&a.out, &file)?;

@@ -95,7 +95,7 @@ fn field_problems(f: &FieldReport) -> Vec<String> {
     let n_free = f.params.iter().filter(|p| p.status == ParamStatus::Fitted).count();
     if f.stats.n_points < 2 * n_free {
         out.push(format!(
-            "{}: {} pulses for {n_free} free parameters (need at least twice as many; fixed widths, --linear, need fewer)",
+            "{}: {} pulses for {n_free} free parameters (need at least twice as many; with the widths fixed, the linear Eq. 17, fewer)",
             f.field, f.stats.n_points
         ));
     }

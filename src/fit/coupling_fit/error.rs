@@ -18,7 +18,9 @@ pub enum CouplingFitError {
         "{source_name}: {field}: {n_points} usable rows ({n_excluded} excluded for non-finite values) for {n_params} parameters; need more rows than parameters"
     )]
     TooFewPoints { source_name: String, field: String, n_points: usize, n_excluded: usize, n_params: usize },
-    #[error("{source_name}: {field}: --sigma-mode absolute needs the column {column:?}")]
+    /// [`SigmaChoice::Absolute`](super::SigmaChoice::Absolute) without the
+    /// field's `_err` column (a front end names the option that chose it).
+    #[error("{source_name}: {field}: absolute errors need the column {column:?}")]
     NeedsErrColumn { source_name: String, field: String, column: String },
     #[error("{source_name}: {field}: {source}")]
     Model { source_name: String, field: String, source: ModelError },
