@@ -244,33 +244,32 @@ fn check_jacobian_flags_a_wrong_derivative() {
     assert_eq!(check_jacobian(&l, &[1.0]), f64::INFINITY);
 }
 
-/// y = a·e^(−b·x): a nonlinear model for the coverage of the error bars.
-struct Decay {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    w: Option<DVector<f64>>,
-}
+/// y = a·e^(−b·x) on the data of a [`Line`]: a nonlinear model for the
+/// coverage of the error bars.
+struct Decay(Line);
 impl Problem for Decay {
     fn param_names(&self) -> Vec<String> {
-        vec!["a".into(), "b".into()]
+        self.0.param_names()
     }
     fn n_points(&self) -> usize {
-        self.x.len()
+        self.0.n_points()
     }
     fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
-        for i in 0..self.x.len() {
-            out[i] = p[0] * (-p[1] * self.x[i]).exp() - self.y[i];
+        let Line { x, y, .. } = &self.0;
+        for i in 0..x.len() {
+            out[i] = p[0] * (-p[1] * x[i]).exp() - y[i];
         }
     }
     fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
-        for i in 0..self.x.len() {
-            let e = (-p[1] * self.x[i]).exp();
+        let x = &self.0.x;
+        for i in 0..x.len() {
+            let e = (-p[1] * x[i]).exp();
             out[(i, 0)] = e;
-            out[(i, 1)] = -p[0] * self.x[i] * e;
+            out[(i, 1)] = -p[0] * x[i] * e;
         }
     }
     fn weights(&self) -> Option<&DVector<f64>> {
-        self.w.as_ref()
+        self.0.weights()
     }
 }
 
@@ -296,9 +295,9 @@ fn error_bars_cover_the_truth_at_their_nominal_rate() {
                 truth[0] * (-truth[1] * x).exp() + sigma * e
             })
             .collect();
-        let mut d = Decay { x: x.clone(), y, w: Some(DVector::from_element(20, 1.0 / sigma)) };
+        let mut d = Decay(Line { x: x.clone(), y, w: Some(DVector::from_element(20, 1.0 / sigma)) });
         let abs = fit(&d, &[1.0, 1.0], &FitOptions::default().with_sigma_mode(SigmaMode::Absolute)).unwrap();
-        d.w = None;
+        d.0.w = None;
         let opts = FitOptions::default().with_profile_intervals(seed < profile_seeds);
         let scaled = fit(&d, &[1.0, 1.0], &opts).unwrap();
         assert!(abs.termination.is_converged() && scaled.termination.is_converged());
@@ -332,7 +331,7 @@ fn error_bars_cover_the_truth_at_their_nominal_rate() {
 fn decay_data() -> Decay {
     let x: Vec<f64> = (0..20).map(|i| 0.2 * i as f64).collect();
     let y = x.iter().zip(NOISE.iter().cycle()).map(|(x, e)| 5.0 * (-0.7 * x).exp() + 0.05 * e).collect();
-    Decay { x, y, w: None }
+    Decay(Line { x, y, w: None })
 }
 
 #[test]
