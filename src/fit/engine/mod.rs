@@ -4,11 +4,11 @@
 //! covariance, intervals, information criteria) is [`super::inference`], and
 //! [`super::lm::fit`] composes the two.
 //!
-//! * [`weighted`]: the weighted (and whitened) problem and the crate's view of it;
-//! * [`compressed`]: the equivalent (p + 1) × p problem handed to MINPACK with
+//! * `weighted`: the weighted (and whitened) problem and the crate's view of it;
+//! * `compressed`: the equivalent (p + 1) × p problem handed to MINPACK with
 //!   [`FitOptions::compress`](super::FitOptions::compress);
-//! * [`analysis`]: the termination checks at an end point (rank, stationarity);
-//! * [`solve`]: input validation, the LM runs and the restart strategy;
+//! * `analysis`: the termination checks at an end point (rank, stationarity);
+//! * `solve`: input validation, the LM runs and the restart strategy;
 //! * [`jacobian_check`]: the analytic Jacobian against numerical differences.
 //!
 //! # Weighted problem
