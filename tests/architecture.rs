@@ -19,9 +19,8 @@ type Module = Vec<String>;
 /// Debts being paid (issue 13): each file-level cycle (its files, sorted)
 /// and each long file still allowed. A debt that is paid must leave this
 /// list, so that it cannot come back unnoticed.
-const KNOWN_CYCLES: &[&[&str]] = &[&["fit::lm", "fit::profile"], &["io::dltdv", "io::laser", "io::tracks"]];
-const KNOWN_LONG_FILES: &[&str] =
-    &["src/fit/coupling_fit.rs", "src/fit/lm.rs", "src/ingest/lab.rs", "src/ingest/pipeline.rs"];
+const KNOWN_CYCLES: &[&[&str]] = &[&["io::dltdv", "io::laser", "io::tracks"]];
+const KNOWN_LONG_FILES: &[&str] = &["src/ingest/lab.rs", "src/ingest/pipeline.rs"];
 
 fn src_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
