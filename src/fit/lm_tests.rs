@@ -192,54 +192,56 @@ fn bad_inputs_give_clear_errors() {
     assert!(matches!(fit(&l, &[0.0, 0.0], &bad), Err(FitError::Invalid { .. })));
 }
 
-/// A model that is NaN everywhere except at its start: no step can succeed.
-struct NanAway(Line);
-impl Problem for NanAway {
+/// A [`Line`] whose residuals or Jacobian are altered after evaluation.
+struct Altered {
+    line: Line,
+    residuals: fn(&DVector<f64>, &mut DVector<f64>),
+    jacobian: fn(&mut DMatrix<f64>),
+}
+impl Problem for Altered {
     fn param_names(&self) -> Vec<String> {
-        self.0.param_names()
+        self.line.param_names()
     }
     fn n_points(&self) -> usize {
-        self.0.n_points()
+        self.line.n_points()
     }
     fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
-        self.0.residuals(p, out);
+        self.line.residuals(p, out);
+        (self.residuals)(p, out);
+    }
+    fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
+        self.line.jacobian(p, out);
+        (self.jacobian)(out);
+    }
+    fn weights(&self) -> Option<&DVector<f64>> {
+        self.line.weights()
+    }
+}
+
+/// A model that is NaN everywhere except at its start: no step can succeed.
+fn nan_away(line: Line) -> Altered {
+    let residuals = |p: &DVector<f64>, out: &mut DVector<f64>| {
         if p[0] != 0.0 || p[1] != 0.0 {
             out.fill(f64::NAN);
         }
-    }
-    fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
-        self.0.jacobian(p, out);
-    }
+    };
+    Altered { line, residuals, jacobian: |_| {} }
 }
 
 #[test]
 fn nan_residuals_during_the_fit_give_failed_not_panic() {
-    let r = fit(&NanAway(line(false)), &[0.0, 0.0], &FitOptions::default()).unwrap();
+    let r = fit(&nan_away(line(false)), &[0.0, 0.0], &FitOptions::default()).unwrap();
     assert!(matches!(r.termination, Termination::Failed { .. }), "{:?}", r.termination);
     assert!(r.chi2.is_finite());
 }
 
 #[test]
 fn check_jacobian_flags_a_wrong_derivative() {
-    struct Wrong(Line);
-    impl Problem for Wrong {
-        fn param_names(&self) -> Vec<String> {
-            self.0.param_names()
-        }
-        fn n_points(&self) -> usize {
-            self.0.n_points()
-        }
-        fn residuals(&self, p: &DVector<f64>, out: &mut DVector<f64>) {
-            self.0.residuals(p, out);
-        }
-        fn jacobian(&self, p: &DVector<f64>, out: &mut DMatrix<f64>) {
-            self.0.jacobian(p, out);
-            out[(3, 1)] *= 1.01;
-        }
-    }
+    // A 1 % error in one entry of the slope column.
+    let wrong = Altered { line: line(false), residuals: |_, _| {}, jacobian: |j| j[(3, 1)] *= 1.01 };
     let l = line(false);
     assert!(check_jacobian(&l, &[1.0, 2.0]) < 1e-9);
-    let e = check_jacobian(&Wrong(line(false)), &[1.0, 2.0]);
+    let e = check_jacobian(&wrong, &[1.0, 2.0]);
     assert!(e > 1e-3 && e < 0.1, "{e}");
     assert_eq!(check_jacobian(&l, &[1.0]), f64::INFINITY);
 }
