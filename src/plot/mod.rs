@@ -122,7 +122,7 @@ impl Figure {
     }
 }
 
-/// A colour-coded grid (Fig. 6): `values[iy * nx + ix]` at (x[ix], y[iy]),
+/// A colour-coded grid (Fig. 6): `values[iy * nx + ix]` at `(x[ix], y[iy])`,
 /// cell centres on a regular grid. NaN cells are drawn grey.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeatMap {
