@@ -30,7 +30,6 @@
 //! fit is repeated at those weights until τ settles. Where the measurement
 //! covariance alone explains the residuals, τ̂ = 0 and the fit is exactly the
 //! measurement-only one. `scatter: false` is that older estimator.
-
 //!
 //! The files: [`options`] and [`error`]; [`data`] builds a field's GLS data
 //! from the pulse table; `active_set` is one fit with the active set on the

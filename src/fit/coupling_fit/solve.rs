@@ -82,7 +82,7 @@ pub fn fit_data(data: &FieldData, opts: &CouplingFitOptions) -> Result<FieldFit,
         _ => SigmaMode::ScaleByReducedChi2,
     };
     // The scaled Lorentz problems are well conditioned (cond(J) ~ 10–100), so
-    // the engine may compress them (see `lm`, "Compressed problem").
+    // the engine may compress them (see `fit::engine`, "Compressed problem").
     let fit_opts = FitOptions::default()
         .with_sigma_mode(sigma_mode)
         .with_confidence_level(opts.confidence_level)

@@ -29,7 +29,6 @@
 //! [`PulsedSim::flight_summary`] is the allocation-free fast path for launch
 //! maps; [`PulsedSim::simulate`] also records every pulse and frames at a
 //! given rate, with the full orientation (a quaternion) for marker rendering.
-
 //!
 //! The pieces: [`config`] (craft, laser and drop-off settings, the launch),
 //! [`beam`] (where the beam axis is at each pulse), `kernel` (the coupling
