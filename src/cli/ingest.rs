@@ -186,7 +186,6 @@ fn same_path(a: &Path, b: &Path) -> bool {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let lab = a.input.lab_options()?;
     let loaded = campaign::load(&a.input.inputs(&a.tracks)?).map_err(with_flags)?;
     let inputs = loaded.input_paths();
     ensure_not_input(&a.out, &inputs)?;
@@ -203,6 +202,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(n) = a.min_frames {
         cfg.min_frames_per_segment = n;
     }
+    // The lab options are checked once the inputs are read, as before the
+    // campaign module: an input error comes first.
+    let lab = a.input.lab_options()?;
     let out = campaign::ingest(&loaded, &cfg, &lab, &mut |_, _, _| {}).map_err(with_flags)?;
     let exp = &loaded.experiment;
     write_table(&a.out, &pulses::to_table(&out.pulses))?;

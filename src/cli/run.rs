@@ -83,7 +83,6 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
     bar.set_message("reading tracks");
     let inputs = a.input.inputs(&tracks)?;
-    let lab = a.input.lab_options()?;
     let loaded = campaign::load(&inputs).map_err(super::ingest::with_flags)?;
     if let Some(p) = a.poses.as_ref().filter(|p| !is_replay_path(p) && p.as_os_str() != "poses.parquet") {
         anyhow::bail!("--poses {}: expected no value (poses.parquet) or a .mcap file (Foxglove replay)", p.display());
@@ -100,6 +99,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         ensure_not_input(&out(name), &input_paths)?;
     }
     drop(input_paths);
+    // The lab options are checked after the inputs are read and the output
+    // folder exists, as before the campaign module: an input error comes first.
+    let lab = a.input.lab_options()?;
     bar.inc(1);
 
     let options = CampaignOptions {
