@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 
+use fitcoupling::campaign::CAMERAS_SIDECAR;
 use fitcoupling::ingest::camera::Rig;
 use fitcoupling::ingest::distortion::{CameraProfiles, read_cameras};
 use fitcoupling::ingest::tracks::Tracks;
@@ -20,9 +21,6 @@ use fitcoupling::io::sidecar::{DLT_SIDECAR, TrackFormat, detect_format};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::{TrackOptions, read_tidy};
 use fitcoupling::table::{ColumnData, Table};
-
-/// The sidecar of lens profiles looked for beside the tracks.
-pub const CAMERAS_SIDECAR: &str = "cameras.json";
 
 /// How each point is solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
