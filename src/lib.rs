@@ -28,4 +28,5 @@ pub mod report;
 pub mod sim;
 pub mod stability;
 pub mod table;
+pub mod tracks;
 pub mod units;

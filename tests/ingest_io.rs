@@ -310,7 +310,7 @@ fn mutated_inputs_never_panic() {
                 let i = rng.random_range(0..b.len());
                 b[i] = rng.random();
             }
-            fitcoupling::io::mcap::fuzz_mcap_reader(&b);
+            fitcoupling::io::fuzz::fuzz_mcap_reader(&b);
         }
     }
     let texts = [
@@ -332,7 +332,7 @@ fn mutated_inputs_never_panic() {
                 _ => b.insert(i, rng.random()),
             }
         }
-        fitcoupling::io::tracks::fuzz_csv_readers(&b);
+        fitcoupling::io::fuzz::fuzz_csv_readers(&b);
     }
 }
 

@@ -22,5 +22,5 @@ fn install_hook() {
 
 fuzz_target!(|data: &[u8]| {
     install_hook();
-    fitcoupling::io::mcap::fuzz_mcap_reader(data);
+    fitcoupling::io::fuzz::fuzz_mcap_reader(data);
 });

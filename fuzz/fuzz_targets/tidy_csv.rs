@@ -24,5 +24,5 @@ fn install_hook() {
 
 fuzz_target!(|data: &[u8]| {
     install_hook();
-    fitcoupling::io::tracks::fuzz_csv_readers(data);
+    fitcoupling::io::fuzz::fuzz_csv_readers(data);
 });

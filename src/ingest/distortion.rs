@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::ingest::tracks::Tracks;
+use crate::tracks::Tracks;
 
 /// The format tag of `cameras.json`.
 pub const FORMAT: &str = "fitcoupling-cameras/1";

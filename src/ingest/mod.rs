@@ -10,7 +10,8 @@
 //! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
 //! * [`pipeline`]: the whole chain ([`ingest`]) and the pose table (the pulse
 //!   records and their table are the contract of [`crate::pulses`]);
-//! * [`tracks`]: the plain data the readers in [`crate::io`] produce.
+//! * [`tracks`]: a re-export of [`crate::tracks`], the plain data the readers
+//!   in [`crate::io`] produce.
 //!
 //! The method and its choices are described in `docs/ingest.md`.
 
@@ -20,9 +21,10 @@ pub mod lab;
 pub mod pipeline;
 pub mod pose;
 pub mod segment;
-pub mod tracks;
 pub mod triangulate;
 
+pub use crate::tracks;
+pub use crate::tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
 pub use camera::{CameraError, Dlt, Rig};
 pub use pipeline::{
     ExcludedPulse, Exclusion, FlightSummary, IngestConfig, IngestError, IngestOutput, IngestPass, Summary, ingest,
@@ -30,5 +32,4 @@ pub use pipeline::{
 };
 pub use pose::{Pose, PoseError};
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
-pub use tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
 pub use triangulate::{Sight, TimeOffsets, TriangulateError, Triangulated, triangulate};

@@ -49,12 +49,12 @@ use super::camera::Rig;
 use super::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, GravityEstimate, GravitySetting, LabSummary};
 use super::pose::{self, MAX_MARKERS, Pose, PoseError};
 use super::segment::{self, PhaseEstimate, PhaseOptions, SegmentFit};
-use super::tracks::{LaserPulse, LaserSource, Tracks};
 use super::triangulate::{self, ImageGrid, Sight, TimeOffsets};
 use crate::craft::{Craft, CraftError};
 use crate::geometry::{Attitude, plane_basis, tilt_axis};
 use crate::pulses::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse};
 use crate::table::{ColumnData, Table};
+use crate::tracks::{LaserPulse, LaserSource, Tracks};
 
 pub use super::lab::G0;
 

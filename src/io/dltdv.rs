@@ -24,9 +24,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::ingest::camera::{Dlt, Rig};
-use crate::ingest::tracks::Tracks;
-use crate::io::tracks::{Location, RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble, read_bytes};
+use crate::io::cells::{Location, read_bytes};
+use crate::io::checks::{RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble};
 use crate::io::{IoError, write_atomic};
+use crate::tracks::Tracks;
 
 /// Why a DLTdv/Argus export or a DLT coefficient file could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -187,7 +188,7 @@ impl Xypts {
 
 /// Read `xypts.csv` as a grid ([`Xypts`]).
 pub fn read_xypts_grid(path: &Path) -> Result<Xypts, DltdvError> {
-    parse_xypts_grid(path, &read_bytes(path)?)
+    parse_xypts_grid(path, &read_bytes(path).map_err(TracksError::from)?)
 }
 
 /// Parse `xypts.csv` from bytes into a grid; `path` only names the source in errors.
@@ -301,7 +302,7 @@ impl Xypts {
 /// Read a DLTdv/Argus `xypts.csv` (one flight, number 1). `opts.fps` is
 /// required; `opts.marker_map` renames points.
 pub fn read_xypts(path: &Path, opts: &TrackOptions) -> Result<ReadTracks, DltdvError> {
-    parse_xypts(path, &read_bytes(path)?, opts)
+    parse_xypts(path, &read_bytes(path).map_err(TracksError::from)?, opts)
 }
 
 /// Parse `xypts.csv` from bytes; `path` only names the source in errors.
@@ -411,7 +412,7 @@ pub fn parse_frame_table(path: &Path, bytes: &[u8]) -> Result<FrameTable, DltdvE
 
 /// Read `xyzpts.csv`/`xyzres.csv`.
 pub fn read_frame_table(path: &Path) -> Result<FrameTable, DltdvError> {
-    parse_frame_table(path, &read_bytes(path)?)
+    parse_frame_table(path, &read_bytes(path).map_err(TracksError::from)?)
 }
 
 #[cfg(test)]

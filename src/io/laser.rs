@@ -7,9 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::ingest::tracks::LaserPulse;
+use crate::io::cells::{FileError, Location, read_bytes, read_cells};
 use crate::io::table::TableFormat;
-use crate::io::tracks::{Location, TracksError, read_bytes, read_cells};
+use crate::tracks::LaserPulse;
 
 /// The laser log's columns.
 pub const HEADER: &str = "flight,t_s,energy_J";
@@ -18,7 +18,7 @@ pub const HEADER: &str = "flight,t_s,energy_J";
 #[derive(Debug, thiserror::Error)]
 pub enum LaserError {
     #[error(transparent)]
-    File(Box<TracksError>),
+    File(Box<FileError>),
     #[error("{path}: missing column {column:?}; a laser log has {HEADER} (flight optional)")]
     MissingColumn { path: PathBuf, column: &'static str },
     #[error("{path}: {at}, field {field:?}: expected {expected}, found {found:?}")]
@@ -32,8 +32,8 @@ pub enum LaserError {
     Empty { path: PathBuf },
 }
 
-impl From<TracksError> for LaserError {
-    fn from(e: TracksError) -> Self {
+impl From<FileError> for LaserError {
+    fn from(e: FileError) -> Self {
         LaserError::File(Box::new(e))
     }
 }

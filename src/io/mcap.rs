@@ -21,9 +21,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::ingest::tracks::{LaserPulse, Tracks};
-use crate::io::tracks::{Location, RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble, guarded};
+use crate::io::cells::{Location, guarded};
+use crate::io::checks::{RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble};
 use crate::io::{IoError, write_atomic};
+use crate::tracks::{LaserPulse, Tracks};
 
 /// Topic of marker observations.
 pub const TOPIC_MARKERS: &str = "/tracks/markers";
@@ -470,18 +471,6 @@ pub fn is_mcap(bytes: &[u8]) -> bool {
     bytes.starts_with(MAGIC)
 }
 
-/// Run the MCAP reader on arbitrary bytes, as they are and behind the magic
-/// (so that mutations reach the record parser), discarding the results: the
-/// body of the `mcap_reader` cargo-fuzz target and of the seeded mutation
-/// test. Any input must give data or an error, never a panic.
-pub fn fuzz_mcap_reader(data: &[u8]) {
-    let opts = TrackOptions { fps: Some(1000.0), n_cameras: Some(2), ..Default::default() };
-    let _ = parse_mcap(Path::new("fuzz.mcap"), data, &opts);
-    let mut framed = MAGIC.to_vec();
-    framed.extend_from_slice(data);
-    let _ = parse_mcap(Path::new("fuzz.mcap"), &framed, &TrackOptions::default());
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -504,7 +493,7 @@ mod tests {
             1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 10, 0, 0, 0, 1, 0, 0, 0, b'k', 1, 0, 0, 0, b'v'
         ]));
     }
-    use crate::ingest::tracks::Observation2d;
+    use crate::tracks::Observation2d;
 
     fn tracks() -> Tracks {
         let mut v = Vec::new();

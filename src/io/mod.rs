@@ -4,8 +4,11 @@
 //! file in the destination folder, then a rename), and inputs are never
 //! modified.
 
+pub mod cells;
+pub mod checks;
 pub mod dltdv;
 pub mod foxglove;
+pub mod fuzz;
 pub mod json;
 pub mod laser;
 pub mod mcap;

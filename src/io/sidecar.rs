@@ -18,12 +18,13 @@ use std::str::FromStr;
 use crate::craft::Craft;
 use crate::ingest::camera::Rig;
 use crate::ingest::lab::{LabError, LabFile};
-use crate::ingest::tracks::{LaserSource, Tracks};
+use crate::io::checks::{ReadTracks, TrackOptions, TracksError};
 use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
 use crate::io::json::{JsonError, read_craft};
 use crate::io::laser::{LaserError, read_laser};
 use crate::io::mcap::{McapLogError, is_mcap, read_mcap};
-use crate::io::tracks::{ReadTracks, TrackOptions, TracksError, read_tidy};
+use crate::io::tracks::read_tidy;
+use crate::tracks::{LaserSource, Tracks};
 
 /// Sidecar file names looked for beside the tracks.
 pub const CRAFT_SIDECAR: &str = "craft.json";

@@ -1,7 +1,9 @@
-//! Track data types: what the cameras saw, or what was triangulated.
+//! Track data types: what the cameras saw, or what was triangulated, and the
+//! laser pulses.
 //!
-//! Readers (tidy CSV/Parquet, DLTdv/Argus, MCAP) live in [`crate::io`]; these
-//! are the plain data they produce.
+//! A leaf module: the readers in [`crate::io`] (tidy CSV/Parquet, DLTdv/Argus,
+//! MCAP) produce these plain data and [`crate::ingest`] consumes them, and
+//! neither imports the other for them.
 
 /// One 2D observation of a marker by a camera.
 #[derive(Debug, Clone, PartialEq)]
