@@ -448,8 +448,8 @@ fn precision_estimate_scales_with_noise_and_data() {
 fn sizing_through_the_ingest() {
     use fitcoupling::coupling::{PlaneField, lorentz};
     use fitcoupling::ingest::camera::Rig;
-    use fitcoupling::ingest::pipeline::{IngestConfig, ingest};
     use fitcoupling::ingest::tracks::{LaserSource, Tracks};
+    use fitcoupling::ingest::{IngestConfig, ingest};
     use fitcoupling::sim::synth::{SynthConfig, generate, precision_estimate};
     use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, uncertainty};
     for (name, seed, flights, off, tilt, verdict) in [

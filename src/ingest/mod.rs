@@ -8,28 +8,34 @@
 //! * [`pose`]: Kabsch/Umeyama pose per frame, outliers and label swaps;
 //! * [`segment`]: ballistic/torque-free segment fits, pulse phase;
 //! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
-//! * [`pipeline`]: the whole chain ([`ingest`]) and the pose table (the pulse
-//!   records and their table are the contract of [`crate::pulses`]);
+//! * [`driver`]: the whole chain ([`ingest`]), flight by flight, with
+//!   [`config`] (options, errors), `group` (checks and grouping), `pulse`
+//!   (per-pulse Δp, ΔL, geometry and errors) and [`summary`] (what it
+//!   reports, and the pose table); the pulse records and their table are the
+//!   contract of [`crate::pulses`];
 //! * [`tracks`]: a re-export of [`crate::tracks`], the plain data the readers
 //!   in [`crate::io`] produce.
 //!
 //! The method and its choices are described in `docs/ingest.md`.
 
 pub mod camera;
+pub mod config;
 pub mod distortion;
+pub mod driver;
+mod group;
 pub mod lab;
-pub mod pipeline;
 pub mod pose;
+mod pulse;
 pub mod segment;
+pub mod summary;
 pub mod triangulate;
 
 pub use crate::tracks;
 pub use crate::tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
 pub use camera::{CameraError, Dlt, Rig};
-pub use pipeline::{
-    ExcludedPulse, Exclusion, FlightSummary, IngestConfig, IngestError, IngestOutput, IngestPass, Summary, ingest,
-    ingest_with_progress, pose_table,
-};
+pub use config::{IngestConfig, IngestError};
+pub use driver::{IngestPass, ingest, ingest_with_progress};
 pub use pose::{Pose, PoseError};
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
+pub use summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary, pose_table};
 pub use triangulate::{Sight, TimeOffsets, TriangulateError, Triangulated, triangulate};

@@ -1,0 +1,448 @@
+//! The whole ingest chain: tracks + rig + craft + laser pulses (or the
+//! repetition rate) → per-frame poses + per-pulse records + a quality
+//! summary (paper §3.A, Eqs. (1), (2), (17)).
+//!
+//! 1. **Checks and grouping.** Observations are grouped by flight and frame.
+//!    Errors ([`IngestError`]): an unknown marker, a camera missing from the
+//!    rig, a non-finite time, disagreeing times within a frame, time going
+//!    backwards, two frames at the same time, a repeated observation.
+//!    Counted exclusions: a NaN observation (missing), a marker seen by one
+//!    camera only, a frame with fewer than 3 usable markers.
+//! 2. **Triangulation** ([`super::triangulate`]) of every marker seen by ≥ 2
+//!    cameras, optionally after estimating constant camera time offsets.
+//! 3. **Pose** ([`super::pose`]): Kabsch fit per frame; frames with a marker
+//!    deviating by more than the tolerance (by default `outlier_factor` ×
+//!    the flight's median RMS residual) are repaired (label swap, dropped
+//!    outliers) or rejected, and counted.
+//! 4. **Segments** ([`super::segment`]) between pulses (from the log, or at
+//!    the repetition rate with the phase found from the kinematics), frames
+//!    within the guard window of a pulse excluded.
+//! 5. **Per pulse**: Δp = m·(v_after − v_before) and ΔL = J_t·(Ω_after −
+//!    Ω_before), both fits evaluated at the pulse time (Eqs. (1), (2)); the
+//!    before-fit's state at the pulse time gives θ, φ, θx, θy and the offsets
+//!    from the beam axis r_s, r_k, r_x, r_y; the coefficients follow
+//!    `docs/conventions.md` (the paper's signs: the craft leans towards −s,
+//!    and each c_L raises its angle): c_m_i = Δp_i/E, c_m_s = Δp·s/E,
+//!    c_m_k = Δp·k/E, and c_L_e = ΔL·(e × ẑ)/E for e = x̂, ŷ, s, k, i.e.
+//!    c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E, c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E.
+//!
+
+use nalgebra::Vector3;
+
+use super::camera::Rig;
+use super::config::{IngestConfig, IngestError, check_config};
+use super::group::group;
+use super::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, GravityEstimate, GravitySetting, LabSummary};
+use super::pose::{self, MAX_MARKERS, Pose, PoseError};
+use super::pulse::{neighbour_correlations, pulse_record};
+use super::segment::{self, PhaseOptions, SegmentFit};
+use super::summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary};
+use super::triangulate::{self, ImageGrid, Sight};
+use crate::craft::Craft;
+use crate::pulses::{Measured, MeasuredPulse};
+use crate::tracks::{LaserPulse, LaserSource, Tracks};
+
+/// The two per-flight passes of [`ingest_with_progress`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IngestPass {
+    /// Triangulation, poses and pulse times.
+    Poses,
+    /// Segment fits and the per-pulse records (after the gravity estimate).
+    Segments,
+}
+
+/// Run the whole chain. `rig` is needed for 2D tracks only.
+pub fn ingest(
+    tracks: &Tracks,
+    rig: Option<&Rig>,
+    craft: &Craft,
+    laser: &LaserSource,
+    cfg: &IngestConfig,
+) -> Result<IngestOutput, IngestError> {
+    ingest_with_progress(tracks, rig, craft, laser, cfg, &mut |_, _, _| {})
+}
+
+/// [`ingest`], calling `progress(pass, flights done, flights)` after each
+/// flight of each pass (for a progress bar; it does not change the result).
+pub fn ingest_with_progress(
+    tracks: &Tracks,
+    rig: Option<&Rig>,
+    craft: &Craft,
+    laser: &LaserSource,
+    cfg: &IngestConfig,
+    progress: &mut dyn FnMut(IngestPass, usize, usize),
+) -> Result<IngestOutput, IngestError> {
+    check_config(cfg)?;
+    craft.validate()?;
+    let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
+    if names.len() < 3 {
+        return Err(IngestError::TemplateTooSmall { found: names.len() });
+    }
+    if names.len() > MAX_MARKERS {
+        return Err(IngestError::TemplateTooLarge { found: names.len(), max: MAX_MARKERS });
+    }
+    let template: Vec<Vector3<f64>> = craft.markers_m.values().map(|p| Vector3::from(*p)).collect();
+    if matches!(pose::kabsch(&template, &template), Err(PoseError::Collinear)) {
+        return Err(IngestError::TemplateCollinear);
+    }
+    let com_body = Vector3::from(craft.com_m);
+    if let LaserSource::RepRate { rep_rate_hz, energy_j } = laser {
+        if !(rep_rate_hz.is_finite() && *rep_rate_hz > 0.0) {
+            return Err(IngestError::RepRate { what: format!("repetition rate {rep_rate_hz} Hz is not positive") });
+        }
+        if !(energy_j.is_finite() && *energy_j > 0.0) {
+            return Err(IngestError::RepRate { what: format!("pulse energy {energy_j} J is not positive") });
+        }
+    }
+    let mut summary = Summary::default();
+    let flights = group(tracks, rig, &names, &mut summary)?;
+    let mut out_poses = Vec::new();
+    let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
+    let mut reproj = Vec::new();
+    let mut pose_rms = Vec::new();
+    let mut seg_rms = (Vec::new(), Vec::new());
+    // Pass 1, per flight: triangulation, poses and pulse times (the phase
+    // search, without a log, with the nominal gravity).
+    let nominal_g = cfg.gravity.nominal();
+    let mut staged = Vec::with_capacity(flights.len());
+    let n_flights = flights.len();
+    for fl in flights {
+        let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
+        summary.frames += fl.frames.len();
+        // 2. Triangulation.
+        let lab = match (&fl.grid2d, rig) {
+            (Some(grid), Some(rig)) => {
+                let grid = if cfg.estimate_time_offsets && grid.n_cameras >= 2 {
+                    match triangulate::estimate_time_offsets(grid, rig, cfg.max_time_offset_frames) {
+                        Ok(o) => {
+                            let mut g = grid.clone();
+                            for (c, off) in o.offsets_s.iter().enumerate().skip(1) {
+                                g = g.shifted(c, *off);
+                            }
+                            fs.time_offsets = Some(o);
+                            g
+                        }
+                        Err(_) => grid.clone(),
+                    }
+                } else {
+                    grid.clone()
+                };
+                triangulate_grid(&grid, rig, cfg, &mut summary, &mut reproj)
+            }
+            _ => fl.lab,
+        };
+        // 3. Poses.
+        let poses = fit_poses(fl.flight, &fl.frames, &fl.times, &lab, &template, &com_body, cfg, &mut summary, &mut fs);
+        pose_rms.extend(poses.iter().map(|p| p.rms_residual_m));
+        fs.poses = poses.len();
+        let pulses = flight_pulse_times(fl.flight, &poses, laser, cfg, &nominal_g, &mut fs)?;
+        staged.push((fl.flight, poses, pulses, fs));
+        progress(IngestPass::Poses, staged.len(), n_flights);
+    }
+    // The gravity vector: given, or estimated over every segment of every
+    // flight ([`super::lab::estimate_gravity`]); then, without a log, the
+    // phases again with it.
+    let gravity = match cfg.gravity {
+        GravitySetting::Given(g) => GravityEstimate::given(g),
+        GravitySetting::Estimate { magnitude_m_s2 } => {
+            let needed = cfg.min_frames_per_segment.max(4);
+            let mut segs: Vec<&[Pose]> = Vec::new();
+            for (_, poses, (times, _, _), _) in &staged {
+                let (ranges, _) = segment::split(poses, times, cfg.guard_s);
+                segs.extend(ranges.into_iter().filter(|r| r.len() >= needed).map(|r| &poses[r]));
+            }
+            super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
+                .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
+        }
+    };
+    let g_vec = gravity.g_m_s2;
+    if matches!(laser, LaserSource::RepRate { .. }) && !gravity.given && g_vec != nominal_g {
+        for (flight, poses, pulses, fs) in &mut staged {
+            *pulses = flight_pulse_times(*flight, poses, laser, cfg, &g_vec, fs)?;
+        }
+    }
+    let beam_source = if cfg.beam.is_some() { BeamSource::Given } else { BeamSource::Assumed };
+    let beam = cfg.beam.unwrap_or(BeamAxis { point_m: Vector3::zeros(), direction: gravity.up() });
+    let frame = BeamFrame::new(&beam);
+    // Pass 2: segment fits with the gravity vector, per-pulse records in the beam frame.
+    for (done, (flight, poses, (times, energies, t_var), mut fs)) in staged.into_iter().enumerate() {
+        if done > 0 {
+            progress(IngestPass::Segments, done, n_flights);
+        }
+        let (segs, guarded) = segment::split(&poses, &times, cfg.guard_s);
+        summary.frames_in_guard += guarded;
+        let fits: Vec<Option<SegmentFit>> = segs
+            .iter()
+            .map(|s| {
+                (s.len() >= cfg.min_frames_per_segment.max(3))
+                    .then(|| {
+                        segment::fit_segment(
+                            &poses[s.clone()],
+                            &g_vec,
+                            craft.inertia_transverse_kg_m2,
+                            craft.inertia_axial_kg_m2,
+                        )
+                        .ok()
+                    })
+                    .flatten()
+            })
+            .collect();
+        for f in fits.iter().flatten() {
+            seg_rms.0.push(f.rms_m);
+            seg_rms.1.push(f.rms_rad);
+        }
+        // Pooled variances and the quality limit.
+        let (pool_all, _) = pooled(fits.iter().flatten());
+        let rms_pool = (pool_all.0.sum()).sqrt();
+        // A 1 nm floor keeps noise-free data (rounding-level residuals) from being flagged.
+        let mut limit = (cfg.max_segment_rms_ratio * rms_pool).max(1e-9);
+        if let Some(abs) = cfg.max_segment_rms_m {
+            limit = limit.min(abs);
+        }
+        if limit.is_nan() || limit <= 0.0 {
+            limit = cfg.max_segment_rms_m.unwrap_or(f64::INFINITY);
+        }
+        let good = |f: &SegmentFit| f.rms_m <= limit;
+        let (pool, _) = pooled(fits.iter().flatten().filter(|&f| good(f)));
+        fs.sigma_com_m = [pool.0.x.sqrt(), pool.0.y.sqrt(), pool.0.z.sqrt()];
+        fs.sigma_rot_rad = [pool.1.x.sqrt(), pool.1.y.sqrt(), pool.1.z.sqrt()];
+        for (k, &tp) in times.iter().enumerate() {
+            let pulse = (k + 1) as u32;
+            let exclude = |reason| ExcludedPulse { flight, pulse, t_s: tp, reason };
+            let needed = cfg.min_frames_per_segment.max(3);
+            let (nb, na) = (segs[k].len(), segs[k + 1].len());
+            let reason = match (&fits[k], &fits[k + 1]) {
+                _ if nb < needed => Some(Exclusion::TooFewFramesBefore { found: nb, needed }),
+                _ if na < needed => Some(Exclusion::TooFewFramesAfter { found: na, needed }),
+                (None, _) | (_, None) => Some(Exclusion::FitFailed { what: "degenerate segment".into() }),
+                (Some(b), _) if !good(b) => Some(Exclusion::PoorBefore { rms_m: b.rms_m, limit_m: limit }),
+                (_, Some(a)) if !good(a) => Some(Exclusion::PoorAfter { rms_m: a.rms_m, limit_m: limit }),
+                _ => None,
+            };
+            if let Some(r) = reason {
+                summary.excluded.push(exclude(r));
+                fs.pulses_excluded += 1;
+                continue;
+            }
+            let (Some(b), Some(a)) = (&fits[k], &fits[k + 1]) else { continue };
+            let var_of = |f: &SegmentFit| if cfg.pool_variance { pool } else { f.residual_variances() };
+            let mut rec = pulse_record(
+                flight,
+                pulse,
+                Measured::new(tp, t_var[k].sqrt()),
+                energies[k],
+                (b, a),
+                var_of(b),
+                var_of(a),
+                craft,
+                &frame,
+            );
+            if let Some(prev) = out_pulses.last()
+                && prev.flight == flight
+                && prev.pulse + 1 == pulse
+            {
+                rec.detail.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
+            }
+            out_pulses.push(rec);
+            fs.pulses_kept += 1;
+        }
+        summary.pulses_kept += fs.pulses_kept;
+        summary.pulses_excluded += fs.pulses_excluded;
+        summary.flights.push(fs);
+        out_poses.extend(poses);
+    }
+    progress(IngestPass::Segments, n_flights, n_flights);
+    summary.lab = Some(LabSummary {
+        gravity_m_s2: g_vec.into(),
+        gravity_given: gravity.given,
+        gravity_segments: gravity.n_segments,
+        tilt: gravity.tilt(),
+        beam_point_m: beam.point_m.into(),
+        beam_direction: beam.direction.into(),
+        beam_source,
+        beam_gravity_angle_rad: super::lab::beam_gravity_angle(&beam, &gravity),
+        alignment: CampaignAlignment::from_pulses(&out_pulses),
+    });
+    summary.poses = out_poses.len();
+    summary.poses_rejected = summary.frames_too_few_markers + summary.frames_collinear + summary.frames_inconsistent;
+    summary.median_reprojection_px = median(&mut reproj);
+    summary.median_pose_rms_m = median(&mut pose_rms);
+    summary.median_segment_rms_m = median(&mut seg_rms.0);
+    summary.median_segment_rms_rad = median(&mut seg_rms.1);
+    Ok(IngestOutput { poses: out_poses, pulses: out_pulses, summary })
+}
+
+/// Pulse times, energies and time variances (s²) of one flight.
+type PulseTimes = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Pulse times, energies and time variances of one flight: from the log, or
+/// at the repetition rate with the phase found from the kinematics under the
+/// gravity vector `g`.
+fn flight_pulse_times(
+    flight: u32,
+    poses: &[Pose],
+    laser: &LaserSource,
+    cfg: &IngestConfig,
+    g: &Vector3<f64>,
+    fs: &mut FlightSummary,
+) -> Result<PulseTimes, IngestError> {
+    Ok(match laser {
+        LaserSource::Log(log) => {
+            let (t, e) = flight_pulses(flight, log)?;
+            let n = t.len();
+            (t, e, vec![0.0; n])
+        }
+        LaserSource::RepRate { rep_rate_hz, energy_j } => {
+            if poses.len() < 2 {
+                return Err(IngestError::Phase {
+                    flight,
+                    source: segment::SegmentError::Phase { what: format!("only {} poses", poses.len()) },
+                });
+            }
+            let opts = PhaseOptions {
+                rep_rate_hz: *rep_rate_hz,
+                gravity_m_s2: *g,
+                guard_s: cfg.guard_s,
+                min_frames: cfg.min_frames_per_segment,
+            };
+            let ph = segment::estimate_phase(poses, &opts).map_err(|source| IngestError::Phase { flight, source })?;
+            let t = segment::pulse_grid(ph.t0_s, *rep_rate_hz, poses[0].t_s, poses[poses.len() - 1].t_s);
+            let n = t.len();
+            fs.phase = Some(ph);
+            (t, vec![*energy_j; n], vec![ph.err_s * ph.err_s; n])
+        }
+    })
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let n = v.len();
+    let (lo, mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let mid = *mid;
+    if n % 2 == 1 { mid } else { 0.5 * (lo.iter().copied().fold(f64::NEG_INFINITY, f64::max) + mid) }
+}
+
+/// Pooled per-axis residual variances (centre of mass m², rotation rad²) and their dof.
+fn pooled<'a>(fits: impl Iterator<Item = &'a SegmentFit>) -> ((Vector3<f64>, Vector3<f64>), usize) {
+    let (mut c, mut r, mut dof) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+    for f in fits {
+        c += Vector3::new(f.com[0].rss, f.com[1].rss, f.com[2].rss);
+        r += Vector3::new(f.att[0].rss, f.att[1].rss, f.att[2].rss);
+        dof += f.n_frames.saturating_sub(2);
+    }
+    if dof == 0 {
+        return ((Vector3::from_element(f64::NAN), Vector3::from_element(f64::NAN)), 0);
+    }
+    ((c / dof as f64, r / dof as f64), dof)
+}
+
+/// The laser log's pulses of one flight, checked: finite times, strictly increasing, positive energies.
+fn flight_pulses(flight: u32, log: &[LaserPulse]) -> Result<(Vec<f64>, Vec<f64>), IngestError> {
+    let mut t = Vec::new();
+    let mut e = Vec::new();
+    for p in log.iter().filter(|p| p.flight == flight) {
+        let pulse = t.len() + 1;
+        let err = |what: String| IngestError::Laser { flight, pulse, what };
+        if !p.t_s.is_finite() {
+            return Err(err(format!("time t_s = {} is not finite", p.t_s)));
+        }
+        if !(p.energy_j.is_finite() && p.energy_j > 0.0) {
+            return Err(err(format!("energy_J = {} is not a positive number", p.energy_j)));
+        }
+        if let Some(&last) = t.last()
+            && p.t_s <= last
+        {
+            return Err(err(format!("time {} s does not come after the previous pulse at {last} s", p.t_s)));
+        }
+        t.push(p.t_s);
+        e.push(p.energy_j);
+    }
+    Ok((t, e))
+}
+
+/// Triangulate every marker of every frame seen by ≥ 2 cameras.
+fn triangulate_grid(
+    grid: &ImageGrid,
+    rig: &Rig,
+    cfg: &IngestConfig,
+    summary: &mut Summary,
+    reproj: &mut Vec<f64>,
+) -> Vec<Vector3<f64>> {
+    let (nf, nm) = (grid.n_frames(), grid.n_markers);
+    let mut lab = vec![Vector3::from_element(f64::NAN); nf * nm];
+    let mut sights: Vec<Sight> = Vec::with_capacity(grid.n_cameras);
+    // Each marker's last triangulated position seeds the next frame's weights.
+    let mut seed = vec![Vector3::from_element(f64::NAN); nm];
+    for i in 0..nf {
+        for m in 0..nm {
+            sights.clear();
+            for (c, cam) in rig.cameras.iter().enumerate().take(grid.n_cameras) {
+                let p = grid.get(i, m, c);
+                if p[0].is_finite() && p[1].is_finite() {
+                    sights.push(Sight { camera: cam, u_px: p[0], v_px: p[1] });
+                }
+            }
+            match sights.len() {
+                0 => {}
+                1 => summary.single_camera_markers += 1,
+                _ => match triangulate::triangulate_seeded(&sights, |_| 1.0, Some(&seed[m])).map(|(t, _)| t) {
+                    Ok(t) => {
+                        if cfg.max_reprojection_px.is_some_and(|mx| t.residual_px.is_nan() || t.residual_px > mx) {
+                            summary.reprojection_outliers += 1;
+                        } else {
+                            reproj.push(t.residual_px);
+                            lab[i * nm + m] = t.position_m;
+                            seed[m] = t.position_m;
+                        }
+                    }
+                    Err(_) => summary.triangulation_failures += 1,
+                },
+            }
+        }
+    }
+    lab
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fit_poses(
+    flight: u32,
+    frames: &[i64],
+    times: &[f64],
+    lab: &[Vector3<f64>],
+    template: &[Vector3<f64>],
+    com_body: &Vector3<f64>,
+    cfg: &IngestConfig,
+    summary: &mut Summary,
+    fs: &mut FlightSummary,
+) -> Vec<Pose> {
+    let nm = template.len();
+    let first: Vec<Result<pose::RigidFit, PoseError>> =
+        (0..frames.len()).map(|i| pose::kabsch(template, &lab[i * nm..(i + 1) * nm])).collect();
+    let tol = cfg.marker_tolerance_m.unwrap_or_else(|| {
+        let mut r: Vec<f64> = first.iter().filter_map(|f| f.as_ref().ok().map(|f| f.rms_m)).collect();
+        (cfg.outlier_factor * median(&mut r)).max(1e-9)
+    });
+    fs.marker_tolerance_m = tol;
+    let mut poses = Vec::with_capacity(frames.len());
+    for (i, f) in first.into_iter().enumerate() {
+        let obs = &lab[i * nm..(i + 1) * nm];
+        let fit = match f {
+            Ok(f) if f.max_deviation_m <= tol => Ok((f, pose::Repairs::default())),
+            Ok(_) => pose::fit_robust(template, obs, tol).map(|r| (r.fit, r.repairs)),
+            Err(e) => Err(e),
+        };
+        match fit {
+            Ok((f, rep)) => {
+                summary.outlier_markers += rep.outliers as usize;
+                summary.label_swaps += usize::from(rep.swap.is_some());
+                poses.push(Pose::from_fit(flight, frames[i], times[i], &f, com_body, rep));
+            }
+            Err(PoseError::TooFewMarkers { .. }) => summary.frames_too_few_markers += 1,
+            Err(PoseError::Collinear) => summary.frames_collinear += 1,
+            Err(_) => summary.frames_inconsistent += 1,
+        }
+    }
+    poses
+}

@@ -1,0 +1,144 @@
+//! Tests of the lab frame: the gravity estimate, the beam frame, lab.json.
+
+use super::*;
+use crate::geometry::Attitude;
+use crate::ingest::pose::Pose;
+use crate::ingest::pose::Repairs;
+use crate::pulses::MeasuredPulse;
+use nalgebra::{Rotation3, Vector3};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn pose(t: f64, p: Vector3<f64>) -> Pose {
+    Pose {
+        flight: 1,
+        frame: 0,
+        t_s: t,
+        com_m: p,
+        rotation: Rotation3::identity(),
+        axis: Vector3::z(),
+        attitude: Attitude::from_axis(&Vector3::z()),
+        rms_residual_m: 0.0,
+        n_markers: 8,
+        repairs: Repairs::default(),
+    }
+}
+
+/// 200 segments of 18 frames at 500 fps (hover_a's), each with its own
+/// start and velocity, under `g`, with per-axis noise `sigma`.
+fn segments(g: &Vector3<f64>, sigma: f64, seed: u64) -> Vec<Vec<Pose>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let n = Normal::new(0.0, 1.0).unwrap();
+    (0..200)
+        .map(|s| {
+            let x0 = Vector3::new(0.001 * s as f64, -0.002, 0.06);
+            let v0 = Vector3::new(0.01, -0.02, 0.2 - 0.001 * s as f64);
+            (0..18)
+                .map(|i| {
+                    let tau = i as f64 / 500.0;
+                    let e = Vector3::new(n.sample(&mut rng), n.sample(&mut rng), n.sample(&mut rng)) * sigma;
+                    pose(0.04 * s as f64 + tau, x0 + v0 * tau + 0.5 * g * tau * tau + e)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn tilted_g(tx: f64, ty: f64) -> Vector3<f64> {
+    -Vector3::new(tx.tan(), ty.tan(), 1.0).normalize() * G0
+}
+
+#[test]
+fn noise_free_segments_give_the_gravity_vector_exactly() {
+    let g = tilted_g(0.003, -0.001);
+    let segs = segments(&g, 0.0, 1);
+    let refs: Vec<&[Pose]> = segs.iter().map(Vec::as_slice).collect();
+    let est = estimate_gravity(&refs, None, 3.0).unwrap();
+    assert!((est.g_m_s2 - g).norm() < 1e-9 * G0, "{} vs {g}", est.g_m_s2);
+    let t = est.tilt();
+    assert!((t.tilt_xy_rad[0] - 0.003).abs() < 1e-9 && (t.tilt_xy_rad[1] + 0.001).abs() < 1e-9, "{t:?}");
+    // |g| known: the same direction at that magnitude.
+    let known = estimate_gravity(&refs, Some(9.8), 3.0).unwrap();
+    assert!((known.g_m_s2 - g.normalize() * 9.8).norm() < 1e-9, "{}", known.g_m_s2);
+}
+
+/// Over 300 noisy campaigns the tilt's z-scores against the truth have
+/// mean 0 and sd 1 (the reported covariance is the estimate's spread).
+#[test]
+fn gravity_estimate_errors_are_calibrated() {
+    let g = tilted_g(0.002, 0.0);
+    let (mut zx, mut zg) = (Vec::new(), Vec::new());
+    for seed in 0..300 {
+        let segs = segments(&g, 3e-5, seed);
+        let refs: Vec<&[Pose]> = segs.iter().map(Vec::as_slice).collect();
+        let est = estimate_gravity(&refs, None, 3.0).unwrap();
+        let t = est.tilt();
+        zx.push((t.tilt_xy_rad[0] - 0.002) / t.tilt_xy_cov[0][0].sqrt());
+        zg.push((t.g_m_s2 - G0) / t.g_err_m_s2);
+    }
+    for (name, z) in [("tilt_x", &zx), ("|g|", &zg)] {
+        let m = z.iter().sum::<f64>() / z.len() as f64;
+        let sd = (z.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt();
+        assert!(m.abs() < 0.2 && (sd - 1.0).abs() < 0.12, "{name}: mean z {m}, sd z {sd}");
+    }
+}
+
+#[test]
+fn beam_frame_measures_from_the_beam_line() {
+    let beam = BeamAxis::new("beam", [0.002, -0.001, 0.0], [0.005, 0.0, (1.0f64 - 0.005 * 0.005).sqrt()]).unwrap();
+    let f = BeamFrame::new(&beam);
+    let d = (f.vector(&beam.direction) - Vector3::z()).norm();
+    assert!(d < 1e-14, "{d:e}");
+    // A point on the axis has no lateral offset; 1 mm across it has 1 mm.
+    let on = beam.point_m + 0.07 * beam.direction;
+    let p = f.point(&on);
+    assert!(p.x.abs() < 1e-14 && p.y.abs() < 1e-14 && (p.z - 0.07).abs() < 1e-14, "{p}");
+    let across = on + Vector3::y() * 1e-3;
+    assert!((f.point(&across).y - 1e-3).abs() < 1e-14);
+}
+
+#[test]
+fn lab_file_is_checked_field_by_field() {
+    let parse = |s: &str| LabFile::from_json(&serde_json::from_str(s).unwrap());
+    let ok = parse(r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0.002, 0, 0], "direction": [0, 0, 1]}, "gravity": {"direction": [0, 0, -1]}}"#).unwrap();
+    assert_eq!(ok.beam.unwrap().point_m, Vector3::new(0.002, 0.0, 0.0));
+    assert_eq!(ok.gravity_m_s2, Some(Vector3::new(0.0, 0.0, -G0)));
+    for (s, field) in [
+        (
+            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, 0, 0], "direction": [0, 0, 0]}}"#,
+            "beam.direction",
+        ),
+        (
+            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, 0, 0], "direction": [0, 0, 1.01]}}"#,
+            "beam.direction",
+        ),
+        (
+            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, "NaN", 0], "direction": [0, 0, 1]}}"#,
+            "beam.point_m",
+        ),
+        (r#"{"format": "fitcoupling-lab/3"}"#, "format"),
+        (r#"{"beam": {"point_m": [0, 0, 0], "direction": [0, 0, 1]}}"#, "format"),
+        (r#"{"format": "fitcoupling-lab/1", "gravity": {"direction": [0, 0, 1]}}"#, "gravity.direction"),
+    ] {
+        let e = parse(s).unwrap_err().to_string();
+        assert!(e.starts_with(field), "{s}: {e}");
+    }
+}
+
+#[test]
+fn campaign_alignment_is_the_mean_over_flights() {
+    let mut recs = Vec::new();
+    for (flight, x) in [(1u32, 0.0019), (2, 0.0021), (3, 0.0020), (4, 0.0022)] {
+        for _ in 0..3 {
+            let mut r = MeasuredPulse { flight, ..Default::default() };
+            r.geometry.r_x_m.value = x;
+            recs.push(r);
+        }
+    }
+    let a = CampaignAlignment::from_pulses(&recs).unwrap();
+    assert_eq!(a.n_flights, 4);
+    assert!((a.offset_m.mean[0] - 0.00205).abs() < 1e-12);
+    // sd of (1.9, 2.1, 2.0, 2.2) mm is 0.129 mm; / √4.
+    assert!((a.offset_m.err[0] - 0.000129099 / 2.0).abs() < 1e-8, "{}", a.offset_m.err[0]);
+    assert!(a.offset_m.chi2() > MISALIGNMENT_CHI2 && a.significant());
+}
