@@ -37,6 +37,20 @@ pub enum Tracks {
     Lab(Vec<Observation3d>),
 }
 
+impl Tracks {
+    /// The number of observations.
+    pub fn len(&self) -> usize {
+        match self {
+            Tracks::Image(v) => v.len(),
+            Tracks::Lab(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// One laser pulse from a laser log.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LaserPulse {

@@ -67,6 +67,8 @@ pub enum IngestError {
     TemplateCollinear,
     #[error("no observations")]
     NoTracks,
+    #[error("flight {flight} comes after flight {previous}: expected each flight once, in ascending order")]
+    FlightOrder { flight: u32, previous: u32 },
     #[error("2D tracks need a DLT calibration (rig)")]
     NoCalibration,
     #[error("flight {flight}, frame {frame}: unknown marker {marker:?}; the craft has {known}")]

@@ -42,7 +42,7 @@ use crate::craft::Craft;
 use crate::pulses::{Measured, MeasuredPulse};
 use crate::tracks::{LaserPulse, LaserSource, Tracks};
 
-/// The two per-flight passes of [`ingest_with_progress`].
+/// The two per-flight passes of [`ingest_with_progress`] and [`Ingest`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IngestPass {
     /// Triangulation, poses and pulse times.
@@ -64,6 +64,8 @@ pub fn ingest(
 
 /// [`ingest`], calling `progress(pass, flights done, flights)` after each
 /// flight of each pass (for a progress bar; it does not change the result).
+/// The tracks may hold the flights in any order: they are split by flight
+/// here and handed to an [`Ingest`] in ascending flight order.
 pub fn ingest_with_progress(
     tracks: &Tracks,
     rig: Option<&Rig>,
@@ -72,204 +74,330 @@ pub fn ingest_with_progress(
     cfg: &IngestConfig,
     progress: &mut dyn FnMut(IngestPass, usize, usize),
 ) -> Result<IngestOutput, IngestError> {
-    check_config(cfg)?;
-    craft.validate()?;
-    let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
-    if names.len() < 3 {
-        return Err(IngestError::TemplateTooSmall { found: names.len() });
+    let mut ing = Ingest::new(rig, craft, laser, cfg)?;
+    let flights = split_flights(tracks);
+    if flights.is_empty() {
+        return Err(IngestError::NoTracks);
     }
-    if names.len() > MAX_MARKERS {
-        return Err(IngestError::TemplateTooLarge { found: names.len(), max: MAX_MARKERS });
+    let n = flights.len();
+    for (done, t) in flights.iter().enumerate() {
+        ing.add_flight(t)?;
+        progress(IngestPass::Poses, done + 1, n);
     }
-    let template: Vec<Vector3<f64>> = craft.markers_m.values().map(|p| Vector3::from(*p)).collect();
-    if matches!(pose::kabsch(&template, &template), Err(PoseError::Collinear)) {
-        return Err(IngestError::TemplateCollinear);
+    ing.finish(progress)
+}
+
+/// The tracks of each flight, in ascending flight order (a stable split:
+/// each flight's observations keep their order).
+fn split_flights(tracks: &Tracks) -> Vec<Tracks> {
+    fn split<T: Clone>(obs: &[T], flight: impl Fn(&T) -> u32, wrap: impl Fn(Vec<T>) -> Tracks) -> Vec<Tracks> {
+        let mut order: Vec<u32> = (0..obs.len() as u32).collect();
+        order.sort_by_key(|&i| flight(&obs[i as usize]));
+        order
+            .chunk_by(|&a, &b| flight(&obs[a as usize]) == flight(&obs[b as usize]))
+            .map(|c| wrap(c.iter().map(|&i| obs[i as usize].clone()).collect()))
+            .collect()
     }
-    let com_body = Vector3::from(craft.com_m);
-    if let LaserSource::RepRate { rep_rate_hz, energy_j } = laser {
-        if !(rep_rate_hz.is_finite() && *rep_rate_hz > 0.0) {
-            return Err(IngestError::RepRate { what: format!("repetition rate {rep_rate_hz} Hz is not positive") });
+    match tracks {
+        Tracks::Image(o) => split(o, |x| x.flight, Tracks::Image),
+        Tracks::Lab(o) => split(o, |x| x.flight, Tracks::Lab),
+    }
+}
+
+/// One flight after the first pass: its poses and pulse times.
+struct Staged {
+    flight: u32,
+    poses: Vec<Pose>,
+    pulses: PulseTimes,
+    summary: FlightSummary,
+}
+
+/// The chain, fed flight by flight: [`Ingest::add_flight`] checks, groups,
+/// triangulates and fits the poses of one flight's observations (pass 1),
+/// which the caller may then drop; [`Ingest::finish`] estimates gravity over
+/// all flights and runs pass 2 (segments, per-pulse records). Only the
+/// poses and pulse times are kept between the two, so the memory does not
+/// grow with the observations of more than one flight. Flights must come in
+/// ascending flight order, each once (the order of the outputs).
+pub struct Ingest<'a> {
+    rig: Option<&'a Rig>,
+    craft: &'a Craft,
+    laser: &'a LaserSource,
+    cfg: &'a IngestConfig,
+    names: Vec<&'a str>,
+    template: Vec<Vector3<f64>>,
+    com_body: Vector3<f64>,
+    nominal_g: Vector3<f64>,
+    summary: Summary,
+    staged: Vec<Staged>,
+    reproj: Vec<f64>,
+    pose_rms: Vec<f64>,
+}
+
+impl<'a> Ingest<'a> {
+    /// Check the configuration, the craft and the laser setting. `rig` is
+    /// needed for 2D tracks only.
+    pub fn new(
+        rig: Option<&'a Rig>,
+        craft: &'a Craft,
+        laser: &'a LaserSource,
+        cfg: &'a IngestConfig,
+    ) -> Result<Self, IngestError> {
+        check_config(cfg)?;
+        craft.validate()?;
+        let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
+        if names.len() < 3 {
+            return Err(IngestError::TemplateTooSmall { found: names.len() });
         }
-        if !(energy_j.is_finite() && *energy_j > 0.0) {
-            return Err(IngestError::RepRate { what: format!("pulse energy {energy_j} J is not positive") });
+        if names.len() > MAX_MARKERS {
+            return Err(IngestError::TemplateTooLarge { found: names.len(), max: MAX_MARKERS });
         }
-    }
-    let mut summary = Summary::default();
-    let flights = group(tracks, rig, &names, &mut summary)?;
-    let mut out_poses = Vec::new();
-    let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
-    let mut reproj = Vec::new();
-    let mut pose_rms = Vec::new();
-    let mut seg_rms = (Vec::new(), Vec::new());
-    // Pass 1, per flight: triangulation, poses and pulse times (the phase
-    // search, without a log, with the nominal gravity).
-    let nominal_g = cfg.gravity.nominal();
-    let mut staged = Vec::with_capacity(flights.len());
-    let n_flights = flights.len();
-    for fl in flights {
-        let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
-        summary.frames += fl.frames.len();
-        // 2. Triangulation.
-        let lab = match (&fl.grid2d, rig) {
-            (Some(grid), Some(rig)) => {
-                let grid = if cfg.estimate_time_offsets && grid.n_cameras >= 2 {
-                    match triangulate::estimate_time_offsets(grid, rig, cfg.max_time_offset_frames) {
-                        Ok(o) => {
-                            let mut g = grid.clone();
-                            for (c, off) in o.offsets_s.iter().enumerate().skip(1) {
-                                g = g.shifted(c, *off);
-                            }
-                            fs.time_offsets = Some(o);
-                            g
-                        }
-                        Err(_) => grid.clone(),
-                    }
-                } else {
-                    grid.clone()
-                };
-                triangulate_grid(&grid, rig, cfg, &mut summary, &mut reproj)
+        let template: Vec<Vector3<f64>> = craft.markers_m.values().map(|p| Vector3::from(*p)).collect();
+        if matches!(pose::kabsch(&template, &template), Err(PoseError::Collinear)) {
+            return Err(IngestError::TemplateCollinear);
+        }
+        if let LaserSource::RepRate { rep_rate_hz, energy_j } = laser {
+            if !(rep_rate_hz.is_finite() && *rep_rate_hz > 0.0) {
+                return Err(IngestError::RepRate { what: format!("repetition rate {rep_rate_hz} Hz is not positive") });
             }
-            _ => fl.lab,
-        };
-        // 3. Poses.
-        let poses = fit_poses(fl.flight, &fl.frames, &fl.times, &lab, &template, &com_body, cfg, &mut summary, &mut fs);
-        pose_rms.extend(poses.iter().map(|p| p.rms_residual_m));
-        fs.poses = poses.len();
-        let pulses = flight_pulse_times(fl.flight, &poses, laser, cfg, &nominal_g, &mut fs)?;
-        staged.push((fl.flight, poses, pulses, fs));
-        progress(IngestPass::Poses, staged.len(), n_flights);
-    }
-    // The gravity vector: given, or estimated over every segment of every
-    // flight ([`super::lab::estimate_gravity`]); then, without a log, the
-    // phases again with it.
-    let gravity = match cfg.gravity {
-        GravitySetting::Given(g) => GravityEstimate::given(g),
-        GravitySetting::Estimate { magnitude_m_s2 } => {
-            let needed = cfg.min_frames_per_segment.max(4);
-            let mut segs: Vec<&[Pose]> = Vec::new();
-            for (_, poses, (times, _, _), _) in &staged {
-                let (ranges, _) = segment::split(poses, times, cfg.guard_s);
-                segs.extend(ranges.into_iter().filter(|r| r.len() >= needed).map(|r| &poses[r]));
+            if !(energy_j.is_finite() && *energy_j > 0.0) {
+                return Err(IngestError::RepRate { what: format!("pulse energy {energy_j} J is not positive") });
             }
-            super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
-                .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
         }
-    };
-    let g_vec = gravity.g_m_s2;
-    if matches!(laser, LaserSource::RepRate { .. }) && !gravity.given && g_vec != nominal_g {
-        for (flight, poses, pulses, fs) in &mut staged {
-            *pulses = flight_pulse_times(*flight, poses, laser, cfg, &g_vec, fs)?;
-        }
+        Ok(Ingest {
+            rig,
+            craft,
+            laser,
+            cfg,
+            names,
+            template,
+            com_body: Vector3::from(craft.com_m),
+            nominal_g: cfg.gravity.nominal(),
+            summary: Summary::default(),
+            staged: Vec::new(),
+            reproj: Vec::new(),
+            pose_rms: Vec::new(),
+        })
     }
-    let beam_source = if cfg.beam.is_some() { BeamSource::Given } else { BeamSource::Assumed };
-    let beam = cfg.beam.unwrap_or(BeamAxis { point_m: Vector3::zeros(), direction: gravity.up() });
-    let frame = BeamFrame::new(&beam);
-    // Pass 2: segment fits with the gravity vector, per-pulse records in the beam frame.
-    for (done, (flight, poses, (times, energies, t_var), mut fs)) in staged.into_iter().enumerate() {
-        if done > 0 {
-            progress(IngestPass::Segments, done, n_flights);
+
+    /// Pass 1 for the observations of one flight (all of the same flight,
+    /// in any order): the checks of step 1, triangulation, poses and the
+    /// pulse times (the phase search, without a log, with the nominal
+    /// gravity). Returns the flight's accepted poses; empty tracks are
+    /// skipped. A flight number not above the previous one is an error.
+    pub fn add_flight(&mut self, tracks: &Tracks) -> Result<&[Pose], IngestError> {
+        let (cfg, rig) = (self.cfg, self.rig);
+        if tracks.is_empty() {
+            return Ok(&[]);
         }
-        let (segs, guarded) = segment::split(&poses, &times, cfg.guard_s);
-        summary.frames_in_guard += guarded;
-        let fits: Vec<Option<SegmentFit>> = segs
-            .iter()
-            .map(|s| {
-                (s.len() >= cfg.min_frames_per_segment.max(3))
-                    .then(|| {
-                        segment::fit_segment(
-                            &poses[s.clone()],
-                            &g_vec,
-                            craft.inertia_transverse_kg_m2,
-                            craft.inertia_axial_kg_m2,
-                        )
-                        .ok()
-                    })
-                    .flatten()
-            })
-            .collect();
-        for f in fits.iter().flatten() {
-            seg_rms.0.push(f.rms_m);
-            seg_rms.1.push(f.rms_rad);
-        }
-        // Pooled variances and the quality limit.
-        let (pool_all, _) = pooled(fits.iter().flatten());
-        let rms_pool = (pool_all.0.sum()).sqrt();
-        // A 1 nm floor keeps noise-free data (rounding-level residuals) from being flagged.
-        let mut limit = (cfg.max_segment_rms_ratio * rms_pool).max(1e-9);
-        if let Some(abs) = cfg.max_segment_rms_m {
-            limit = limit.min(abs);
-        }
-        if limit.is_nan() || limit <= 0.0 {
-            limit = cfg.max_segment_rms_m.unwrap_or(f64::INFINITY);
-        }
-        let good = |f: &SegmentFit| f.rms_m <= limit;
-        let (pool, _) = pooled(fits.iter().flatten().filter(|&f| good(f)));
-        fs.sigma_com_m = [pool.0.x.sqrt(), pool.0.y.sqrt(), pool.0.z.sqrt()];
-        fs.sigma_rot_rad = [pool.1.x.sqrt(), pool.1.y.sqrt(), pool.1.z.sqrt()];
-        for (k, &tp) in times.iter().enumerate() {
-            let pulse = (k + 1) as u32;
-            let exclude = |reason| ExcludedPulse { flight, pulse, t_s: tp, reason };
-            let needed = cfg.min_frames_per_segment.max(3);
-            let (nb, na) = (segs[k].len(), segs[k + 1].len());
-            let reason = match (&fits[k], &fits[k + 1]) {
-                _ if nb < needed => Some(Exclusion::TooFewFramesBefore { found: nb, needed }),
-                _ if na < needed => Some(Exclusion::TooFewFramesAfter { found: na, needed }),
-                (None, _) | (_, None) => Some(Exclusion::FitFailed { what: "degenerate segment".into() }),
-                (Some(b), _) if !good(b) => Some(Exclusion::PoorBefore { rms_m: b.rms_m, limit_m: limit }),
-                (_, Some(a)) if !good(a) => Some(Exclusion::PoorAfter { rms_m: a.rms_m, limit_m: limit }),
-                _ => None,
-            };
-            if let Some(r) = reason {
-                summary.excluded.push(exclude(r));
-                fs.pulses_excluded += 1;
-                continue;
-            }
-            let (Some(b), Some(a)) = (&fits[k], &fits[k + 1]) else { continue };
-            let var_of = |f: &SegmentFit| if cfg.pool_variance { pool } else { f.residual_variances() };
-            let mut rec = pulse_record(
-                flight,
-                pulse,
-                Measured::new(tp, t_var[k].sqrt()),
-                energies[k],
-                (b, a),
-                var_of(b),
-                var_of(a),
-                craft,
-                &frame,
-            );
-            if let Some(prev) = out_pulses.last()
-                && prev.flight == flight
-                && prev.pulse + 1 == pulse
+        let flights = group(tracks, rig, &self.names, &mut self.summary)?;
+        let first = self.staged.len();
+        for fl in flights {
+            if let Some(prev) = self.staged.last()
+                && fl.flight <= prev.flight
             {
-                rec.detail.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
+                return Err(IngestError::FlightOrder { flight: fl.flight, previous: prev.flight });
             }
-            out_pulses.push(rec);
-            fs.pulses_kept += 1;
+            let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
+            self.summary.frames += fl.frames.len();
+            // 2. Triangulation.
+            let lab = match (&fl.grid2d, rig) {
+                (Some(grid), Some(rig)) => {
+                    let shifted;
+                    let grid = if cfg.estimate_time_offsets && grid.n_cameras >= 2 {
+                        match triangulate::estimate_time_offsets(grid, rig, cfg.max_time_offset_frames) {
+                            Ok(o) => {
+                                let mut g = grid.clone();
+                                for (c, off) in o.offsets_s.iter().enumerate().skip(1) {
+                                    g = g.shifted(c, *off);
+                                }
+                                fs.time_offsets = Some(o);
+                                shifted = g;
+                                &shifted
+                            }
+                            Err(_) => grid,
+                        }
+                    } else {
+                        grid
+                    };
+                    triangulate_grid(grid, rig, cfg, &mut self.summary, &mut self.reproj)
+                }
+                _ => fl.lab,
+            };
+            // 3. Poses.
+            let poses = fit_poses(
+                fl.flight,
+                &fl.frames,
+                &fl.times,
+                &lab,
+                &self.template,
+                &self.com_body,
+                cfg,
+                &mut self.summary,
+                &mut fs,
+            );
+            self.pose_rms.extend(poses.iter().map(|p| p.rms_residual_m));
+            fs.poses = poses.len();
+            let pulses = flight_pulse_times(fl.flight, &poses, self.laser, cfg, &self.nominal_g, &mut fs)?;
+            self.staged.push(Staged { flight: fl.flight, poses, pulses, summary: fs });
         }
-        summary.pulses_kept += fs.pulses_kept;
-        summary.pulses_excluded += fs.pulses_excluded;
-        summary.flights.push(fs);
-        out_poses.extend(poses);
+        Ok(match self.staged.get(first..) {
+            Some([one]) => &one.poses,
+            _ => &[],
+        })
     }
-    progress(IngestPass::Segments, n_flights, n_flights);
-    summary.lab = Some(LabSummary {
-        gravity_m_s2: g_vec.into(),
-        gravity_given: gravity.given,
-        gravity_segments: gravity.n_segments,
-        tilt: gravity.tilt(),
-        beam_point_m: beam.point_m.into(),
-        beam_direction: beam.direction.into(),
-        beam_source,
-        beam_gravity_angle_rad: super::lab::beam_gravity_angle(&beam, &gravity),
-        alignment: CampaignAlignment::from_pulses(&out_pulses),
-    });
-    summary.poses = out_poses.len();
-    summary.poses_rejected = summary.frames_too_few_markers + summary.frames_collinear + summary.frames_inconsistent;
-    summary.median_reprojection_px = median(&mut reproj);
-    summary.median_pose_rms_m = median(&mut pose_rms);
-    summary.median_segment_rms_m = median(&mut seg_rms.0);
-    summary.median_segment_rms_rad = median(&mut seg_rms.1);
-    Ok(IngestOutput { poses: out_poses, pulses: out_pulses, summary })
+
+    /// The flights added so far.
+    pub fn n_flights(&self) -> usize {
+        self.staged.len()
+    }
+
+    /// The gravity estimate over all flights, then pass 2 per flight (segment
+    /// fits, per-pulse records in the beam frame), calling
+    /// `progress(IngestPass::Segments, flights done, flights)`.
+    pub fn finish(self, progress: &mut dyn FnMut(IngestPass, usize, usize)) -> Result<IngestOutput, IngestError> {
+        let Ingest { craft, laser, cfg, nominal_g, mut summary, mut staged, mut reproj, mut pose_rms, .. } = self;
+        if staged.is_empty() {
+            return Err(IngestError::NoTracks);
+        }
+        let n_flights = staged.len();
+        let mut out_poses = Vec::new();
+        let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
+        let mut seg_rms = (Vec::new(), Vec::new());
+        // The gravity vector: given, or estimated over every segment of every
+        // flight ([`super::lab::estimate_gravity`]); then, without a log, the
+        // phases again with it.
+        let gravity = match cfg.gravity {
+            GravitySetting::Given(g) => GravityEstimate::given(g),
+            GravitySetting::Estimate { magnitude_m_s2 } => {
+                let needed = cfg.min_frames_per_segment.max(4);
+                let mut segs: Vec<&[Pose]> = Vec::new();
+                for st in &staged {
+                    let (ranges, _) = segment::split(&st.poses, &st.pulses.0, cfg.guard_s);
+                    segs.extend(ranges.into_iter().filter(|r| r.len() >= needed).map(|r| &st.poses[r]));
+                }
+                super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
+                    .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
+            }
+        };
+        let g_vec = gravity.g_m_s2;
+        if matches!(laser, LaserSource::RepRate { .. }) && !gravity.given && g_vec != nominal_g {
+            for st in &mut staged {
+                st.pulses = flight_pulse_times(st.flight, &st.poses, laser, cfg, &g_vec, &mut st.summary)?;
+            }
+        }
+        let beam_source = if cfg.beam.is_some() { BeamSource::Given } else { BeamSource::Assumed };
+        let beam = cfg.beam.unwrap_or(BeamAxis { point_m: Vector3::zeros(), direction: gravity.up() });
+        let frame = BeamFrame::new(&beam);
+        // Pass 2: segment fits with the gravity vector, per-pulse records in the beam frame.
+        for (done, st) in staged.into_iter().enumerate() {
+            if done > 0 {
+                progress(IngestPass::Segments, done, n_flights);
+            }
+            let Staged { flight, poses, pulses: (times, energies, t_var), summary: mut fs } = st;
+            let (segs, guarded) = segment::split(&poses, &times, cfg.guard_s);
+            summary.frames_in_guard += guarded;
+            let fits: Vec<Option<SegmentFit>> = segs
+                .iter()
+                .map(|s| {
+                    (s.len() >= cfg.min_frames_per_segment.max(3))
+                        .then(|| {
+                            segment::fit_segment(
+                                &poses[s.clone()],
+                                &g_vec,
+                                craft.inertia_transverse_kg_m2,
+                                craft.inertia_axial_kg_m2,
+                            )
+                            .ok()
+                        })
+                        .flatten()
+                })
+                .collect();
+            for f in fits.iter().flatten() {
+                seg_rms.0.push(f.rms_m);
+                seg_rms.1.push(f.rms_rad);
+            }
+            // Pooled variances and the quality limit.
+            let (pool_all, _) = pooled(fits.iter().flatten());
+            let rms_pool = (pool_all.0.sum()).sqrt();
+            // A 1 nm floor keeps noise-free data (rounding-level residuals) from being flagged.
+            let mut limit = (cfg.max_segment_rms_ratio * rms_pool).max(1e-9);
+            if let Some(abs) = cfg.max_segment_rms_m {
+                limit = limit.min(abs);
+            }
+            if limit.is_nan() || limit <= 0.0 {
+                limit = cfg.max_segment_rms_m.unwrap_or(f64::INFINITY);
+            }
+            let good = |f: &SegmentFit| f.rms_m <= limit;
+            let (pool, _) = pooled(fits.iter().flatten().filter(|&f| good(f)));
+            fs.sigma_com_m = [pool.0.x.sqrt(), pool.0.y.sqrt(), pool.0.z.sqrt()];
+            fs.sigma_rot_rad = [pool.1.x.sqrt(), pool.1.y.sqrt(), pool.1.z.sqrt()];
+            for (k, &tp) in times.iter().enumerate() {
+                let pulse = (k + 1) as u32;
+                let exclude = |reason| ExcludedPulse { flight, pulse, t_s: tp, reason };
+                let needed = cfg.min_frames_per_segment.max(3);
+                let (nb, na) = (segs[k].len(), segs[k + 1].len());
+                let reason = match (&fits[k], &fits[k + 1]) {
+                    _ if nb < needed => Some(Exclusion::TooFewFramesBefore { found: nb, needed }),
+                    _ if na < needed => Some(Exclusion::TooFewFramesAfter { found: na, needed }),
+                    (None, _) | (_, None) => Some(Exclusion::FitFailed { what: "degenerate segment".into() }),
+                    (Some(b), _) if !good(b) => Some(Exclusion::PoorBefore { rms_m: b.rms_m, limit_m: limit }),
+                    (_, Some(a)) if !good(a) => Some(Exclusion::PoorAfter { rms_m: a.rms_m, limit_m: limit }),
+                    _ => None,
+                };
+                if let Some(r) = reason {
+                    summary.excluded.push(exclude(r));
+                    fs.pulses_excluded += 1;
+                    continue;
+                }
+                let (Some(b), Some(a)) = (&fits[k], &fits[k + 1]) else { continue };
+                let var_of = |f: &SegmentFit| if cfg.pool_variance { pool } else { f.residual_variances() };
+                let mut rec = pulse_record(
+                    flight,
+                    pulse,
+                    Measured::new(tp, t_var[k].sqrt()),
+                    energies[k],
+                    (b, a),
+                    var_of(b),
+                    var_of(a),
+                    craft,
+                    &frame,
+                );
+                if let Some(prev) = out_pulses.last()
+                    && prev.flight == flight
+                    && prev.pulse + 1 == pulse
+                {
+                    rec.detail.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
+                }
+                out_pulses.push(rec);
+                fs.pulses_kept += 1;
+            }
+            summary.pulses_kept += fs.pulses_kept;
+            summary.pulses_excluded += fs.pulses_excluded;
+            summary.flights.push(fs);
+            out_poses.extend(poses);
+        }
+        progress(IngestPass::Segments, n_flights, n_flights);
+        summary.lab = Some(LabSummary {
+            gravity_m_s2: g_vec.into(),
+            gravity_given: gravity.given,
+            gravity_segments: gravity.n_segments,
+            tilt: gravity.tilt(),
+            beam_point_m: beam.point_m.into(),
+            beam_direction: beam.direction.into(),
+            beam_source,
+            beam_gravity_angle_rad: super::lab::beam_gravity_angle(&beam, &gravity),
+            alignment: CampaignAlignment::from_pulses(&out_pulses),
+        });
+        summary.poses = out_poses.len();
+        summary.poses_rejected =
+            summary.frames_too_few_markers + summary.frames_collinear + summary.frames_inconsistent;
+        summary.median_reprojection_px = median(&mut reproj);
+        summary.median_pose_rms_m = median(&mut pose_rms);
+        summary.median_segment_rms_m = median(&mut seg_rms.0);
+        summary.median_segment_rms_rad = median(&mut seg_rms.1);
+        Ok(IngestOutput { poses: out_poses, pulses: out_pulses, summary })
+    }
 }
 
 /// Pulse times, energies and time variances (s²) of one flight.

@@ -6,8 +6,6 @@
 //! backwards, two frames at the same time, a repeated observation. Counted
 //! exclusions: a NaN observation (missing).
 
-use std::collections::HashMap;
-
 use nalgebra::Vector3;
 
 use super::camera::Rig;
@@ -36,7 +34,6 @@ pub(super) fn group(
     names: &[&str],
     summary: &mut Summary,
 ) -> Result<Vec<FlightInput>, IngestError> {
-    let index: HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (*n, i)).collect();
     let known = || names.join(", ");
     let nm = names.len();
     // (flight, frame, t_s) of observation i, and a sorted order.
@@ -52,7 +49,7 @@ pub(super) fn group(
         Tracks::Lab(_) => None,
     };
     let nc = rig.map_or(0, Rig::n_cameras);
-    summary.observations = n;
+    summary.observations += n;
     let mut order: Vec<u32> = (0..n as u32).collect();
     order.sort_unstable_by_key(|&i| {
         let (f, fr, _) = key(i as usize);
@@ -97,7 +94,7 @@ pub(super) fn group(
         // An observation's time must be the frame's, and its marker the craft's.
         let marker_at = |t_s: f64, marker: &str| -> Result<usize, IngestError> {
             check_time(flight, frame, t0, t_s)?;
-            index.get(marker).copied().ok_or_else(|| IngestError::UnknownMarker {
+            names.iter().position(|n| *n == marker).ok_or_else(|| IngestError::UnknownMarker {
                 flight,
                 frame,
                 marker: marker.to_string(),

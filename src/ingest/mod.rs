@@ -34,7 +34,7 @@ pub use crate::tracks;
 pub use crate::tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
 pub use camera::{CameraError, Dlt, Rig};
 pub use config::{IngestConfig, IngestError};
-pub use driver::{IngestPass, ingest, ingest_with_progress};
+pub use driver::{Ingest, IngestPass, ingest, ingest_with_progress};
 pub use pose::{Pose, PoseError};
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
 pub use summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary, pose_table};

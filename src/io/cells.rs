@@ -65,13 +65,21 @@ impl CellTable {
     }
 }
 
-impl Cells {
+/// One cell, borrowed from a [`Cells`] column or from a line of text.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Cell<'a> {
+    Str(Option<&'a str>),
+    F64(Option<f64>),
+    I64(Option<i64>),
+}
+
+impl Cell<'_> {
     /// A number; empty, null and `NaN` cells are NaN.
-    pub fn num(&self, i: usize) -> Result<f64, String> {
+    pub fn num(self) -> Result<f64, String> {
         match self {
-            Cells::F64(v) => Ok(v[i].unwrap_or(f64::NAN)),
-            Cells::I64(v) => Ok(v[i].map_or(f64::NAN, |x| x as f64)),
-            Cells::Str(v) => match v[i].as_deref().map(str::trim) {
+            Cell::F64(v) => Ok(v.unwrap_or(f64::NAN)),
+            Cell::I64(v) => Ok(v.map_or(f64::NAN, |x| x as f64)),
+            Cell::Str(v) => match v.map(str::trim) {
                 None | Some("") => Ok(f64::NAN),
                 Some(s) if s.eq_ignore_ascii_case("nan") => Ok(f64::NAN),
                 Some(s) => s.parse::<f64>().map_err(|_| s.to_string()),
@@ -80,33 +88,54 @@ impl Cells {
     }
 
     /// A finite number (times, energies): NaN or empty is an error.
-    pub fn finite(&self, i: usize) -> Result<f64, String> {
-        let v = self.num(i)?;
-        if v.is_finite() { Ok(v) } else { Err(self.text(i)) }
+    pub fn finite(self) -> Result<f64, String> {
+        let v = self.num()?;
+        if v.is_finite() { Ok(v) } else { Err(self.text()) }
     }
 
     /// An integer; `3.0` is accepted as 3.
-    pub fn int(&self, i: usize) -> Result<i64, String> {
+    pub fn int(self) -> Result<i64, String> {
         let from_f = |x: f64| {
             if x.is_finite() && x.fract() == 0.0 && x.abs() < 9.0e15 { Ok(x as i64) } else { Err(x.to_string()) }
         };
         match self {
-            Cells::I64(v) => v[i].ok_or_else(String::new),
-            Cells::F64(v) => v[i].map_or(Err(String::new()), from_f),
-            Cells::Str(v) => {
-                let s = v[i].as_deref().map(str::trim).unwrap_or("");
+            Cell::I64(v) => v.ok_or_else(String::new),
+            Cell::F64(v) => v.map_or(Err(String::new()), from_f),
+            Cell::Str(v) => {
+                let s = v.map(str::trim).unwrap_or("");
                 s.parse::<i64>().or_else(|_| s.parse::<f64>().map_err(|_| s.to_string()).and_then(from_f))
             }
         }
     }
 
     /// The cell as text (markers); numbers are formatted.
-    pub fn text(&self, i: usize) -> String {
+    pub fn text(self) -> String {
         match self {
-            Cells::Str(v) => v[i].as_deref().unwrap_or("").trim().to_string(),
-            Cells::F64(v) => v[i].map(|x| x.to_string()).unwrap_or_default(),
-            Cells::I64(v) => v[i].map(|x| x.to_string()).unwrap_or_default(),
+            Cell::Str(v) => v.unwrap_or("").trim().to_string(),
+            Cell::F64(v) => v.map(|x| x.to_string()).unwrap_or_default(),
+            Cell::I64(v) => v.map(|x| x.to_string()).unwrap_or_default(),
         }
+    }
+}
+
+impl Cells {
+    /// The i-th cell.
+    pub fn get(&self, i: usize) -> Cell<'_> {
+        match self {
+            Cells::Str(v) => Cell::Str(v[i].as_deref()),
+            Cells::F64(v) => Cell::F64(v[i]),
+            Cells::I64(v) => Cell::I64(v[i]),
+        }
+    }
+
+    /// A finite number (times, energies): NaN or empty is an error.
+    pub fn finite(&self, i: usize) -> Result<f64, String> {
+        self.get(i).finite()
+    }
+
+    /// An integer; `3.0` is accepted as 3.
+    pub fn int(&self, i: usize) -> Result<i64, String> {
+        self.get(i).int()
     }
 }
 

@@ -5,7 +5,7 @@
 //! field. Rows are numbered from 1 over the data rows (the header is not a
 //! row; CSV row N is line N + 1).
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use crate::io::cells::{FileError, Location};
@@ -194,6 +194,22 @@ pub(crate) fn check_fps(fps: Option<f64>) -> Result<Option<f64>, TracksError> {
 pub(crate) fn assemble(
     path: &Path,
     kind: TrackKind,
+    raw: Vec<RawObs>,
+    opts: &TrackOptions,
+) -> Result<ReadTracks, TracksError> {
+    let read = assemble_part(path, kind, raw, opts)?;
+    if read.is_empty() {
+        return Err(TracksError::Empty { path: path.into() });
+    }
+    Ok(read)
+}
+
+/// [`assemble`] for a part of a file (one flight of a file read flight by
+/// flight): the same checks within the part, and no error if every
+/// observation of the part is missing.
+pub(crate) fn assemble_part(
+    path: &Path,
+    kind: TrackKind,
     mut raw: Vec<RawObs>,
     opts: &TrackOptions,
 ) -> Result<ReadTracks, TracksError> {
@@ -249,77 +265,13 @@ pub(crate) fn assemble(
             }
         }
     }
-    // Duplicates, and one time per (flight, camera, frame).
-    let mut seen: HashMap<(u32, i64, Option<u32>, &str), Location> = HashMap::with_capacity(raw.len());
-    // (flight, camera) → frame → (t_s, where first seen)
-    type FrameTimes = BTreeMap<i64, (f64, Location)>;
-    let mut times: HashMap<(u32, Option<u32>), FrameTimes> = HashMap::new();
-    for r in &raw {
-        let (frame, t) = (r.frame.unwrap_or_default(), r.t_s.unwrap_or_default());
-        if let Some(first) = seen.insert((r.flight, frame, r.camera, r.marker.as_str()), r.at) {
-            return Err(TracksError::Duplicate {
-                path: path.into(),
-                at: r.at,
-                first_at: first,
-                flight: r.flight,
-                frame,
-                camera: r.camera,
-                marker: r.marker.clone(),
-            });
-        }
-        let per = times.entry((r.flight, r.camera)).or_default();
-        match per.get(&frame) {
-            Some(&(t0, at0)) if (t - t0).abs() > 1e-9 * t0.abs().max(1.0) => {
-                return Err(TracksError::InconsistentTime {
-                    path: path.into(),
-                    at: r.at,
-                    flight: r.flight,
-                    camera: r.camera,
-                    frame,
-                    t_s: t,
-                    first_at: at0,
-                    first_t_s: t0,
-                });
-            }
-            Some(_) => {}
-            None => {
-                per.insert(frame, (t, r.at));
-            }
-        }
-    }
-    // Time must increase with the frame number.
-    let mut keys: Vec<_> = times.keys().copied().collect();
-    keys.sort();
-    for key in keys {
-        let mut prev: Option<(i64, f64, Location)> = None;
-        for (&frame, &(t, at)) in &times[&key] {
-            if let Some((pf, pt, pat)) = prev
-                && t <= pt
-            {
-                return Err(TracksError::TimeBackwards {
-                    path: path.into(),
-                    at,
-                    flight: key.0,
-                    camera: key.1,
-                    frame,
-                    t_s: t,
-                    prev_at: pat,
-                    prev_frame: pf,
-                    prev_t_s: pt,
-                });
-            }
-            prev = Some((frame, t, at));
-        }
-    }
+    check_order(path, &raw)?;
     let present = |r: &RawObs| match kind {
         TrackKind::Image => !(r.xyz[0].is_nan() || r.xyz[1].is_nan()),
         TrackKind::Lab => !r.xyz.iter().any(|v| v.is_nan()),
     };
     raw.retain(present);
     let n_missing = n_rows - raw.len();
-    if raw.is_empty() {
-        return Err(TracksError::Empty { path: path.into() });
-    }
     raw.sort_by(|a, b| (a.flight, a.frame, a.camera, &a.marker).cmp(&(b.flight, b.frame, b.camera, &b.marker)));
     let tracks = match kind {
         TrackKind::Image => Tracks::Image(
@@ -350,4 +302,100 @@ pub(crate) fn assemble(
         ),
     };
     Ok(ReadTracks { tracks, n_rows, n_missing })
+}
+
+/// Duplicates, one time per (flight, camera, frame), and time increasing
+/// with the frame number, checked through one sort of the rows by (flight,
+/// camera, frame, marker, row) instead of hashing every observation. The
+/// error is the one a pass over the rows in input order meets first: the
+/// earliest row that repeats an observation or disagrees with the first
+/// time of its frame (a repeat first where a row is both); then, in (flight,
+/// camera) order, the first frame whose time does not increase.
+fn check_order(path: &Path, raw: &[RawObs]) -> Result<(), TracksError> {
+    let key = |r: &RawObs| (r.flight, r.camera, r.frame.unwrap_or_default());
+    let mut order: Vec<u32> = (0..raw.len() as u32).collect();
+    order.sort_unstable_by(|&a, &b| {
+        let (x, y) = (&raw[a as usize], &raw[b as usize]);
+        (key(x), x.marker.as_str(), a).cmp(&(key(y), y.marker.as_str(), b))
+    });
+    // (row index, error) of the earliest problem in input order.
+    let mut first: Option<(usize, TracksError)> = None;
+    let mut note = |i: usize, e: TracksError| {
+        if first.as_ref().is_none_or(|(j, _)| i < *j) {
+            first = Some((i, e));
+        }
+    };
+    // The frames of each (flight, camera), in frame order: (frame, t_s, where first seen).
+    let mut frames: Vec<(u32, Option<u32>, i64, f64, Location)> = Vec::new();
+    for group in order.chunk_by(|&a, &b| key(&raw[a as usize]) == key(&raw[b as usize])) {
+        // The rows of one frame, by marker then row: its first row is the smallest index.
+        let i0 = group.iter().copied().min().unwrap_or_default() as usize;
+        let r0 = &raw[i0];
+        let (frame, t0) = (r0.frame.unwrap_or_default(), r0.t_s.unwrap_or_default());
+        frames.push((r0.flight, r0.camera, frame, t0, r0.at));
+        for pair in group.windows(2) {
+            let (a, b) = (&raw[pair[0] as usize], &raw[pair[1] as usize]);
+            if a.marker == b.marker {
+                // b repeats a (the earlier row of the two, by the sort).
+                note(
+                    pair[1] as usize,
+                    TracksError::Duplicate {
+                        path: path.into(),
+                        at: b.at,
+                        first_at: raw[first_of(group, raw, pair[1]) as usize].at,
+                        flight: b.flight,
+                        frame,
+                        camera: b.camera,
+                        marker: b.marker.clone(),
+                    },
+                );
+            }
+        }
+        for &i in group {
+            let r = &raw[i as usize];
+            let t = r.t_s.unwrap_or_default();
+            if i as usize != i0 && (t - t0).abs() > 1e-9 * t0.abs().max(1.0) {
+                note(
+                    i as usize,
+                    TracksError::InconsistentTime {
+                        path: path.into(),
+                        at: r.at,
+                        flight: r.flight,
+                        camera: r.camera,
+                        frame,
+                        t_s: t,
+                        first_at: r0.at,
+                        first_t_s: t0,
+                    },
+                );
+            }
+        }
+    }
+    if let Some((_, e)) = first {
+        return Err(e);
+    }
+    // Time must increase with the frame number.
+    for w in frames.windows(2) {
+        let ((f0, c0, pf, pt, pat), (f1, c1, frame, t, at)) = (w[0], w[1]);
+        if (f0, c0) == (f1, c1) && t <= pt {
+            return Err(TracksError::TimeBackwards {
+                path: path.into(),
+                at,
+                flight: f1,
+                camera: c1,
+                frame,
+                t_s: t,
+                prev_at: pat,
+                prev_frame: pf,
+                prev_t_s: pt,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The first row (smallest index) of the run of equal markers that `i` is in.
+fn first_of(group: &[u32], raw: &[RawObs], i: u32) -> u32 {
+    let m = raw[i as usize].marker.as_str();
+    group.iter().copied().find(|&j| raw[j as usize].marker == m).unwrap_or(i)
 }

@@ -7,6 +7,7 @@
 pub mod cells;
 pub mod checks;
 pub mod dltdv;
+pub mod flights;
 pub mod foxglove;
 pub mod fuzz;
 pub mod json;
@@ -15,6 +16,7 @@ pub mod mcap;
 pub mod pulses;
 pub mod sidecar;
 pub mod table;
+pub mod tidy_csv;
 pub mod tracks;
 
 use std::fs;

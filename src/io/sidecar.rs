@@ -18,13 +18,13 @@ use std::str::FromStr;
 use crate::craft::Craft;
 use crate::ingest::camera::Rig;
 use crate::ingest::lab::{LabError, LabFile};
-use crate::io::checks::{ReadTracks, TrackOptions, TracksError};
+use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
 use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
+use crate::io::flights::{FlightReader, read_tidy_flights};
 use crate::io::json::{JsonError, read_craft};
 use crate::io::laser::{LaserError, read_laser};
 use crate::io::mcap::{McapLogError, is_mcap, read_mcap};
-use crate::io::tracks::read_tidy;
-use crate::tracks::{LaserSource, Tracks};
+use crate::tracks::LaserSource;
 
 /// Sidecar file names looked for beside the tracks.
 pub const CRAFT_SIDECAR: &str = "craft.json";
@@ -242,6 +242,37 @@ fn positive(flag: &'static str, value: f64) -> Result<f64, SidecarError> {
 /// them against each other (markers against the craft, cameras against the
 /// DLT file).
 pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError> {
+    let e = open_experiment(spec)?;
+    Ok(Experiment {
+        format: e.format,
+        tracks: e.flights.read_all()?,
+        craft: e.craft,
+        rig: e.rig,
+        laser: e.laser,
+        lab: e.lab,
+        paths: e.paths,
+    })
+}
+
+/// An experiment whose tracks are handed over flight by flight
+/// ([`crate::io::flights`]): everything else read and checked.
+pub struct ExperimentFlights {
+    pub format: TrackFormat,
+    pub flights: FlightReader,
+    pub craft: Craft,
+    /// The calibration; `None` only for 3D tracks without a DLT file.
+    pub rig: Option<Rig>,
+    /// Logged pulses (a laser log or the MCAP's), or a rate and an energy.
+    pub laser: LaserSource,
+    /// The lab frame from `lab.json` (empty without one).
+    pub lab: LabFile,
+    pub paths: ExperimentPaths,
+}
+
+/// [`load_experiment`], with the tracks opened flight by flight instead of
+/// read: tidy CSV is then streamed (one flight in memory at a time), the
+/// other formats are read whole and split.
+pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, SidecarError> {
     let tracks_path = spec.tracks.clone();
     let side = discover_sidecars(&tracks_path);
     let craft_path =
@@ -260,15 +291,15 @@ pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError
         dlt_path: dlt_path.clone(),
         marker_map: spec.marker_map.clone(),
     };
-    let (tracks, mcap_pulses) = match format {
-        TrackFormat::Tidy => (read_tidy(&tracks_path, &opts)?, Vec::new()),
-        TrackFormat::Dltdv => (read_xypts(&tracks_path, &opts)?, Vec::new()),
+    let (flights, mcap_pulses) = match format {
+        TrackFormat::Tidy => (read_tidy_flights(&tracks_path, &opts)?, Vec::new()),
+        TrackFormat::Dltdv => (FlightReader::from_read(read_xypts(&tracks_path, &opts)?), Vec::new()),
         TrackFormat::Mcap => {
             let log = read_mcap(&tracks_path, &opts)?;
-            (log.tracks, log.pulses)
+            (FlightReader::from_read(log.tracks), log.pulses)
         }
     };
-    if matches!(tracks.tracks, Tracks::Image(_)) && rig.is_none() {
+    if flights.kind() == TrackKind::Image && rig.is_none() {
         return Err(SidecarError::NoDlt { tracks: tracks_path });
     }
     let (laser, laser_path) = if let Some(p) = &spec.laser {
@@ -285,9 +316,9 @@ pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError
     };
     let lab_path = spec.lab.clone().or(side.lab);
     let lab = lab_path.as_deref().map(read_lab).transpose()?.unwrap_or_default();
-    Ok(Experiment {
+    Ok(ExperimentFlights {
         format,
-        tracks,
+        flights,
         craft,
         rig,
         laser,

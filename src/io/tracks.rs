@@ -18,7 +18,7 @@
 
 use std::path::Path;
 
-use crate::io::cells::{Cells, Location, read_bytes, read_cells};
+use crate::io::cells::{Cell, Location, read_bytes, read_cells};
 pub use crate::io::checks::{HEADER_2D, HEADER_3D, ReadTracks, TrackKind, TrackOptions, TracksError, parse_marker_map};
 use crate::io::checks::{RawObs, assemble, check_fps};
 use crate::io::table::TableFormat;
@@ -36,91 +36,133 @@ pub fn parse_tidy(
     opts: &TrackOptions,
 ) -> Result<ReadTracks, TracksError> {
     let t = read_cells(path, bytes, format)?;
-    let has = |c: &str| t.column(c).is_some();
-    let kind = if has("camera") || has("u_px") || has("v_px") {
-        TrackKind::Image
-    } else if has("x_m") || has("y_m") || has("z_m") {
-        TrackKind::Lab
-    } else {
-        return Err(TracksError::UnknownLayout { path: path.into(), found: t.names.join(",") });
-    };
-    let (kname, coords): (&str, &[&str]) = match kind {
-        TrackKind::Image => ("2D", &["camera", "marker", "u_px", "v_px"]),
-        TrackKind::Lab => ("3D", &["marker", "x_m", "y_m", "z_m"]),
-    };
-    let missing = |column: &str| TracksError::MissingColumn {
-        path: path.into(),
-        column: column.into(),
-        kind: kname,
-        expected: format!("{} (flight optional; frame or t_s optional with --fps)", kind.header()),
-    };
-    for c in coords {
-        if !has(c) {
-            return Err(missing(c));
-        }
-    }
-    let fps = check_fps(opts.fps)?;
-    if !has("frame") && !has("t_s") {
-        return Err(missing(if fps.is_some() { "t_s" } else { "frame" }));
-    }
-    if fps.is_none() {
-        for c in ["frame", "t_s"] {
-            if !has(c) {
-                return Err(TracksError::NeedFps { path: path.into(), column: c });
-            }
-        }
-    }
-    let col = |c: &str| t.column(c);
-    let cell_err = |row: usize, field: &str, expected: &'static str, found: String| TracksError::Cell {
-        path: path.into(),
-        at: Location::Row(row + 1),
-        field: field.into(),
-        expected,
-        found,
-    };
-    let (flight, frame, time, camera, marker) = (col("flight"), col("frame"), col("t_s"), col("camera"), col("marker"));
-    let value_names: &[&'static str] = match kind {
-        TrackKind::Image => &["u_px", "v_px"],
-        TrackKind::Lab => &["x_m", "y_m", "z_m"],
-    };
-    let xyz: Vec<(&'static str, &Cells)> = value_names.iter().filter_map(|c| col(c).map(|v| (*c, v))).collect();
+    let layout = Layout::new(path, &t.names, opts)?;
     let mut raw = Vec::with_capacity(t.n_rows);
     for i in 0..t.n_rows {
-        let flight = match flight {
-            None => 1,
-            Some(c) => {
-                let v = c.int(i).map_err(|f| cell_err(i, "flight", "a non-negative integer flight number", f))?;
-                u32::try_from(v)
-                    .map_err(|_| cell_err(i, "flight", "a non-negative integer flight number", v.to_string()))?
-            }
+        raw.push(layout.row(path, i, |c| t.columns[c].get(i))?);
+    }
+    assemble(path, layout.kind, raw, opts)
+}
+
+/// Where the columns of a tidy table are, checked against its header.
+#[derive(Debug, Clone)]
+pub(crate) struct Layout {
+    pub kind: TrackKind,
+    pub flight: Option<usize>,
+    frame: Option<usize>,
+    time: Option<usize>,
+    camera: Option<usize>,
+    marker: Option<usize>,
+    xyz: Vec<(&'static str, usize)>,
+}
+
+impl Layout {
+    /// The kind of tracks from the column `names`, with the checks of the
+    /// header: the coordinate columns, and `frame`/`t_s` or a frame rate.
+    pub fn new(path: &Path, names: &[String], opts: &TrackOptions) -> Result<Layout, TracksError> {
+        let col = |c: &str| names.iter().position(|n| n == c);
+        let has = |c: &str| col(c).is_some();
+        let kind = if has("camera") || has("u_px") || has("v_px") {
+            TrackKind::Image
+        } else if has("x_m") || has("y_m") || has("z_m") {
+            TrackKind::Lab
+        } else {
+            return Err(TracksError::UnknownLayout { path: path.into(), found: names.join(",") });
         };
-        let frame =
-            frame.map(|c| c.int(i).map_err(|f| cell_err(i, "frame", "an integer frame number", f))).transpose()?;
-        let t_s =
-            time.map(|c| c.finite(i).map_err(|f| cell_err(i, "t_s", "a finite time in seconds", f))).transpose()?;
-        let camera = camera
+        let (kname, coords): (&str, &[&str]) = match kind {
+            TrackKind::Image => ("2D", &["camera", "marker", "u_px", "v_px"]),
+            TrackKind::Lab => ("3D", &["marker", "x_m", "y_m", "z_m"]),
+        };
+        let missing = |column: &str| TracksError::MissingColumn {
+            path: path.into(),
+            column: column.into(),
+            kind: kname,
+            expected: format!("{} (flight optional; frame or t_s optional with --fps)", kind.header()),
+        };
+        for c in coords {
+            if !has(c) {
+                return Err(missing(c));
+            }
+        }
+        let fps = check_fps(opts.fps)?;
+        if !has("frame") && !has("t_s") {
+            return Err(missing(if fps.is_some() { "t_s" } else { "frame" }));
+        }
+        if fps.is_none() {
+            for c in ["frame", "t_s"] {
+                if !has(c) {
+                    return Err(TracksError::NeedFps { path: path.into(), column: c });
+                }
+            }
+        }
+        let value_names: &[&'static str] = match kind {
+            TrackKind::Image => &["u_px", "v_px"],
+            TrackKind::Lab => &["x_m", "y_m", "z_m"],
+        };
+        Ok(Layout {
+            kind,
+            flight: col("flight"),
+            frame: col("frame"),
+            time: col("t_s"),
+            camera: col("camera"),
+            marker: col("marker"),
+            xyz: value_names.iter().filter_map(|c| col(c).map(|v| (*c, v))).collect(),
+        })
+    }
+
+    /// The flight number of a row (1 without a `flight` column).
+    pub fn flight(cell: Option<Cell<'_>>) -> Result<u32, String> {
+        match cell {
+            None => Ok(1),
+            Some(c) => {
+                let v = c.int()?;
+                u32::try_from(v).map_err(|_| v.to_string())
+            }
+        }
+    }
+
+    /// Data row `i` (0-based), its cells from `cell(column index)`.
+    pub fn row<'c>(&self, path: &Path, i: usize, cell: impl Fn(usize) -> Cell<'c>) -> Result<RawObs, TracksError> {
+        let cell_err = |field: &str, expected: &'static str, found: String| TracksError::Cell {
+            path: path.into(),
+            at: Location::Row(i + 1),
+            field: field.into(),
+            expected,
+            found,
+        };
+        let flight = Layout::flight(self.flight.map(&cell))
+            .map_err(|f| cell_err("flight", "a non-negative integer flight number", f))?;
+        let frame = self
+            .frame
+            .map(|c| cell(c).int().map_err(|f| cell_err("frame", "an integer frame number", f)))
+            .transpose()?;
+        let t_s = self
+            .time
+            .map(|c| cell(c).finite().map_err(|f| cell_err("t_s", "a finite time in seconds", f)))
+            .transpose()?;
+        let camera = self
+            .camera
             .map(|c| {
-                let v = c.int(i).map_err(|f| cell_err(i, "camera", "a camera number 1..n", f))?;
-                u32::try_from(v).map_err(|_| cell_err(i, "camera", "a camera number 1..n", v.to_string()))
+                let v = cell(c).int().map_err(|f| cell_err("camera", "a camera number 1..n", f))?;
+                u32::try_from(v).map_err(|_| cell_err("camera", "a camera number 1..n", v.to_string()))
             })
             .transpose()?;
-        let marker = marker.map(|c| c.text(i)).unwrap_or_default();
+        let marker = self.marker.map(|c| cell(c).text()).unwrap_or_default();
         if marker.is_empty() {
-            return Err(cell_err(i, "marker", "a marker name", String::new()));
+            return Err(cell_err("marker", "a marker name", String::new()));
         }
         let mut p = [f64::NAN; 3];
-        for (k, (field, c)) in xyz.iter().enumerate() {
+        for (k, (field, c)) in self.xyz.iter().enumerate() {
             let expected =
-                if kind == TrackKind::Image { "a pixel coordinate or NaN" } else { "a position in m or NaN" };
-            let v = c.num(i).map_err(|f| cell_err(i, field, expected, f))?;
+                if self.kind == TrackKind::Image { "a pixel coordinate or NaN" } else { "a position in m or NaN" };
+            let v = cell(*c).num().map_err(|f| cell_err(field, expected, f))?;
             if v.is_infinite() {
-                return Err(cell_err(i, field, expected, v.to_string()));
+                return Err(cell_err(field, expected, v.to_string()));
             }
             p[k] = v;
         }
-        raw.push(RawObs { at: Location::Row(i + 1), flight, frame, t_s, camera, marker, xyz: p });
+        Ok(RawObs { at: Location::Row(i + 1), flight, frame, t_s, camera, marker, xyz: p })
     }
-    assemble(path, kind, raw, opts)
 }
 
 #[cfg(test)]

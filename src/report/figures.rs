@@ -385,50 +385,63 @@ pub struct MarkerResiduals {
 /// offset the observations are compared at the frame's pose time, so the
 /// residual includes the motion over the offset.
 pub fn marker_residuals(tracks: &Tracks, poses: &[Pose], rig: Option<&Rig>, craft: &Craft) -> MarkerResiduals {
-    let index: HashMap<(u32, i64), &Pose> = poses.iter().map(|p| ((p.flight, p.frame), p)).collect();
-    let com = Vector3::from(craft.com_m);
-    let body: HashMap<&str, Vector3<f64>> =
-        craft.markers_m.iter().map(|(k, v)| (k.as_str(), Vector3::from(*v) - com)).collect();
     let mut out = MarkerResiduals::default();
-    let mut add = |marker: &str, cam: u32, r: f64| {
-        out.by_camera.entry(cam).or_default().push(r);
-        let e = out.by_marker.entry((marker.to_string(), cam)).or_insert((0.0, 0));
-        e.0 += r * r;
-        e.1 += 1;
-    };
-    match tracks {
-        Tracks::Image(obs) => {
-            let Some(rig) = rig else { return MarkerResiduals { unit: "px", ..Default::default() } };
-            for o in obs {
-                let (Some(p), Some(m), Some(cam)) =
-                    (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()), rig.camera(o.camera))
-                else {
-                    continue;
+    out.add(tracks, poses, rig, craft);
+    out
+}
+
+impl MarkerResiduals {
+    /// Add the residuals of `tracks` (e.g. one flight's, with its `poses`):
+    /// adding the flights one by one in order gives [`marker_residuals`] of
+    /// them all.
+    pub fn add(&mut self, tracks: &Tracks, poses: &[Pose], rig: Option<&Rig>, craft: &Craft) {
+        let out = self;
+        let index: HashMap<(u32, i64), &Pose> = poses.iter().map(|p| ((p.flight, p.frame), p)).collect();
+        let com = Vector3::from(craft.com_m);
+        let body: HashMap<&str, Vector3<f64>> =
+            craft.markers_m.iter().map(|(k, v)| (k.as_str(), Vector3::from(*v) - com)).collect();
+        let mut add = |marker: &str, cam: u32, r: f64| {
+            out.by_camera.entry(cam).or_default().push(r);
+            let e = out.by_marker.entry((marker.to_string(), cam)).or_insert((0.0, 0));
+            e.0 += r * r;
+            e.1 += 1;
+        };
+        match tracks {
+            Tracks::Image(obs) => {
+                let Some(rig) = rig else {
+                    out.unit = "px";
+                    return;
                 };
-                let lab = p.rotation * m + p.com_m;
-                let (u, v) = cam.project(&lab);
-                let r = (u - o.u_px).hypot(v - o.v_px);
-                if r.is_finite() {
-                    add(&o.marker, o.camera, r);
+                for o in obs {
+                    let (Some(p), Some(m), Some(cam)) =
+                        (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()), rig.camera(o.camera))
+                    else {
+                        continue;
+                    };
+                    let lab = p.rotation * m + p.com_m;
+                    let (u, v) = cam.project(&lab);
+                    let r = (u - o.u_px).hypot(v - o.v_px);
+                    if r.is_finite() {
+                        add(&o.marker, o.camera, r);
+                    }
                 }
+                out.unit = "px";
             }
-            out.unit = "px";
-        }
-        Tracks::Lab(obs) => {
-            for o in obs {
-                let (Some(p), Some(m)) = (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str())) else {
-                    continue;
-                };
-                let lab = p.rotation * m + p.com_m;
-                let r = (lab - Vector3::new(o.x_m, o.y_m, o.z_m)).norm();
-                if r.is_finite() {
-                    add(&o.marker, 0, r);
+            Tracks::Lab(obs) => {
+                for o in obs {
+                    let (Some(p), Some(m)) = (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str())) else {
+                        continue;
+                    };
+                    let lab = p.rotation * m + p.com_m;
+                    let r = (lab - Vector3::new(o.x_m, o.y_m, o.z_m)).norm();
+                    if r.is_finite() {
+                        add(&o.marker, 0, r);
+                    }
                 }
+                out.unit = "m";
             }
-            out.unit = "m";
         }
     }
-    out
 }
 
 /// Histogram counts of `v` over `bins` equal bins from 0 to the 99.5%

@@ -1,0 +1,173 @@
+//! Tidy CSV tracks read flight by flight (for [`crate::io::flights`]).
+//!
+//! One pass over the bytes finds the rows of each flight, without parsing
+//! more than the `flight` cell; then each flight's rows are parsed, checked
+//! and sorted when it is asked for, with the cell rules of the whole-file
+//! reader ([`crate::io::tracks`]), so a flight's observations and errors
+//! are the same. Only the plain layout is read this way: UTF-8, no quoted
+//! fields, no carriage returns, no empty lines, every row with the header's
+//! number of fields, a unique non-empty name per column, and the flights
+//! sorted (each flight's rows together, ascending). [`CsvFlights::open`]
+//! returns `None` for any other file, which is then read whole (the same
+//! result and errors as before, with the memory of the whole file).
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use crate::io::cells::{Cell, read_bytes};
+use crate::io::checks::{TrackKind, TrackOptions, TracksError, assemble_part};
+use crate::io::tracks::Layout;
+use crate::tracks::Tracks;
+
+/// The rows of one flight: their bytes and the 0-based index of the first.
+#[derive(Debug, Clone)]
+struct Run {
+    bytes: Range<usize>,
+    first_row: usize,
+}
+
+/// A plain, sorted tidy CSV, handed over one flight at a time.
+pub(crate) struct CsvFlights {
+    path: PathBuf,
+    bytes: Vec<u8>,
+    layout: Layout,
+    opts: TrackOptions,
+    runs: std::vec::IntoIter<Run>,
+    n_runs: usize,
+    n_rows: usize,
+    n_missing: usize,
+    kept: usize,
+    finished: bool,
+}
+
+/// The lines of `text` from `start`, each with its byte range (without the `\n`).
+fn lines(text: &[u8], start: usize) -> impl Iterator<Item = Range<usize>> + '_ {
+    let mut pos = start;
+    std::iter::from_fn(move || {
+        if pos >= text.len() {
+            return None;
+        }
+        let end = text[pos..].iter().position(|&b| b == b'\n').map_or(text.len(), |n| pos + n);
+        let line = pos..end;
+        pos = end + 1;
+        Some(line)
+    })
+}
+
+impl CsvFlights {
+    /// Read the file and find its flights; `None` if it is not in the plain
+    /// sorted layout (see the module doc). Header errors are those of the
+    /// whole-file reader.
+    pub fn open(path: &Path, opts: &TrackOptions) -> Result<Option<CsvFlights>, TracksError> {
+        let bytes = read_bytes(path)?;
+        if bytes.iter().any(|&b| b == b'"' || b == b'\r') || std::str::from_utf8(&bytes).is_err() {
+            return Ok(None);
+        }
+        let mut ls = lines(&bytes, 0);
+        let Some(header) = ls.next() else { return Ok(None) };
+        let text = |r: Range<usize>| std::str::from_utf8(&bytes[r]).unwrap_or_default();
+        let names: Vec<String> = text(header).split(',').map(|n| n.trim().to_string()).collect();
+        let unique = names.iter().enumerate().all(|(i, n)| !n.is_empty() && !names[..i].contains(n));
+        if !unique {
+            return Ok(None);
+        }
+        let layout = Layout::new(path, &names, opts)?;
+        let n_fields = names.len();
+        let mut runs: Vec<(u32, Run)> = Vec::new();
+        let mut row = 0usize;
+        for line in ls {
+            let l = text(line.clone());
+            if l.is_empty() || l.bytes().filter(|&b| b == b',').count() + 1 != n_fields {
+                return Ok(None);
+            }
+            let flight = match layout.flight {
+                Some(c) => match Layout::flight(l.split(',').nth(c).map(|s| Cell::Str(Some(s)))) {
+                    Ok(f) => f,
+                    // The whole-file reader names the row.
+                    Err(_) => return Ok(None),
+                },
+                None => 1,
+            };
+            match runs.last_mut() {
+                Some((f, run)) if *f == flight => run.bytes.end = line.end,
+                Some((f, _)) if *f > flight => return Ok(None),
+                _ => runs.push((flight, Run { bytes: line.clone(), first_row: row })),
+            }
+            row += 1;
+        }
+        if runs.is_empty() {
+            return Ok(None);
+        }
+        let runs: Vec<Run> = runs.into_iter().map(|(_, r)| r).collect();
+        Ok(Some(CsvFlights {
+            path: path.to_path_buf(),
+            n_runs: runs.len(),
+            runs: runs.into_iter(),
+            bytes,
+            layout,
+            opts: opts.clone(),
+            n_rows: 0,
+            n_missing: 0,
+            kept: 0,
+            finished: false,
+        }))
+    }
+
+    pub fn kind(&self) -> TrackKind {
+        self.layout.kind
+    }
+
+    pub fn n_flights(&self) -> usize {
+        self.n_runs
+    }
+
+    pub fn n_rows(&self) -> usize {
+        self.n_rows
+    }
+
+    pub fn n_missing(&self) -> usize {
+        self.n_missing
+    }
+
+    /// Parse, check and sort the rows of one flight.
+    fn flight(&self, run: &Run) -> Result<crate::io::checks::ReadTracks, TracksError> {
+        let mut raw = Vec::new();
+        let mut fields: Vec<&str> = Vec::with_capacity(8);
+        for (k, line) in lines(&self.bytes[..run.bytes.end], run.bytes.start).enumerate() {
+            let l = std::str::from_utf8(&self.bytes[line]).unwrap_or_default();
+            fields.clear();
+            fields.extend(l.split(','));
+            raw.push(self.layout.row(&self.path, run.first_row + k, |c| Cell::Str(Some(fields[c])))?);
+        }
+        assemble_part(&self.path, self.layout.kind, raw, &self.opts)
+    }
+}
+
+impl Iterator for CsvFlights {
+    type Item = Result<Tracks, TracksError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.finished {
+            return None;
+        }
+        while let Some(run) = self.runs.next() {
+            let read = match self.flight(&run) {
+                Ok(r) => r,
+                Err(e) => {
+                    self.finished = true;
+                    return Some(Err(e));
+                }
+            };
+            self.n_rows += read.n_rows;
+            self.n_missing += read.n_missing;
+            if read.is_empty() {
+                // Every observation of this flight is missing: as in the whole file, it has none.
+                continue;
+            }
+            self.kept += read.len();
+            return Some(Ok(read.tracks));
+        }
+        self.finished = true;
+        (self.kept == 0).then(|| Err(TracksError::Empty { path: self.path.clone() }))
+    }
+}
