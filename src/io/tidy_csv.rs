@@ -1,8 +1,9 @@
 //! Tidy CSV tracks read flight by flight (for [`crate::io::flights`]).
 //!
-//! One pass over the bytes finds the rows of each flight, without parsing
-//! more than the `flight` cell; then each flight's rows are parsed, checked
-//! and sorted when it is asked for, with the cell rules of the whole-file
+//! One pass over the file finds the byte range of each flight's rows,
+//! without parsing more than the `flight` cell; then each flight's rows are
+//! read again, parsed, checked and sorted when it is asked for (only one
+//! flight's bytes and observations are in memory), with the cell rules of the whole-file
 //! reader ([`crate::io::tracks`]), so a flight's observations and errors
 //! are the same. Only the plain layout is read this way: UTF-8, no quoted
 //! fields, no carriage returns, no empty lines, every row with the header's
@@ -11,10 +12,12 @@
 //! returns `None` for any other file, which is then read whole (the same
 //! result and errors as before, with the memory of the whole file).
 
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use crate::io::cells::{Cell, read_bytes};
+use crate::io::cells::{Cell, FileError};
 use crate::io::checks::{TrackKind, TrackOptions, TracksError, assemble_part};
 use crate::io::tracks::Layout;
 use crate::tracks::Tracks;
@@ -29,7 +32,7 @@ struct Run {
 /// A plain, sorted tidy CSV, handed over one flight at a time.
 pub(crate) struct CsvFlights {
     path: PathBuf,
-    bytes: Vec<u8>,
+    file: File,
     layout: Layout,
     opts: TrackOptions,
     runs: std::vec::IntoIter<Run>,
@@ -55,18 +58,29 @@ fn lines(text: &[u8], start: usize) -> impl Iterator<Item = Range<usize>> + '_ {
 }
 
 impl CsvFlights {
-    /// Read the file and find its flights; `None` if it is not in the plain
+    /// Scan the file and find its flights; `None` if it is not in the plain
     /// sorted layout (see the module doc). Header errors are those of the
     /// whole-file reader.
     pub fn open(path: &Path, opts: &TrackOptions) -> Result<Option<CsvFlights>, TracksError> {
-        let bytes = read_bytes(path)?;
-        if bytes.iter().any(|&b| b == b'"' || b == b'\r') || std::str::from_utf8(&bytes).is_err() {
-            return Ok(None);
-        }
-        let mut ls = lines(&bytes, 0);
-        let Some(header) = ls.next() else { return Ok(None) };
-        let text = |r: Range<usize>| std::str::from_utf8(&bytes[r]).unwrap_or_default();
-        let names: Vec<String> = text(header).split(',').map(|n| n.trim().to_string()).collect();
+        let open_err = |source| TracksError::from(FileError::Open { path: path.into(), source });
+        let mut file = BufReader::with_capacity(1 << 16, File::open(path).map_err(open_err)?);
+        let mut buf = Vec::new();
+        // One line, without its `\n`; `None` at the end or for a line that is
+        // not plain text.
+        let mut next_line = |buf: &mut Vec<u8>| -> Result<Option<bool>, TracksError> {
+            buf.clear();
+            if file.read_until(b'\n', buf).map_err(open_err)? == 0 {
+                return Ok(None);
+            }
+            if buf.last() == Some(&b'\n') {
+                buf.pop();
+            }
+            Ok(Some(!buf.iter().any(|&b| b == b'"' || b == b'\r') && std::str::from_utf8(buf).is_ok()))
+        };
+        let text = |b: &[u8]| std::str::from_utf8(b).unwrap_or_default().to_string();
+        let Some(true) = next_line(&mut buf)? else { return Ok(None) };
+        let mut offset = buf.len() + 1;
+        let names: Vec<String> = text(&buf).split(',').map(|n| n.trim().to_string()).collect();
         let unique = names.iter().enumerate().all(|(i, n)| !n.is_empty() && !names[..i].contains(n));
         if !unique {
             return Ok(None);
@@ -75,23 +89,27 @@ impl CsvFlights {
         let n_fields = names.len();
         let mut runs: Vec<(u32, Run)> = Vec::new();
         let mut row = 0usize;
-        for line in ls {
-            let l = text(line.clone());
-            if l.is_empty() || l.bytes().filter(|&b| b == b',').count() + 1 != n_fields {
+        while let Some(plain) = next_line(&mut buf)? {
+            let line = offset..offset + buf.len();
+            offset = line.end + 1;
+            if !plain || buf.is_empty() || buf.iter().filter(|&&b| b == b',').count() + 1 != n_fields {
                 return Ok(None);
             }
             let flight = match layout.flight {
-                Some(c) => match Layout::flight(l.split(',').nth(c).map(|s| Cell::Str(Some(s)))) {
-                    Ok(f) => f,
-                    // The whole-file reader names the row.
-                    Err(_) => return Ok(None),
-                },
+                Some(c) => {
+                    let l = std::str::from_utf8(&buf).unwrap_or_default();
+                    match Layout::flight(l.split(',').nth(c).map(|s| Cell::Str(Some(s)))) {
+                        Ok(f) => f,
+                        // The whole-file reader names the row.
+                        Err(_) => return Ok(None),
+                    }
+                }
                 None => 1,
             };
             match runs.last_mut() {
                 Some((f, run)) if *f == flight => run.bytes.end = line.end,
                 Some((f, _)) if *f > flight => return Ok(None),
-                _ => runs.push((flight, Run { bytes: line.clone(), first_row: row })),
+                _ => runs.push((flight, Run { bytes: line, first_row: row })),
             }
             row += 1;
         }
@@ -103,7 +121,7 @@ impl CsvFlights {
             path: path.to_path_buf(),
             n_runs: runs.len(),
             runs: runs.into_iter(),
-            bytes,
+            file: file.into_inner(),
             layout,
             opts: opts.clone(),
             n_rows: 0,
@@ -129,12 +147,17 @@ impl CsvFlights {
         self.n_missing
     }
 
-    /// Parse, check and sort the rows of one flight.
-    fn flight(&self, run: &Run) -> Result<crate::io::checks::ReadTracks, TracksError> {
+    /// Read, parse, check and sort the rows of one flight.
+    fn flight(&mut self, run: &Run) -> Result<crate::io::checks::ReadTracks, TracksError> {
+        let open_err = |source| TracksError::from(FileError::Open { path: self.path.clone(), source });
+        let mut bytes = vec![0u8; run.bytes.len()];
+        self.file.seek(SeekFrom::Start(run.bytes.start as u64)).map_err(open_err)?;
+        self.file.read_exact(&mut bytes).map_err(open_err)?;
         let mut raw = Vec::new();
         let mut fields: Vec<&str> = Vec::with_capacity(8);
-        for (k, line) in lines(&self.bytes[..run.bytes.end], run.bytes.start).enumerate() {
-            let l = std::str::from_utf8(&self.bytes[line]).unwrap_or_default();
+        for (k, line) in lines(&bytes, 0).enumerate() {
+            // Checked to be UTF-8 by `open`.
+            let l = std::str::from_utf8(&bytes[line]).unwrap_or_default();
             fields.clear();
             fields.extend(l.split(','));
             raw.push(self.layout.row(&self.path, run.first_row + k, |c| Cell::Str(Some(fields[c])))?);
