@@ -140,7 +140,7 @@ fn missing_columns_are_named() {
     let e = err("camera,marker,u_px,v_px\n1,A1,1,2\n", &strict(2));
     has_all(&e, &["\"frame\""]);
     let e = err("frame,camera,marker,u_px,v_px\n1,1,A1,1,2\n", &strict(2));
-    has_all(&e, &["t_s", "--fps"]);
+    has_all(&e, &["t_s", "frame rate"]);
 }
 
 #[test]
@@ -212,7 +212,7 @@ fn xypts_with_marker_map_and_errors() {
     // Without the map the point names are unknown markers.
     opts.marker_map.clear();
     let e = parse_xypts(path, text.as_bytes(), &opts).unwrap_err().to_string();
-    has_all(&e, &["xypts.csv", "row 1", "pt1", "--marker-map"]);
+    has_all(&e, &["xypts.csv", "row 1", "pt1", "mapped"]);
     // A third camera not in the DLT file.
     opts.marker_map = [("pt1".to_string(), "A1".to_string())].into();
     let e =
@@ -228,7 +228,7 @@ fn xypts_with_marker_map_and_errors() {
     has_all(&e, &["\"frame\"", "_cam"]);
     opts.fps = None;
     let e = parse_xypts(path, b"pt1_cam1_X,pt1_cam1_Y\n1,2\n", &opts).unwrap_err().to_string();
-    has_all(&e, &["--fps"]);
+    has_all(&e, &["frame rate"]);
 }
 
 // ---------------------------------------------------------------------------
@@ -405,10 +405,10 @@ fn sidecars_are_found_and_flags_override_them() {
     // Without sidecars: clear errors.
     fs::remove_file(dir.path().join("laser.csv")).unwrap();
     let e = load_experiment(&ExperimentSpec { tracks: tracks.clone(), ..Default::default() }).unwrap_err().to_string();
-    has_all(&e, &["tracks.csv", "--laser", "--rep-rate"]);
+    has_all(&e, &["tracks.csv", "laser log", "repetition rate"]);
     fs::remove_file(dir.path().join("craft.json")).unwrap();
     let e = load_experiment(&ExperimentSpec { tracks, ..Default::default() }).unwrap_err().to_string();
-    has_all(&e, &["no craft", "--craft", "craft.json"]);
+    has_all(&e, &["no craft", "craft file", "craft.json"]);
 }
 
 #[test]
@@ -418,7 +418,7 @@ fn two_d_tracks_need_a_dlt_file() {
     fs::remove_file(dir.path().join("dlt.csv")).unwrap();
     fs::write(&tracks, format!("{H2}1,0,0,1,A1,1,2\n")).unwrap();
     let e = load_experiment(&ExperimentSpec { tracks, ..Default::default() }).unwrap_err().to_string();
-    has_all(&e, &["2D tracks need a DLT", "--dlt"]);
+    has_all(&e, &["2D tracks need a DLT", "DLT file"]);
 }
 
 #[test]
@@ -830,5 +830,70 @@ mod cli {
         // Bad --marker-map.
         let e = run_err(&[t, "--marker-map", "pt1", "--out", out.to_str().unwrap()]);
         assert!(e.contains("--marker-map"), "{e}");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Flight by flight (issue 13, item 9): the streamed reader gives what the
+// whole-file reader gives, and falls back to it for files it cannot stream.
+
+/// Read `text` both ways: (streamed?, all flights concatenated, whole-file read).
+fn both_ways(text: &str, opts: &TrackOptions) -> (bool, Result<String, String>, Result<String, String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("tracks.csv");
+    fs::write(&p, text).unwrap();
+    let show = |r: fitcoupling::io::tracks::ReadTracks| format!("{r:?}");
+    let whole = read_tidy(&p, opts).map(show).map_err(|e| e.to_string());
+    match fitcoupling::io::flights::read_tidy_flights(&p, opts) {
+        Ok(f) => {
+            let streamed = f.is_streaming();
+            (streamed, f.read_all().map(show).map_err(|e| e.to_string()), whole)
+        }
+        Err(e) => (false, Err(e.to_string()), whole),
+    }
+}
+
+#[test]
+fn flights_are_streamed_from_a_sorted_csv_with_the_whole_file_result() {
+    let rows = format!(
+        "{H2}1,1,0.002,2,A2,5,6\n1,0,0,1,A1,1,2\n1,0,0,2,A1,NaN,2\n2,0,0,1,A1,1,2\n2,1,0.002,1,B1,3,4\n3,0,0,1,A1,,\n5,0,0,1,A2,7,8\n"
+    );
+    let (streamed, flights, whole) = both_ways(&rows, &strict(2));
+    assert!(streamed);
+    assert_eq!(flights, whole);
+    assert!(whole.unwrap().contains("n_missing: 2"));
+}
+
+#[test]
+fn an_unsorted_or_quoted_csv_is_read_whole_with_the_same_result() {
+    let unsorted = format!("{H2}2,0,0,1,A1,1,2\n1,0,0,1,A1,1,2\n2,1,0.002,1,A1,1,2\n");
+    let quoted = format!("{H2}1,0,0,1,\"A1\",1,2\n");
+    let ragged = format!("{H2}1,0,0,1,A1,1\n");
+    let crlf = "flight,frame,t_s,camera,marker,u_px,v_px\r\n1,0,0,1,A1,1,2\r\n".to_string();
+    for text in [unsorted, quoted, ragged, crlf] {
+        let (streamed, flights, whole) = both_ways(&text, &strict(2));
+        assert!(!streamed, "{text:?}");
+        assert_eq!(flights, whole, "{text:?}");
+    }
+}
+
+#[test]
+fn streamed_errors_name_the_same_row_and_field() {
+    for text in [
+        // A duplicate in flight 2, rows counted over the whole file.
+        format!("{H2}1,0,0,1,A1,1,2\n2,0,0,1,A1,1,2\n2,0,0,1,A1,3,4\n"),
+        // Time going backwards, an inconsistent frame time, a bad cell, an unknown marker, a bad camera.
+        format!("{H2}1,0,0,1,A1,1,2\n2,0,0.01,1,A1,1,2\n2,1,0.005,1,A1,1,2\n"),
+        format!("{H2}1,0,0,1,A1,1,2\n1,0,0.5,1,A2,1,2\n"),
+        format!("{H2}1,0,0,1,A1,1,2\n2,0,zero,1,A1,1,2\n"),
+        format!("{H2}1,0,0,1,A1,1,2\n2,0,0,1,Q9,1,2\n"),
+        format!("{H2}1,0,0,1,A1,1,2\n2,0,0,7,A1,1,2\n"),
+        // Every observation missing.
+        format!("{H2}1,0,0,1,A1,NaN,2\n2,0,0,1,A1,,\n"),
+    ] {
+        let (streamed, flights, whole) = both_ways(&text, &strict(2));
+        assert!(streamed, "{text:?}");
+        assert!(whole.is_err(), "{text:?}");
+        assert_eq!(flights, whole, "{text:?}");
     }
 }

@@ -291,7 +291,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             let mut tracks = if f == TrackFormat::Mcap {
                 read_mcap(&a.tracks, &opts)?.tracks.tracks
             } else {
-                read_tidy(&a.tracks, &opts)?.tracks
+                read_tidy(&a.tracks, &opts).map_err(super::ingest::hinted)?.tracks
             };
             if let Some(lens) = &lens {
                 lens.undistort_tracks(&mut tracks, &a.tracks)?;

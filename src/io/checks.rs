@@ -41,9 +41,9 @@ pub enum TracksError {
     UnknownLayout { path: PathBuf, found: String },
     #[error("{path}: missing column {column:?}; {kind} tracks need {expected}")]
     MissingColumn { path: PathBuf, column: String, kind: &'static str, expected: String },
-    #[error("{path}: no {column:?} column and no frame rate: give --fps, or add the column")]
+    #[error("{path}: no {column:?} column and no frame rate: give the frame rate, or add the column")]
     NeedFps { path: PathBuf, column: &'static str },
-    #[error("--fps: expected a finite positive frame rate in Hz, found {value}")]
+    #[error("frame rate: expected a finite positive frame rate in Hz, found {value}")]
     BadFps { value: f64 },
     #[error("{path}: {at}, field {field:?}: expected {expected}, found {found:?}")]
     Cell { path: PathBuf, at: Location, field: String, expected: &'static str, found: String },
@@ -100,7 +100,7 @@ pub enum TracksError {
     },
     #[error("{path}: no observations")]
     Empty { path: PathBuf },
-    #[error("--marker-map: {message}; expected POINT=MARKER[,POINT=MARKER...], e.g. pt1=A1,pt2=A2")]
+    #[error("marker map: {message}; expected POINT=MARKER[,POINT=MARKER...], e.g. pt1=A1,pt2=A2")]
     MarkerMap { message: String },
 }
 
@@ -244,7 +244,7 @@ pub(crate) fn assemble_part(
         {
             let names: Vec<&str> = known.iter().map(String::as_str).collect();
             let known = if names.is_empty() { "no markers".to_string() } else { names.join(", ") };
-            let hint = if opts.marker_map.is_empty() { " (map point names with --marker-map)" } else { "" };
+            let hint = if opts.marker_map.is_empty() { " (point names can be mapped to markers)" } else { "" };
             return Err(TracksError::UnknownMarker {
                 path: path.into(),
                 at: r.at,

@@ -5,7 +5,7 @@
 //! Sidecar discovery: when the tracks file sits in a folder with
 //! `craft.json`, `dlt.csv`, `laser.csv` and `lab.json`, those are used without being
 //! named; a path given explicitly overrides its sidecar, and
-//! `--rep-rate`/`--energy` override `laser.csv`. An MCAP log may carry its own
+//! a fixed repetition rate and energy override `laser.csv`. An MCAP log may carry its own
 //! pulses (`/laser/pulses`), used unless a laser log is named.
 //! [`load_experiment`] is the one call that the `ingest` subcommand and the
 //! end-to-end job make.
@@ -60,16 +60,16 @@ impl FromStr for TrackFormat {
 pub enum SidecarError {
     #[error("{path}: cannot read: {source}")]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("{tracks}: no craft: give --craft, or put {CRAFT_SIDECAR} beside the tracks")]
+    #[error("{tracks}: no craft: name a craft file, or put {CRAFT_SIDECAR} beside the tracks")]
     NoCraft { tracks: PathBuf },
-    #[error("{tracks}: 2D tracks need a DLT calibration: give --dlt, or put {DLT_SIDECAR} beside the tracks")]
+    #[error("{tracks}: 2D tracks need a DLT calibration: name a DLT file, or put {DLT_SIDECAR} beside the tracks")]
     NoDlt { tracks: PathBuf },
     #[error(
-        "{tracks}: no laser pulses: give --laser LOG, put {LASER_SIDECAR} beside the tracks, or give --rep-rate HZ --energy J"
+        "{tracks}: no laser pulses: name a laser log, put {LASER_SIDECAR} beside the tracks, or give a repetition rate and a pulse energy"
     )]
     NoLaser { tracks: PathBuf },
-    #[error("--{flag}: expected a finite positive number, found {value}")]
-    BadLaserSetting { flag: &'static str, value: f64 },
+    #[error("{setting}: expected a finite positive number, found {value}")]
+    BadLaserSetting { setting: &'static str, value: f64 },
     #[error("{path}: {source}")]
     Lab { path: PathBuf, source: LabError },
     #[error("{path}: not JSON: {what}")]
@@ -234,8 +234,8 @@ pub struct Experiment {
     pub paths: ExperimentPaths,
 }
 
-fn positive(flag: &'static str, value: f64) -> Result<f64, SidecarError> {
-    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(SidecarError::BadLaserSetting { flag, value }) }
+fn positive(setting: &'static str, value: f64) -> Result<f64, SidecarError> {
+    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(SidecarError::BadLaserSetting { setting, value }) }
 }
 
 /// Find the sidecars, read craft, calibration, tracks and laser, and check
@@ -305,8 +305,8 @@ pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, Sidec
     let (laser, laser_path) = if let Some(p) = &spec.laser {
         (LaserSource::Log(read_laser(p)?), Some(p.clone()))
     } else if let Some(f) = spec.fixed_laser {
-        let rep_rate_hz = positive("rep-rate", f.rep_rate_hz)?;
-        (LaserSource::RepRate { rep_rate_hz, energy_j: positive("energy", f.energy_j)? }, None)
+        let rep_rate_hz = positive("laser repetition rate (Hz)", f.rep_rate_hz)?;
+        (LaserSource::RepRate { rep_rate_hz, energy_j: positive("pulse energy (J)", f.energy_j)? }, None)
     } else if !mcap_pulses.is_empty() {
         (LaserSource::Log(mcap_pulses), None)
     } else if let Some(p) = side.laser {

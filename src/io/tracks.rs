@@ -77,7 +77,7 @@ impl Layout {
             path: path.into(),
             column: column.into(),
             kind: kname,
-            expected: format!("{} (flight optional; frame or t_s optional with --fps)", kind.header()),
+            expected: format!("{} (flight optional; frame or t_s optional with a frame rate)", kind.header()),
         };
         for c in coords {
             if !has(c) {
@@ -198,7 +198,7 @@ mod tests {
         let Tracks::Lab(v) = r.tracks else { panic!("3D") };
         assert_eq!(v[0].t_s, 0.005);
         let e = parse("frame,marker,x_m,y_m,z_m\n5,A1,1,2,3\n", &TrackOptions::default()).unwrap_err().to_string();
-        assert!(e.contains("t_s") && e.contains("--fps"), "{e}");
+        assert!(e.contains("t_s") && e.contains("frame rate"), "{e}");
     }
 
     #[test]
