@@ -27,6 +27,8 @@
 //!    c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E, c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E.
 //!
 
+use std::collections::BTreeMap;
+
 use nalgebra::Vector3;
 
 use super::camera::Rig;
@@ -132,6 +134,7 @@ pub struct Ingest<'a> {
     staged: Vec<Staged>,
     reproj: Vec<f64>,
     pose_rms: Vec<f64>,
+    log_index: LogIndex,
 }
 
 impl<'a> Ingest<'a> {
@@ -177,6 +180,7 @@ impl<'a> Ingest<'a> {
             staged: Vec::new(),
             reproj: Vec::new(),
             pose_rms: Vec::new(),
+            log_index: log_index(laser),
         })
     }
 
@@ -238,7 +242,8 @@ impl<'a> Ingest<'a> {
             );
             self.pose_rms.extend(poses.iter().map(|p| p.rms_residual_m));
             fs.poses = poses.len();
-            let pulses = flight_pulse_times(fl.flight, &poses, self.laser, cfg, &self.nominal_g, &mut fs)?;
+            let pulses =
+                flight_pulse_times(fl.flight, &poses, (self.laser, &self.log_index), cfg, &self.nominal_g, &mut fs)?;
             self.staged.push(Staged { flight: fl.flight, poses, pulses, summary: fs });
         }
         Ok(match self.staged.get(first..) {
@@ -256,12 +261,15 @@ impl<'a> Ingest<'a> {
     /// fits, per-pulse records in the beam frame), calling
     /// `progress(IngestPass::Segments, flights done, flights)`.
     pub fn finish(self, progress: &mut dyn FnMut(IngestPass, usize, usize)) -> Result<IngestOutput, IngestError> {
-        let Ingest { craft, laser, cfg, nominal_g, mut summary, mut staged, mut reproj, mut pose_rms, .. } = self;
+        let Ingest {
+            craft, laser, cfg, nominal_g, mut summary, mut staged, mut reproj, mut pose_rms, log_index, ..
+        } = self;
         if staged.is_empty() {
             return Err(IngestError::NoTracks);
         }
         let n_flights = staged.len();
-        let mut out_poses = Vec::new();
+        // Reserved once: the flights' poses move in without the copies of a growing vector.
+        let mut out_poses = Vec::with_capacity(staged.iter().map(|st| st.poses.len()).sum());
         let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
         let mut seg_rms = (Vec::new(), Vec::new());
         // The gravity vector: given, or estimated over every segment of every
@@ -283,7 +291,8 @@ impl<'a> Ingest<'a> {
         let g_vec = gravity.g_m_s2;
         if matches!(laser, LaserSource::RepRate { .. }) && !gravity.given && g_vec != nominal_g {
             for st in &mut staged {
-                st.pulses = flight_pulse_times(st.flight, &st.poses, laser, cfg, &g_vec, &mut st.summary)?;
+                st.pulses =
+                    flight_pulse_times(st.flight, &st.poses, (laser, &log_index), cfg, &g_vec, &mut st.summary)?;
             }
         }
         let beam_source = if cfg.beam.is_some() { BeamSource::Given } else { BeamSource::Assumed };
@@ -409,14 +418,14 @@ type PulseTimes = (Vec<f64>, Vec<f64>, Vec<f64>);
 fn flight_pulse_times(
     flight: u32,
     poses: &[Pose],
-    laser: &LaserSource,
+    (laser, index): (&LaserSource, &LogIndex),
     cfg: &IngestConfig,
     g: &Vector3<f64>,
     fs: &mut FlightSummary,
 ) -> Result<PulseTimes, IngestError> {
     Ok(match laser {
         LaserSource::Log(log) => {
-            let (t, e) = flight_pulses(flight, log)?;
+            let (t, e) = flight_pulses(flight, log, index)?;
             let n = t.len();
             (t, e, vec![0.0; n])
         }
@@ -466,11 +475,24 @@ fn pooled<'a>(fits: impl Iterator<Item = &'a SegmentFit>) -> ((Vector3<f64>, Vec
     ((c / dof as f64, r / dof as f64), dof)
 }
 
+/// The log's pulses of each flight (indices in log order).
+type LogIndex = BTreeMap<u32, Vec<usize>>;
+
+fn log_index(laser: &LaserSource) -> LogIndex {
+    let mut index = LogIndex::new();
+    if let LaserSource::Log(log) = laser {
+        for (i, p) in log.iter().enumerate() {
+            index.entry(p.flight).or_default().push(i);
+        }
+    }
+    index
+}
+
 /// The laser log's pulses of one flight, checked: finite times, strictly increasing, positive energies.
-fn flight_pulses(flight: u32, log: &[LaserPulse]) -> Result<(Vec<f64>, Vec<f64>), IngestError> {
+fn flight_pulses(flight: u32, log: &[LaserPulse], index: &LogIndex) -> Result<(Vec<f64>, Vec<f64>), IngestError> {
     let mut t = Vec::new();
     let mut e = Vec::new();
-    for p in log.iter().filter(|p| p.flight == flight) {
+    for p in index.get(&flight).into_iter().flatten().map(|&i| &log[i]) {
         let pulse = t.len() + 1;
         let err = |what: String| IngestError::Laser { flight, pulse, what };
         if !p.t_s.is_finite() {
