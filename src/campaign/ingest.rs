@@ -5,9 +5,11 @@
 
 use nalgebra::Vector3;
 
-use super::{CampaignError, Loaded};
+use super::{CampaignError, Loaded, Opened};
 use crate::ingest::lab::{BeamAxis, G0, GravitySetting, LabFile, gravity_vector};
-use crate::ingest::{IngestConfig, IngestOutput, IngestPass, ingest_with_progress};
+use crate::ingest::{Ingest, IngestConfig, IngestOutput, IngestPass, Pose, ingest_with_progress};
+use crate::io::sidecar::SidecarError;
+use crate::tracks::Tracks;
 
 /// The lab-frame choices that override lab.json.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,5 +58,38 @@ pub fn ingest(
     // The readers drop missing (NaN) observations; count them in the summary.
     out.summary.observations += exp.tracks.n_missing;
     out.summary.missing_observations += exp.tracks.n_missing;
+    Ok(out)
+}
+
+/// [`ingest`] flight by flight: each flight of `opened` is read, prepared,
+/// ingested (pass 1) and handed to `each` with its poses, then dropped; then
+/// the gravity estimate and pass 2 over all flights.
+pub fn ingest_opened(
+    opened: &mut Opened,
+    cfg: &IngestConfig,
+    lab: &LabOptions,
+    progress: &mut dyn FnMut(IngestPass, usize, usize),
+    each: &mut dyn FnMut(&Tracks, &[Pose]),
+) -> Result<IngestOutput, CampaignError> {
+    let cfg = lab.apply(&opened.experiment.lab, cfg)?;
+    let exp = &opened.experiment;
+    let err = |source| CampaignError::Ingest { tracks: exp.paths.tracks.clone(), source };
+    let mut ing = Ingest::new(exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg).map_err(err)?;
+    let n = opened.flights.n_flights().unwrap_or(0);
+    let mut done = 0;
+    while let Some(t) = opened.flights.next() {
+        let mut t = t.map_err(SidecarError::from)?;
+        opened.prepare(&mut t)?;
+        let poses = ing.add_flight(&t).map_err(err)?;
+        each(&t, poses);
+        done += 1;
+        progress(IngestPass::Poses, done, n.max(done));
+    }
+    let mut out = ing.finish(progress).map_err(err)?;
+    let (n_rows, n_missing) = (opened.flights.n_rows(), opened.flights.n_missing());
+    out.summary.observations += n_missing;
+    out.summary.missing_observations += n_missing;
+    opened.experiment.tracks.n_rows = n_rows;
+    opened.experiment.tracks.n_missing = n_missing;
     Ok(out)
 }

@@ -7,9 +7,12 @@
 use std::path::{Path, PathBuf};
 
 use super::CampaignError;
-use crate::ingest::distortion::read_cameras;
+use crate::ingest::distortion::{CameraProfiles, read_cameras};
+use crate::io::checks::{ReadTracks, TrackKind};
 use crate::io::dltdv::shift_times;
-use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, load_experiment};
+use crate::io::flights::FlightReader;
+use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, load_experiment, open_experiment};
+use crate::tracks::Tracks;
 
 /// The lens-profile sidecar looked for beside the tracks.
 pub const CAMERAS_SIDECAR: &str = "cameras.json";
@@ -81,4 +84,71 @@ pub fn load(inputs: &CampaignInputs) -> Result<Loaded, CampaignError> {
         read_cameras(p)?.undistort_tracks(&mut experiment.tracks.tracks, &experiment.paths.tracks)?;
     }
     Ok(Loaded { experiment, cameras })
+}
+
+/// The inputs opened for a flight-by-flight ingest ([`super::ingest_opened`],
+/// what [`super::run`] does): everything read and checked but the tracks,
+/// which the ingest reads, prepares (time base, lens profiles) and drops one
+/// flight at a time, so that the observations of the whole campaign are never
+/// in memory together.
+pub struct Opened {
+    /// Craft, rig, laser, lab frame and their paths. Its tracks stay empty
+    /// (the observations are not kept); the ingest fills in their counts.
+    pub experiment: Experiment,
+    /// The lens-profile file applied to the tracks, if any.
+    pub cameras: Option<PathBuf>,
+    pub(super) flights: FlightReader,
+    pub(super) profiles: Option<CameraProfiles>,
+    pub(super) t0_s: Option<f64>,
+}
+
+impl Opened {
+    /// Every file read, for a caller that must not overwrite an input.
+    pub fn input_paths(&self) -> Vec<&Path> {
+        let mut inputs = self.experiment.paths.inputs();
+        inputs.extend(self.cameras.as_deref());
+        inputs
+    }
+
+    /// One flight's tracks with the DLTdv time base and the lens profiles applied.
+    pub(super) fn prepare(&self, tracks: &mut Tracks) -> Result<(), CampaignError> {
+        if let Some(t0_s) = self.t0_s {
+            shift_times(tracks, t0_s);
+        }
+        if let Some(p) = &self.profiles {
+            p.undistort_tracks(tracks, &self.experiment.paths.tracks)?;
+        }
+        Ok(())
+    }
+}
+
+/// [`load`] without reading the tracks: open them flight by flight
+/// ([`crate::io::flights`]), read and check everything else.
+pub fn open(inputs: &CampaignInputs) -> Result<Opened, CampaignError> {
+    let e = open_experiment(&inputs.experiment)?;
+    if let Some(t0_s) = inputs.t0_s {
+        let tracks = e.paths.tracks.clone();
+        if e.format != TrackFormat::Dltdv {
+            return Err(CampaignError::TimeBaseNotDltdv { tracks });
+        }
+        if !t0_s.is_finite() {
+            return Err(CampaignError::BadTimeBase { tracks, t0_s });
+        }
+    }
+    let cameras = inputs.cameras.clone().or_else(|| beside(&e.paths.tracks, CAMERAS_SIDECAR));
+    let profiles = cameras.as_deref().map(read_cameras).transpose()?;
+    let empty = match e.flights.kind() {
+        TrackKind::Image => Tracks::Image(Vec::new()),
+        TrackKind::Lab => Tracks::Lab(Vec::new()),
+    };
+    let experiment = Experiment {
+        format: e.format,
+        tracks: ReadTracks { tracks: empty, n_rows: 0, n_missing: 0 },
+        craft: e.craft,
+        rig: e.rig,
+        laser: e.laser,
+        lab: e.lab,
+        paths: e.paths,
+    };
+    Ok(Opened { experiment, cameras, flights: e.flights, profiles, t0_s: inputs.t0_s })
 }

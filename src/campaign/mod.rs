@@ -8,7 +8,7 @@
 //! need ([`Campaign::report_input`] lends it to [`crate::report`], which
 //! renders report.md, report.json and report.html); it writes no file. The
 //! `fitcoupling TRACKS` command parses its flags into [`CampaignInputs`] and
-//! [`CampaignOptions`], calls [`load`] and [`run_loaded`] with a progress
+//! [`CampaignOptions`], calls [`open`] and [`run_opened`] (flight by flight) with a progress
 //! callback, and writes each output as soon as it exists.
 //!
 //! [`ingest`] is the one place that calls [`crate::ingest`]; the
@@ -23,14 +23,15 @@ use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 
 pub use error::CampaignError;
-pub use ingest::{LabOptions, ingest};
-pub use load::{CAMERAS_SIDECAR, CampaignInputs, Loaded, load};
+pub use ingest::{LabOptions, ingest, ingest_opened};
+pub use load::{CAMERAS_SIDECAR, CampaignInputs, Loaded, Opened, load, open};
 
 use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
 use crate::fit::coupling_fit::{CouplingFitOptions, Selection, TableFit, fit_table};
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
 use crate::pulses::{self, PulseTable};
+use crate::report::figures::{MarkerResiduals, marker_residuals};
 use crate::stability::headline::{Headline, headline};
 use crate::stability::{Analysis, StabilityInput, Uncertainty, UncertaintyOptions, input_from_file, uncertainty};
 use crate::table::Table;
@@ -85,11 +86,15 @@ pub type OnProgress<'a> = dyn FnMut(Progress<'_>) -> ControlFlow<()> + 'a;
 #[derive(Debug, Clone)]
 pub struct Campaign {
     /// The inputs as read (tracks, craft, rig, laser, lab frame, their paths).
+    /// After [`run`], which reads the tracks flight by flight, its tracks are
+    /// empty (only their counts are kept); after [`run_loaded`], as loaded.
     pub experiment: Experiment,
     /// The lens-profile file applied to the tracks, if any.
     pub cameras: Option<std::path::PathBuf>,
     /// Poses, pulse records and the ingest summary (data quality, lab frame).
     pub ingest: IngestOutput,
+    /// The residuals of every observed marker against its frame's pose (the report's camera section).
+    pub residuals: MarkerResiduals,
     /// The pulse table (pulses.parquet).
     pub pulse_table: Table,
     /// The same, as the fits read it.
@@ -128,7 +133,33 @@ pub fn run_with_progress(
     options: &CampaignOptions,
     progress: &mut OnProgress<'_>,
 ) -> Result<Campaign, CampaignError> {
-    run_loaded(load(inputs)?, options, progress)
+    run_opened(open(inputs)?, options, progress)
+}
+
+/// The main job on inputs opened flight by flight ([`open`]): only one
+/// flight's observations are in memory at a time.
+pub fn run_opened(
+    mut opened: Opened,
+    options: &CampaignOptions,
+    progress: &mut OnProgress<'_>,
+) -> Result<Campaign, CampaignError> {
+    tell(progress, Progress::Stage(Stage::Ingest))?;
+    let mut stop = false;
+    let mut residuals = MarkerResiduals::default();
+    let (rig, craft) = (opened.experiment.rig.clone(), opened.experiment.craft.clone());
+    let ing = ingest_opened(
+        &mut opened,
+        &options.ingest,
+        &options.lab,
+        &mut |pass, done, n| {
+            stop |= progress(Progress::Flight { pass, done, n }).is_break();
+        },
+        &mut |tracks, poses| residuals.add(tracks, poses, rig.as_ref(), &craft),
+    )?;
+    if stop {
+        return Err(CampaignError::Stopped);
+    }
+    finish(opened.experiment, opened.cameras, ing, residuals, options, progress)
 }
 
 fn tell(progress: &mut OnProgress<'_>, p: Progress<'_>) -> Result<(), CampaignError> {
@@ -153,6 +184,20 @@ pub fn run_loaded(
         return Err(CampaignError::Stopped);
     }
     let Loaded { experiment, cameras } = loaded;
+    let t = &experiment;
+    let residuals = marker_residuals(&t.tracks.tracks, &ing.poses, t.rig.as_ref(), &t.craft);
+    finish(experiment, cameras, ing, residuals, options, progress)
+}
+
+/// After the ingest: fit → stability → headline.
+fn finish(
+    experiment: Experiment,
+    cameras: Option<std::path::PathBuf>,
+    ing: IngestOutput,
+    residuals: MarkerResiduals,
+    options: &CampaignOptions,
+    progress: &mut OnProgress<'_>,
+) -> Result<Campaign, CampaignError> {
     let ptable = pulses::to_table(&ing.pulses);
     tell(progress, Progress::Ingested { experiment: &experiment, ingest: &ing, pulse_table: &ptable })?;
 
@@ -176,6 +221,7 @@ pub fn run_loaded(
         experiment,
         cameras,
         ingest: ing,
+        residuals,
         pulse_table: ptable,
         table,
         fit_options: options.fit.clone(),

@@ -27,7 +27,7 @@ impl Campaign {
             summary,
             pulses: &self.ingest.pulses,
             poses: &self.ingest.poses,
-            tracks: &self.experiment.tracks.tracks,
+            residuals: &self.residuals,
             rig: self.experiment.rig.as_ref(),
             craft: &self.experiment.craft,
             pose_frame: summary.lab.as_ref().map_or_else(PoseFrame::default, |l| {

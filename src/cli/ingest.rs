@@ -1,7 +1,7 @@
 //! `fitcoupling ingest`: marker tracks → poses → per-pulse Δp, ΔL and
 //! coupling coefficients (paper §3.A, Eqs. (1), (2), (17)), written as the
 //! pulse table. The reading and the ingest are the main job's
-//! ([`fitcoupling::campaign::load`], [`fitcoupling::campaign::ingest`]);
+//! ([`fitcoupling::campaign::open`], [`fitcoupling::campaign::ingest_opened`]);
 //! [`InputArgs`], shared with the main job, turns the flags into their inputs.
 
 use std::collections::BTreeMap;
@@ -13,11 +13,14 @@ use anyhow::bail;
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
 use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
 use fitcoupling::ingest::{IngestConfig, pose_table};
+use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
+use fitcoupling::io::mcap::McapLogError;
+use fitcoupling::io::sidecar::SidecarError;
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
 use fitcoupling::io::table::write_table;
-use fitcoupling::io::tracks::parse_marker_map;
+use fitcoupling::io::tracks::{TracksError, parse_marker_map};
 use fitcoupling::pulses;
 
 /// The layout of the tracks file.
@@ -92,7 +95,7 @@ impl InputArgs {
     /// The files to read for `tracks`: flags first, sidecars otherwise.
     pub fn inputs(&self, tracks: &Path) -> anyhow::Result<CampaignInputs> {
         let marker_map = match &self.marker_map {
-            Some(s) => parse_marker_map(s)?,
+            Some(s) => parse_marker_map(s).map_err(hinted)?,
             None => BTreeMap::new(),
         };
         let experiment = ExperimentSpec {
@@ -148,7 +151,48 @@ pub fn with_flags(err: CampaignError) -> anyhow::Error {
             anyhow::anyhow!("--t0-s: only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)")
         }
         CampaignError::BadTimeBase { t0_s, .. } => anyhow::anyhow!("--t0-s: expected a finite time in s, found {t0_s}"),
+        CampaignError::Experiment(e) => hinted(e),
         e => e.into(),
+    }
+}
+
+/// The flag that settles a library error about the experiment's inputs, if
+/// one does: the library says what is wrong and what was expected, the
+/// command line adds which of its flags gives it.
+pub fn flag_hint(e: &SidecarError) -> Option<&'static str> {
+    match e {
+        SidecarError::NoCraft { .. } => Some("--craft"),
+        SidecarError::NoDlt { .. } => Some("--dlt"),
+        SidecarError::NoLaser { .. } => Some("--laser LOG, or --rep-rate HZ --energy J"),
+        SidecarError::BadLaserSetting { .. } => Some("--rep-rate/--energy"),
+        SidecarError::Tracks(t) => tracks_flag_hint(t),
+        SidecarError::Dltdv(d) => match d.as_ref() {
+            DltdvError::Tracks(t) => tracks_flag_hint(t),
+            _ => None,
+        },
+        SidecarError::Mcap(m) => match m.as_ref() {
+            McapLogError::Tracks(t) => tracks_flag_hint(t),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// [`flag_hint`] for a tracks reader's error.
+pub fn tracks_flag_hint(e: &TracksError) -> Option<&'static str> {
+    match e {
+        TracksError::NeedFps { .. } | TracksError::BadFps { .. } => Some("--fps"),
+        TracksError::MarkerMap { .. } | TracksError::UnknownMarker { .. } => Some("--marker-map"),
+        _ => None,
+    }
+}
+
+/// A library error about the inputs, with its flag hint in front.
+pub fn hinted(e: impl Into<SidecarError>) -> anyhow::Error {
+    let e = e.into();
+    match flag_hint(&e) {
+        Some(flag) => anyhow::Error::from(e).context(flag),
+        None => e.into(),
     }
 }
 
@@ -186,8 +230,8 @@ fn same_path(a: &Path, b: &Path) -> bool {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let loaded = campaign::load(&a.input.inputs(&a.tracks)?).map_err(with_flags)?;
-    let inputs = loaded.input_paths();
+    let mut opened = campaign::open(&a.input.inputs(&a.tracks)?).map_err(with_flags)?;
+    let inputs = opened.input_paths();
     ensure_not_input(&a.out, &inputs)?;
     if let Some(p) = &a.poses {
         ensure_not_input(p, &inputs)?;
@@ -205,8 +249,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     // The lab options are checked once the inputs are read, as before the
     // campaign module: an input error comes first.
     let lab = a.input.lab_options()?;
-    let out = campaign::ingest(&loaded, &cfg, &lab, &mut |_, _, _| {}).map_err(with_flags)?;
-    let exp = &loaded.experiment;
+    let out =
+        campaign::ingest_opened(&mut opened, &cfg, &lab, &mut |_, _, _| {}, &mut |_, _| {}).map_err(with_flags)?;
+    let exp = &opened.experiment;
     write_table(&a.out, &pulses::to_table(&out.pulses))?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {

@@ -83,7 +83,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
     bar.set_message("reading tracks");
     let inputs = a.input.inputs(&tracks)?;
-    let loaded = campaign::load(&inputs).map_err(super::ingest::with_flags)?;
+    let opened = campaign::open(&inputs).map_err(super::ingest::with_flags)?;
     if let Some(p) = a.poses.as_ref().filter(|p| !is_replay_path(p) && p.as_os_str() != "poses.parquet") {
         anyhow::bail!("--poses {}: expected no value (poses.parquet) or a .mcap file (Foxglove replay)", p.display());
     }
@@ -91,7 +91,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
     let out = |name: &str| out_dir.join(name);
-    let input_paths = loaded.input_paths();
+    let input_paths = opened.input_paths();
     if let Some(p) = a.poses.as_ref().filter(|p| is_replay_path(p)) {
         ensure_not_input(p, &input_paths)?;
     }
@@ -148,7 +148,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             }
         }
     };
-    let result = campaign::run_loaded(loaded, &options, &mut on_progress);
+    let result = campaign::run_opened(opened, &options, &mut on_progress);
     let c = match result {
         Ok(c) => c,
         Err(_) if failed.is_some() => return Err(failed.take().expect("checked")),

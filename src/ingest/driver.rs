@@ -77,33 +77,27 @@ pub fn ingest_with_progress(
     progress: &mut dyn FnMut(IngestPass, usize, usize),
 ) -> Result<IngestOutput, IngestError> {
     let mut ing = Ingest::new(rig, craft, laser, cfg)?;
-    let flights = split_flights(tracks);
-    if flights.is_empty() {
+    if tracks.is_empty() {
         return Err(IngestError::NoTracks);
     }
-    let n = flights.len();
-    for (done, t) in flights.iter().enumerate() {
-        ing.add_flight(t)?;
+    // A stable order by flight; each flight's observations are copied out in turn.
+    let flight_of = |i: u32| match tracks {
+        Tracks::Image(o) => o[i as usize].flight,
+        Tracks::Lab(o) => o[i as usize].flight,
+    };
+    let mut order: Vec<u32> = (0..tracks.len() as u32).collect();
+    order.sort_by_key(|&i| flight_of(i));
+    let runs: Vec<&[u32]> = order.chunk_by(|&a, &b| flight_of(a) == flight_of(b)).collect();
+    let n = runs.len();
+    for (done, run) in runs.into_iter().enumerate() {
+        let flight = match tracks {
+            Tracks::Image(o) => Tracks::Image(run.iter().map(|&i| o[i as usize].clone()).collect()),
+            Tracks::Lab(o) => Tracks::Lab(run.iter().map(|&i| o[i as usize].clone()).collect()),
+        };
+        ing.add_flight(&flight)?;
         progress(IngestPass::Poses, done + 1, n);
     }
     ing.finish(progress)
-}
-
-/// The tracks of each flight, in ascending flight order (a stable split:
-/// each flight's observations keep their order).
-fn split_flights(tracks: &Tracks) -> Vec<Tracks> {
-    fn split<T: Clone>(obs: &[T], flight: impl Fn(&T) -> u32, wrap: impl Fn(Vec<T>) -> Tracks) -> Vec<Tracks> {
-        let mut order: Vec<u32> = (0..obs.len() as u32).collect();
-        order.sort_by_key(|&i| flight(&obs[i as usize]));
-        order
-            .chunk_by(|&a, &b| flight(&obs[a as usize]) == flight(&obs[b as usize]))
-            .map(|c| wrap(c.iter().map(|&i| obs[i as usize].clone()).collect()))
-            .collect()
-    }
-    match tracks {
-        Tracks::Image(o) => split(o, |x| x.flight, Tracks::Image),
-        Tracks::Lab(o) => split(o, |x| x.flight, Tracks::Lab),
-    }
 }
 
 /// One flight after the first pass: its poses and pulse times.

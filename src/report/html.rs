@@ -471,7 +471,7 @@ fn field_html(
 fn cameras_html(o: &mut String, inp: &ReportInput, opts: &RenderOptions, figs: &mut Vec<(String, String)>) {
     let s = inp.summary;
     let _ = writeln!(o, r#"<section id="cameras"><h2>Cameras</h2>"#);
-    let res = figures::marker_residuals(inp.tracks, inp.poses, inp.rig, inp.craft);
+    let res = inp.residuals;
     let _ = writeln!(
         o,
         "<p>Residuals of each observed marker against the craft template placed by its frame's fitted pose{}. The ingest's median triangulation reprojection residual: {}.</p>",

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use super::figures::PoseFrame;
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
-use crate::ingest::{Pose, Rig, Summary, Tracks};
+use crate::ingest::{Pose, Rig, Summary};
 use crate::pulses::MeasuredPulse;
 use crate::pulses::PulseTable;
 use crate::stability::headline::Headline;
@@ -30,7 +30,9 @@ pub struct ReportInput<'a> {
     pub summary: &'a Summary,
     pub pulses: &'a [MeasuredPulse],
     pub poses: &'a [Pose],
-    pub tracks: &'a Tracks,
+    /// The residuals of the observed markers ([`super::figures::marker_residuals`],
+    /// or gathered flight by flight with [`super::figures::MarkerResiduals::add`]).
+    pub residuals: &'a super::figures::MarkerResiduals,
     pub rig: Option<&'a Rig>,
     pub craft: &'a Craft,
     /// The poses' frame → the pulse table's (beam) frame, for the time series.
