@@ -484,7 +484,7 @@ fn cameras_html(o: &mut String, inp: &ReportInput, opts: &RenderOptions, figs: &
     );
     let _ = writeln!(o, "<h3>Reprojection residuals per camera</h3>");
     if opts.figures {
-        match figures::camera_histograms(&res) {
+        match figures::camera_histograms(res) {
             Some(fig) => figure_html(o, &fig, figs),
             None => {
                 let _ = writeln!(o, r#"<p class="na">not available</p>"#);
