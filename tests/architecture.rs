@@ -19,8 +19,8 @@ type Module = Vec<String>;
 /// Debts being paid (issue 13): each file-level cycle (its files, sorted)
 /// and each long file still allowed. A debt that is paid must leave this
 /// list, so that it cannot come back unnoticed.
-const KNOWN_CYCLES: &[&[&str]] = &[&["io::dltdv", "io::laser", "io::tracks"]];
-const KNOWN_LONG_FILES: &[&str] = &["src/ingest/lab.rs", "src/ingest/pipeline.rs"];
+const KNOWN_CYCLES: &[&[&str]] = &[];
+const KNOWN_LONG_FILES: &[&str] = &[];
 
 fn src_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -385,6 +385,7 @@ fn the_layers_point_one_way() {
         ("geometry", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("coupling", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("pulses", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("tracks", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("ingest", &["fit", "stability", "sim", "report", "plot", "cli", "campaign"]),
         ("fit", &["ingest", "sim", "report", "plot", "cli", "campaign"]),
         ("stability", &["ingest", "sim", "report", "plot", "cli", "campaign"]),
