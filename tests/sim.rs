@@ -509,7 +509,7 @@ fn tables_and_markers() {
     let pt = pulses_table(&f.pulses);
     assert_eq!(pt.n_rows(), 25);
     for col in
-        ["pulse", "t_s", "r_x_m", "theta_rad", "offset_x_m", "energy_J", "dp_z_N_s", "dL_y_N_m_s", "c_L_s_N_m_s_per_J"]
+        ["pulse", "t_s", "r_x_m", "theta_rad", "offset_x_m", "energy_J", "dp_z_Ns", "dL_y_Nms", "c_L_s_N_m_s_per_J"]
     {
         assert!(pt.has(col), "{col}");
     }

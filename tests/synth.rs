@@ -562,4 +562,11 @@ fn truth_pulses_round_trip_through_json() {
             assert_eq!(p, *q);
         }
     }
+    // The impulse keys are the pulse table's spelling (dp_Ns, dL_Nms); files
+    // written before that rename (dp_N_s, dL_N_m_s) read the same.
+    let text = serde_json::to_string(&e.truth).unwrap();
+    assert!(text.contains("\"dp_Ns\"") && text.contains("\"dL_Nms\"") && !text.contains("dp_N_s"));
+    let old: SynthTruth =
+        serde_json::from_str(&text.replace("\"dp_Ns\"", "\"dp_N_s\"").replace("\"dL_Nms\"", "\"dL_N_m_s\"")).unwrap();
+    assert_eq!(old, back);
 }

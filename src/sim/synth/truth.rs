@@ -64,9 +64,9 @@ pub mod pulse_json {
         offset_m: [f64; 2],
         r_s_m: f64,
         r_k_m: f64,
-        #[serde(rename = "dp_N_s")]
+        #[serde(rename = "dp_Ns", alias = "dp_N_s")]
         dp_n_s: [f64; 3],
-        #[serde(rename = "dL_N_m_s")]
+        #[serde(rename = "dL_Nms", alias = "dL_N_m_s")]
         dl_n_m_s: [f64; 3],
         c_m_s: f64,
         c_L_s: f64,
