@@ -11,11 +11,9 @@ use crate::ingest::distortion::{CameraProfiles, read_cameras};
 use crate::io::checks::{ReadTracks, TrackKind};
 use crate::io::dltdv::shift_times;
 use crate::io::flights::FlightReader;
-use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, load_experiment, open_experiment};
+pub use crate::io::sidecar::CAMERAS_SIDECAR;
+use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, beside, load_experiment, open_experiment};
 use crate::tracks::Tracks;
-
-/// The lens-profile sidecar looked for beside the tracks.
-pub const CAMERAS_SIDECAR: &str = "cameras.json";
 
 /// What a campaign reads.
 #[derive(Debug, Clone, Default)]
@@ -61,11 +59,6 @@ impl Loaded {
 }
 
 /// `name` in the folder of `tracks`, if it is a file there.
-fn beside(tracks: &Path, name: &str) -> Option<PathBuf> {
-    let p = tracks.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(name);
-    p.is_file().then_some(p)
-}
-
 /// Read the experiment, apply the DLTdv time base and the lens profiles.
 pub fn load(inputs: &CampaignInputs) -> Result<Loaded, CampaignError> {
     let mut experiment = load_experiment(&inputs.experiment)?;

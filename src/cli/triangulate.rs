@@ -9,7 +9,6 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 
-use fitcoupling::campaign::CAMERAS_SIDECAR;
 use fitcoupling::ingest::camera::Rig;
 use fitcoupling::ingest::distortion::{CameraProfiles, read_cameras};
 use fitcoupling::ingest::tracks::Tracks;
@@ -17,7 +16,7 @@ use fitcoupling::ingest::triangulate::{GridReconstruction, Method as SolveMethod
 use fitcoupling::io::dltdv::{FrameTable, read_dlt, read_xypts_grid, write_frame_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::mcap::read_mcap;
-use fitcoupling::io::sidecar::{DLT_SIDECAR, TrackFormat, detect_format};
+use fitcoupling::io::sidecar::{CAMERAS_SIDECAR, DLT_SIDECAR, TrackFormat, beside, detect_format};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::{TrackOptions, read_tidy};
 use fitcoupling::table::{ColumnData, Table};
@@ -93,11 +92,6 @@ struct Grid {
     /// (flight, frame, t_s) of each row; t_s NaN when unknown.
     rows: Vec<(u32, i64, f64)>,
     uv_px: Vec<PixelRow>,
-}
-
-pub(crate) fn beside(tracks: &Path, name: &str) -> Option<PathBuf> {
-    let p = tracks.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(name);
-    p.is_file().then_some(p)
 }
 
 /// xypts.csv → grid, undistorted cell by cell (errors name the row and column).

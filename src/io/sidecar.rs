@@ -31,6 +31,8 @@ pub const CRAFT_SIDECAR: &str = "craft.json";
 pub const DLT_SIDECAR: &str = "dlt.csv";
 pub const LASER_SIDECAR: &str = "laser.csv";
 pub const LAB_SIDECAR: &str = "lab.json";
+/// The lens profiles beside the tracks (`cameras.json`, docs/formats.md).
+pub const CAMERAS_SIDECAR: &str = "cameras.json";
 
 /// The layout of a tracks file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,22 +152,25 @@ pub struct Sidecars {
     pub lab: Option<PathBuf>,
 }
 
-/// Look for `craft.json`, `dlt.csv` and `laser.csv` in the tracks' folder.
+/// Look for `craft.json`, `dlt.csv`, `laser.csv` and `lab.json` in the tracks' folder.
 pub fn discover_sidecars(tracks: &Path) -> Sidecars {
-    let dir = match tracks.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let found = |name: &str| {
-        let p = dir.join(name);
-        (p.is_file() && !same_file(&p, tracks)).then_some(p)
-    };
     Sidecars {
-        craft: found(CRAFT_SIDECAR),
-        dlt: found(DLT_SIDECAR),
-        laser: found(LASER_SIDECAR),
-        lab: found(LAB_SIDECAR),
+        craft: beside(tracks, CRAFT_SIDECAR),
+        dlt: beside(tracks, DLT_SIDECAR),
+        laser: beside(tracks, LASER_SIDECAR),
+        lab: beside(tracks, LAB_SIDECAR),
     }
+}
+
+/// The file `name` in the tracks' folder (`.` for a bare file name), if it
+/// exists and is not the tracks file itself.
+pub fn beside(tracks: &Path, name: &str) -> Option<PathBuf> {
+    let dir = match tracks.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let p = dir.join(name);
+    (p.is_file() && !same_file(&p, tracks)).then_some(p)
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
