@@ -235,7 +235,11 @@ fn tree() -> Tree {
     let mut code = BTreeMap::new();
     let mut edges = BTreeMap::new();
     for (m, p) in &files {
-        let c = code_of(&std::fs::read_to_string(p).unwrap());
+        let mut c = code_of(&std::fs::read_to_string(p).unwrap());
+        // The binary's files name the library by its crate name.
+        if matches!(m.first().map(String::as_str), Some("cli") | Some("<main>")) {
+            c = c.replace("fitcoupling::", "crate::");
+        }
         let mut to = BTreeSet::new();
         for path in paths_in(&c, m) {
             let target = (0..=path.len()).rev().map(|k| path[..k].to_vec()).find(|k| files.contains_key(k));
@@ -441,4 +445,28 @@ fn no_source_file_over_800_lines() {
     long.retain(|(f, _)| !KNOWN_LONG_FILES.contains(&f.as_str()));
     let text: Vec<String> = long.iter().map(|(f, n)| format!("{f} ({n} lines)")).collect();
     assert!(long.is_empty(), "files over 800 lines:\n{}", text.join("\n"));
+}
+
+/// Prints the top-level module map of `docs/architecture.md`:
+/// `cargo test --test architecture -- --ignored --nocapture module_map`.
+#[test]
+#[ignore = "prints the table for docs/architecture.md"]
+fn module_map() {
+    let t = tree();
+    let top = |m: &Module| m.first().cloned().unwrap_or_else(|| "crate".into());
+    let mut map: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (m, to) in &t.edges {
+        let from = top(m);
+        let entry = map.entry(from.clone()).or_default();
+        for target in to {
+            if top(target) != from {
+                entry.insert(top(target));
+            }
+        }
+    }
+    println!("| module | imports (crate modules) |\n|---|---|");
+    for (m, to) in &map {
+        let list: Vec<String> = to.iter().map(|s| format!("`{s}`")).collect();
+        println!("| `{m}` | {} |", if list.is_empty() { "—".into() } else { list.join(", ") });
+    }
 }
