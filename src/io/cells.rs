@@ -154,7 +154,7 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, String>) -> Result<T, Str
     }
 }
 
-fn df_to_cells(df: &DataFrame) -> Result<CellTable, String> {
+pub(crate) fn df_to_cells(df: &DataFrame) -> Result<CellTable, String> {
     let mut t = CellTable { n_rows: df.height(), ..Default::default() };
     for col in df.columns() {
         let s = col.as_materialized_series();

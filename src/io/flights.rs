@@ -9,21 +9,29 @@
 //!   file that is not (unsorted, quoted, ragged, not UTF-8) is read whole
 //!   as before and then split by flight: the same result and the same
 //!   errors, with the memory of the whole file.
-//! - **Parquet, DLTdv/Argus `xypts.csv`, MCAP** are read whole (as before)
-//!   and then split by flight; see `docs/formats.md`.
+//! - **Parquet** is read flight by flight ([`crate::io::parquet_flights`])
+//!   when it is sorted by flight (the same rule); otherwise read whole.
+//! - **MCAP** is read flight by flight ([`crate::io::mcap_flights`]) when
+//!   its marker messages are sorted by flight in file order and every
+//!   message is good; otherwise read whole ([`open_mcap_flights`]).
+//! - **DLTdv/Argus `xypts.csv`** is read whole (as before) and then split
+//!   by flight; see `docs/formats.md`.
 //!
 //! The checks of [`crate::io::checks`] apply within each flight; every check
 //! is per flight, so the result is the same as reading the whole file, but
 //! when a file has several errors in different flights the first flight's is
 //! the one reported.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
+use crate::io::mcap::{McapLogError, read_mcap};
+use crate::io::mcap_flights::McapFlights;
+use crate::io::parquet_flights::ParquetFlights;
 use crate::io::table::TableFormat;
 use crate::io::tidy_csv::CsvFlights;
 use crate::io::tracks::read_tidy;
-use crate::tracks::Tracks;
+use crate::tracks::{LaserPulse, Tracks};
 
 /// A source of one flight's tracks at a time.
 pub struct FlightReader {
@@ -36,7 +44,63 @@ pub struct FlightReader {
 
 enum Inner {
     Csv(Box<CsvFlights>),
+    Stream(Counted),
     Whole(std::vec::IntoIter<Tracks>),
+}
+
+/// A file read one flight at a time: the next flight's observations, read,
+/// checked and sorted (`None` after the last).
+pub(crate) trait FlightSource {
+    /// The file, named in errors.
+    fn path(&self) -> &Path;
+    fn next_flight(&mut self) -> Option<Result<ReadTracks, TracksError>>;
+}
+
+/// A [`FlightSource`] with the counts of the observations read so far; a
+/// flight whose every observation is missing is skipped (as in the whole
+/// file), and a file with none kept is empty.
+pub(crate) struct Counted {
+    source: Box<dyn FlightSource>,
+    path: PathBuf,
+    n_rows: usize,
+    n_missing: usize,
+    kept: usize,
+    finished: bool,
+}
+
+impl Counted {
+    fn new(source: Box<dyn FlightSource>) -> Self {
+        let path = source.path().to_path_buf();
+        Counted { source, path, n_rows: 0, n_missing: 0, kept: 0, finished: false }
+    }
+}
+
+impl Iterator for Counted {
+    type Item = Result<Tracks, TracksError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.finished {
+            return None;
+        }
+        while let Some(read) = self.source.next_flight() {
+            let read = match read {
+                Ok(r) => r,
+                Err(e) => {
+                    self.finished = true;
+                    return Some(Err(e));
+                }
+            };
+            self.n_rows += read.n_rows;
+            self.n_missing += read.n_missing;
+            if read.is_empty() {
+                continue;
+            }
+            self.kept += read.len();
+            return Some(Ok(read.tracks));
+        }
+        self.finished = true;
+        (self.kept == 0).then(|| Err(TracksError::Empty { path: self.path.clone() }))
+    }
 }
 
 impl FlightReader {
@@ -70,6 +134,7 @@ impl FlightReader {
     pub fn n_rows(&self) -> usize {
         match &self.inner {
             Inner::Csv(c) => c.n_rows(),
+            Inner::Stream(c) => c.n_rows,
             Inner::Whole(_) => self.n_rows,
         }
     }
@@ -78,13 +143,14 @@ impl FlightReader {
     pub fn n_missing(&self) -> usize {
         match &self.inner {
             Inner::Csv(c) => c.n_missing(),
+            Inner::Stream(c) => c.n_missing,
             Inner::Whole(_) => self.n_missing,
         }
     }
 
     /// Whether the file is read flight by flight (else it was read whole).
     pub fn is_streaming(&self) -> bool {
-        matches!(self.inner, Inner::Csv(_))
+        matches!(self.inner, Inner::Csv(_) | Inner::Stream(_))
     }
 
     /// Every flight, concatenated: the whole file's tracks as
@@ -116,17 +182,42 @@ impl Iterator for FlightReader {
     fn next(&mut self) -> Option<Self::Item> {
         match &mut self.inner {
             Inner::Csv(c) => c.next(),
+            Inner::Stream(c) => c.next(),
             Inner::Whole(it) => it.next().map(Ok),
         }
     }
 }
 
-/// Open a tidy tracks file flight by flight: CSV streamed where it can be
-/// (see the module doc), Parquet read whole.
+impl FlightReader {
+    fn streamed(kind: TrackKind, n_flights: usize, source: Box<dyn FlightSource>) -> FlightReader {
+        FlightReader {
+            kind,
+            n_flights: Some(n_flights),
+            inner: Inner::Stream(Counted::new(source)),
+            n_rows: 0,
+            n_missing: 0,
+        }
+    }
+}
+
+/// Open an MCAP log flight by flight where it can be (see the module doc),
+/// else read it whole; with its pulses.
+pub fn open_mcap_flights(path: &Path, opts: &TrackOptions) -> Result<(FlightReader, Vec<LaserPulse>), McapLogError> {
+    if let Some((m, pulses)) = McapFlights::open(path, opts) {
+        return Ok((FlightReader::streamed(m.kind(), m.n_flights(), Box::new(m)), pulses));
+    }
+    let log = read_mcap(path, opts)?;
+    Ok((FlightReader::from_read(log.tracks), log.pulses))
+}
+
+/// Open a tidy tracks file flight by flight: CSV and Parquet streamed where
+/// they can be (see the module doc), else read whole.
 pub fn read_tidy_flights(path: &Path, opts: &TrackOptions) -> Result<FlightReader, TracksError> {
-    if TableFormat::from_path(path) == TableFormat::Csv
-        && let Some(c) = CsvFlights::open(path, opts)?
-    {
+    if TableFormat::from_path(path) == TableFormat::Parquet {
+        if let Some(p) = ParquetFlights::open(path, opts) {
+            return Ok(FlightReader::streamed(p.kind(), p.n_flights(), Box::new(p)));
+        }
+    } else if let Some(c) = CsvFlights::open(path, opts)? {
         return Ok(FlightReader {
             kind: c.kind(),
             n_flights: Some(c.n_flights()),

@@ -112,11 +112,12 @@ pub fn read_mcap(path: &Path, opts: &TrackOptions) -> Result<McapLog, McapLogErr
     parse_mcap(path, &bytes, opts)
 }
 
-struct Msg {
-    topic: &'static str,
-    log_time: u64,
-    sequence: u32,
-    data: Vec<u8>,
+/// One message on a known topic.
+pub(crate) struct Msg {
+    pub topic: &'static str,
+    pub log_time: u64,
+    pub sequence: u32,
+    pub data: Vec<u8>,
 }
 
 /// MCAP opcodes of the two records the reader uses.
@@ -147,159 +148,133 @@ fn channel_lengths_fit(data: &[u8]) -> bool {
     true
 }
 
-/// Every record of the file, through the end magic, with a record-length
-/// limit (the mcap crate's message stream has none inside chunks, so a
-/// corrupt length could ask for an absurd allocation) and chunk CRCs checked.
-/// The outer error is a malformed file; the inner one a bad channel.
-fn scan(path: &Path, bytes: &[u8]) -> Result<Result<Vec<Msg>, Box<McapLogError>>, String> {
-    use ::mcap::records::Record;
-    use ::mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-    let limit = bytes.len().saturating_mul(16).max(1 << 20);
-    let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default().with_record_length_limit(limit).with_validate_chunk_crcs(true),
-    );
-    let mut rest = bytes;
-    let mut channels: HashMap<u16, (String, String)> = HashMap::new();
-    let mut msgs = Vec::new();
-    let mut encoding_error = None;
-    while let Some(event) = reader.next_event() {
-        match event.map_err(|e| e.to_string())? {
-            LinearReadEvent::ReadRequest(need) => {
-                let n = need.min(rest.len());
-                reader.insert(n).copy_from_slice(&rest[..n]);
-                reader.notify_read(n);
-                rest = &rest[n..];
-            }
-            // Only channels and messages matter here; other records are
-            // skipped unparsed, and a channel's length prefixes are checked
-            // first (the crate's parser allocates a string's claimed length
-            // before reading it: a fuzzed 25-byte file asked for 2.3 GB).
-            LinearReadEvent::Record { opcode, .. } if opcode != OP_CHANNEL && opcode != OP_MESSAGE => {}
-            LinearReadEvent::Record { data, opcode } if opcode == OP_CHANNEL && !channel_lengths_fit(data) => {
-                return Err("a channel record's field lengths exceed the record".into());
-            }
-            LinearReadEvent::Record { data, opcode } => match ::mcap::read::parse_record(opcode, data) {
-                Err(e) => return Err(e.to_string()),
-                Ok(Record::Channel(c)) => {
-                    channels.insert(c.id, (c.topic, c.message_encoding));
-                }
-                Ok(Record::Message { header, data }) => {
-                    let Some((topic, encoding)) = channels.get(&header.channel_id) else {
-                        return Err(format!(
-                            "message {} refers to channel {}, which was not declared before it",
-                            header.sequence, header.channel_id
-                        ));
-                    };
-                    let topic = match topic.as_str() {
-                        TOPIC_MARKERS => TOPIC_MARKERS,
-                        TOPIC_PULSES => TOPIC_PULSES,
-                        _ => continue,
-                    };
-                    if !encoding.eq_ignore_ascii_case("json") {
-                        encoding_error.get_or_insert(McapLogError::Encoding {
-                            path: path.into(),
-                            topic: topic.into(),
-                            found: encoding.clone(),
-                        });
-                        continue;
-                    }
-                    msgs.push(Msg {
-                        topic,
-                        log_time: header.log_time,
-                        sequence: header.sequence,
-                        data: data.into_owned(),
-                    });
-                }
-                Ok(_) => {}
-            },
-        }
+/// The messages of the two topics, in file order, read record by record
+/// from `source` through the end magic, with a record-length limit (the mcap
+/// crate's message stream has none inside chunks, so a corrupt length could
+/// ask for an absurd allocation) and chunk CRCs checked. Only one chunk is
+/// in memory at a time, so a file can be read message by message
+/// ([`crate::io::mcap_flights`]).
+pub(crate) struct Scanner<R: std::io::Read> {
+    source: R,
+    reader: ::mcap::sans_io::LinearReader,
+    channels: HashMap<u16, (String, String)>,
+    /// The first message whose channel is not JSON-encoded.
+    pub encoding_error: Option<McapLogError>,
+}
+
+impl<R: std::io::Read> Scanner<R> {
+    /// A scanner of `source`, a file of `len` bytes.
+    pub fn new(source: R, len: usize) -> Self {
+        use ::mcap::sans_io::{LinearReader, LinearReaderOptions};
+        let limit = len.saturating_mul(16).max(1 << 20);
+        let reader = LinearReader::new_with_options(
+            LinearReaderOptions::default().with_record_length_limit(limit).with_validate_chunk_crcs(true),
+        );
+        Scanner { source, reader, channels: HashMap::new(), encoding_error: None }
     }
-    Ok(match encoding_error {
+
+    /// The next message on a known topic; `Err` for a malformed file.
+    pub fn next_msg(&mut self, path: &Path) -> Result<Option<Msg>, String> {
+        use ::mcap::records::Record;
+        use ::mcap::sans_io::LinearReadEvent;
+        while let Some(event) = self.reader.next_event() {
+            match event.map_err(|e| e.to_string())? {
+                LinearReadEvent::ReadRequest(need) => {
+                    let buf = self.reader.insert(need);
+                    let n = loop {
+                        match self.source.read(buf) {
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                            r => break r.map_err(|e| e.to_string())?,
+                        }
+                    };
+                    self.reader.notify_read(n);
+                }
+                // Only channels and messages matter here; other records are
+                // skipped unparsed, and a channel's length prefixes are checked
+                // first (the crate's parser allocates a string's claimed length
+                // before reading it: a fuzzed 25-byte file asked for 2.3 GB).
+                LinearReadEvent::Record { opcode, .. } if opcode != OP_CHANNEL && opcode != OP_MESSAGE => {}
+                LinearReadEvent::Record { data, opcode } if opcode == OP_CHANNEL && !channel_lengths_fit(data) => {
+                    return Err("a channel record's field lengths exceed the record".into());
+                }
+                LinearReadEvent::Record { data, opcode } => match ::mcap::read::parse_record(opcode, data) {
+                    Err(e) => return Err(e.to_string()),
+                    Ok(Record::Channel(c)) => {
+                        self.channels.insert(c.id, (c.topic, c.message_encoding));
+                    }
+                    Ok(Record::Message { header, data }) => {
+                        let Some((topic, encoding)) = self.channels.get(&header.channel_id) else {
+                            return Err(format!(
+                                "message {} refers to channel {}, which was not declared before it",
+                                header.sequence, header.channel_id
+                            ));
+                        };
+                        let topic = match topic.as_str() {
+                            TOPIC_MARKERS => TOPIC_MARKERS,
+                            TOPIC_PULSES => TOPIC_PULSES,
+                            _ => continue,
+                        };
+                        if !encoding.eq_ignore_ascii_case("json") {
+                            self.encoding_error.get_or_insert(McapLogError::Encoding {
+                                path: path.into(),
+                                topic: topic.into(),
+                                found: encoding.clone(),
+                            });
+                            continue;
+                        }
+                        return Ok(Some(Msg {
+                            topic,
+                            log_time: header.log_time,
+                            sequence: header.sequence,
+                            data: data.into_owned(),
+                        }));
+                    }
+                    Ok(_) => {}
+                },
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// Every message of the file ([`Scanner`]). The outer error is a malformed
+/// file; the inner one a bad channel.
+fn scan(path: &Path, bytes: &[u8]) -> Result<Result<Vec<Msg>, Box<McapLogError>>, String> {
+    let mut scanner = Scanner::new(bytes, bytes.len());
+    let mut msgs = Vec::new();
+    while let Some(m) = scanner.next_msg(path)? {
+        msgs.push(m);
+    }
+    Ok(match scanner.encoding_error {
         Some(e) => Err(Box::new(e)),
         None => Ok(msgs),
     })
+}
+
+/// Messages in log-time order (ties by sequence number, then content).
+pub(crate) fn sort_msgs(msgs: &mut [Msg]) {
+    msgs.sort_by(|a, b| (a.log_time, a.sequence, &a.data).cmp(&(b.log_time, b.sequence, &b.data)));
 }
 
 /// Parse an MCAP log from bytes; `path` only names the source in errors.
 pub fn parse_mcap(path: &Path, bytes: &[u8], opts: &TrackOptions) -> Result<McapLog, McapLogError> {
     let format = |message: String| McapLogError::Format { path: path.into(), message };
     let mut msgs: Vec<Msg> = guarded(|| scan(path, bytes)).map_err(format)?.map_err(|e| *e)?;
-    msgs.sort_by(|a, b| (a.log_time, a.sequence, &a.data).cmp(&(b.log_time, b.sequence, &b.data)));
+    sort_msgs(&mut msgs);
 
     let mut raw = Vec::new();
     let mut kind: Option<TrackKind> = None;
     let mut pulses = Vec::new();
     let (mut n_marker, mut n_pulse) = (0usize, 0usize);
     for m in &msgs {
-        let t_s = m.log_time as f64 / 1e9;
         match m.topic {
             TOPIC_MARKERS => {
                 n_marker += 1;
-                let at = Location::Message { index: n_marker, log_time_ns: m.log_time };
-                let msg: MarkerMsg = serde_json::from_slice(&m.data).map_err(|e| McapLogError::Message {
-                    path: path.into(),
-                    topic: TOPIC_MARKERS,
-                    at,
-                    expected: MARKER_FIELDS,
-                    message: e.to_string(),
-                })?;
-                let field = |field: &'static str, message: &str| McapLogError::Field {
-                    path: path.into(),
-                    at,
-                    field,
-                    message: message.into(),
-                };
-                let this = if msg.u_px.is_some() || msg.v_px.is_some() || msg.camera.is_some() {
-                    TrackKind::Image
-                } else {
-                    TrackKind::Lab
-                };
-                if *kind.get_or_insert(this) != this {
-                    return Err(field(
-                        if this == TrackKind::Image { "u_px" } else { "x_m" },
-                        "mixes 2D (camera, u_px, v_px) and 3D (x_m, y_m, z_m) messages; expected one kind per log",
-                    ));
-                }
-                let get = |v: Option<Option<f64>>, name: &'static str| {
-                    v.map(|x| x.unwrap_or(f64::NAN)).ok_or_else(|| field(name, "missing; expected a number or null"))
-                };
-                let xyz = match this {
-                    TrackKind::Image => {
-                        if msg.camera.is_none() {
-                            return Err(field("camera", "missing; expected a camera number 1..n"));
-                        }
-                        [get(msg.u_px, "u_px")?, get(msg.v_px, "v_px")?, f64::NAN]
-                    }
-                    TrackKind::Lab => [get(msg.x_m, "x_m")?, get(msg.y_m, "y_m")?, get(msg.z_m, "z_m")?],
-                };
-                if msg.marker.is_empty() {
-                    return Err(field("marker", "empty; expected a marker name"));
-                }
-                raw.push(RawObs {
-                    at,
-                    flight: msg.flight,
-                    frame: msg.frame,
-                    t_s: Some(t_s),
-                    camera: msg.camera,
-                    marker: msg.marker,
-                    xyz,
-                });
+                raw.push(marker_obs(path, n_marker, m, &mut kind)?);
             }
             _ => {
                 n_pulse += 1;
-                let at = Location::Message { index: n_pulse, log_time_ns: m.log_time };
-                let bad = |message: String| McapLogError::Message {
-                    path: path.into(),
-                    topic: TOPIC_PULSES,
-                    at,
-                    expected: PULSE_FIELDS,
-                    message,
-                };
-                let p: PulseMsg = serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
-                if !(p.energy_j.is_finite() && p.energy_j > 0.0) {
-                    return Err(bad(format!("energy_J = {}, expected a positive energy in J", p.energy_j)));
-                }
-                pulses.push(LaserPulse { flight: p.flight, t_s, energy_j: p.energy_j });
+                pulses.push(pulse(path, n_pulse, m)?);
             }
         }
     }
@@ -307,8 +282,83 @@ pub fn parse_mcap(path: &Path, bytes: &[u8], opts: &TrackOptions) -> Result<Mcap
         return Err(McapLogError::NoMarkers { path: path.into() });
     };
     let tracks = assemble(path, kind, raw, opts)?;
-    pulses.sort_by(|a, b| (a.flight, a.t_s).partial_cmp(&(b.flight, b.t_s)).unwrap_or(std::cmp::Ordering::Equal));
+    sort_pulses(&mut pulses);
     Ok(McapLog { tracks, pulses })
+}
+
+/// Pulses sorted by flight and time (a stable sort of the log-time order).
+pub(crate) fn sort_pulses(pulses: &mut [LaserPulse]) {
+    pulses.sort_by(|a, b| (a.flight, a.t_s).partial_cmp(&(b.flight, b.t_s)).unwrap_or(std::cmp::Ordering::Equal));
+}
+
+/// The `index`-th marker message (1-based, in log-time order) as an
+/// observation; `kind` is that of the first, which every other must share.
+pub(crate) fn marker_obs(
+    path: &Path,
+    index: usize,
+    m: &Msg,
+    kind: &mut Option<TrackKind>,
+) -> Result<RawObs, McapLogError> {
+    let t_s = m.log_time as f64 / 1e9;
+    let at = Location::Message { index, log_time_ns: m.log_time };
+    let msg: MarkerMsg = serde_json::from_slice(&m.data).map_err(|e| McapLogError::Message {
+        path: path.into(),
+        topic: TOPIC_MARKERS,
+        at,
+        expected: MARKER_FIELDS,
+        message: e.to_string(),
+    })?;
+    let field = |field: &'static str, message: &str| McapLogError::Field {
+        path: path.into(),
+        at,
+        field,
+        message: message.into(),
+    };
+    let this = if msg.u_px.is_some() || msg.v_px.is_some() || msg.camera.is_some() {
+        TrackKind::Image
+    } else {
+        TrackKind::Lab
+    };
+    if *kind.get_or_insert(this) != this {
+        return Err(field(
+            if this == TrackKind::Image { "u_px" } else { "x_m" },
+            "mixes 2D (camera, u_px, v_px) and 3D (x_m, y_m, z_m) messages; expected one kind per log",
+        ));
+    }
+    let get = |v: Option<Option<f64>>, name: &'static str| {
+        v.map(|x| x.unwrap_or(f64::NAN)).ok_or_else(|| field(name, "missing; expected a number or null"))
+    };
+    let xyz = match this {
+        TrackKind::Image => {
+            if msg.camera.is_none() {
+                return Err(field("camera", "missing; expected a camera number 1..n"));
+            }
+            [get(msg.u_px, "u_px")?, get(msg.v_px, "v_px")?, f64::NAN]
+        }
+        TrackKind::Lab => [get(msg.x_m, "x_m")?, get(msg.y_m, "y_m")?, get(msg.z_m, "z_m")?],
+    };
+    if msg.marker.is_empty() {
+        return Err(field("marker", "empty; expected a marker name"));
+    }
+    Ok(RawObs { at, flight: msg.flight, frame: msg.frame, t_s: Some(t_s), camera: msg.camera, marker: msg.marker, xyz })
+}
+
+/// The `index`-th pulse message (1-based, in log-time order).
+pub(crate) fn pulse(path: &Path, index: usize, m: &Msg) -> Result<LaserPulse, McapLogError> {
+    let t_s = m.log_time as f64 / 1e9;
+    let at = Location::Message { index, log_time_ns: m.log_time };
+    let bad = |message: String| McapLogError::Message {
+        path: path.into(),
+        topic: TOPIC_PULSES,
+        at,
+        expected: PULSE_FIELDS,
+        message,
+    };
+    let p: PulseMsg = serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
+    if !(p.energy_j.is_finite() && p.energy_j > 0.0) {
+        return Err(bad(format!("energy_J = {}, expected a positive energy in J", p.energy_j)));
+    }
+    Ok(LaserPulse { flight: p.flight, t_s, energy_j: p.energy_j })
 }
 
 /// How [`mcap_bytes`] lays out the file.

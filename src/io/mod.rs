@@ -13,6 +13,8 @@ pub mod fuzz;
 pub mod json;
 pub mod laser;
 pub mod mcap;
+pub mod mcap_flights;
+pub mod parquet_flights;
 pub mod pulses;
 pub mod sidecar;
 pub mod table;

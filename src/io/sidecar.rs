@@ -20,10 +20,10 @@ use crate::ingest::camera::Rig;
 use crate::ingest::lab::{LabError, LabFile};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
 use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
-use crate::io::flights::{FlightReader, read_tidy_flights};
+use crate::io::flights::{FlightReader, open_mcap_flights, read_tidy_flights};
 use crate::io::json::{JsonError, read_craft};
 use crate::io::laser::{LaserError, read_laser};
-use crate::io::mcap::{McapLogError, is_mcap, read_mcap};
+use crate::io::mcap::{McapLogError, is_mcap};
 use crate::tracks::LaserSource;
 
 /// Sidecar file names looked for beside the tracks.
@@ -299,10 +299,7 @@ pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, Sidec
     let (flights, mcap_pulses) = match format {
         TrackFormat::Tidy => (read_tidy_flights(&tracks_path, &opts)?, Vec::new()),
         TrackFormat::Dltdv => (FlightReader::from_read(read_xypts(&tracks_path, &opts)?), Vec::new()),
-        TrackFormat::Mcap => {
-            let log = read_mcap(&tracks_path, &opts)?;
-            (FlightReader::from_read(log.tracks), log.pulses)
-        }
+        TrackFormat::Mcap => open_mcap_flights(&tracks_path, &opts)?,
     };
     if flights.kind() == TrackKind::Image && rig.is_none() {
         return Err(SidecarError::NoDlt { tracks: tracks_path });
