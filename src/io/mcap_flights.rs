@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use crate::io::cells::guarded;
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError, assemble_part};
-use crate::io::flights::FlightSource;
+use crate::io::flight_source::FlightSource;
 use crate::io::mcap::{
     McapLogError, Msg, Scanner, TOPIC_MARKERS, marker_obs, pulse, read_mcap, sort_msgs, sort_pulses,
 };

@@ -7,6 +7,7 @@
 pub mod cells;
 pub mod checks;
 pub mod dltdv;
+pub mod flight_source;
 pub mod flights;
 pub mod foxglove;
 pub mod fuzz;

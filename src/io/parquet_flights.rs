@@ -20,7 +20,7 @@ use polars::prelude::*;
 
 use crate::io::cells::{CellTable, df_to_cells, guarded};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError, assemble_part};
-use crate::io::flights::FlightSource;
+use crate::io::flight_source::FlightSource;
 use crate::io::tracks::{Layout, read_tidy};
 
 /// Rows of the `flight` column read at a time by the first pass.
