@@ -99,3 +99,34 @@ fn unsorted_parquet_and_mcap_are_read_whole_and_errors_are_the_whole_files() {
         assert_eq!(f.read_all().unwrap_err().to_string(), whole);
     }
 }
+
+/// The Parquet file of `campaign` written again with row groups of `rows` rows.
+fn with_row_groups(pq: &Path, rows: usize) -> PathBuf {
+    use polars::prelude::*;
+    let mut df = ParquetReader::new(fs::File::open(pq).unwrap()).finish().unwrap();
+    let out = pq.with_file_name(format!("groups_{rows}.parquet"));
+    ParquetWriter::new(fs::File::create(&out).unwrap()).with_row_group_size(Some(rows)).finish(&mut df).unwrap();
+    let mut r = ParquetReader::new(fs::File::open(&out).unwrap());
+    assert!(r.get_metadata().unwrap().row_groups.len() > 3, "{rows}");
+    out
+}
+
+#[test]
+fn parquet_flights_across_row_groups_equal_the_whole_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pq, _) = campaign(dir.path(), 4);
+    let opts = TrackOptions::default();
+    let strict = TrackOptions { markers: Some(["A1".to_string()].into()), ..Default::default() };
+    // Row groups smaller than a flight (flights span several) and larger
+    // (a row group holds the end of one flight and the start of the next).
+    let n = read_tidy(&pq, &opts).unwrap().len();
+    for rows in [97, n / 5 + 1] {
+        let pq = with_row_groups(&pq, rows);
+        let f = read_tidy_flights(&pq, &opts).unwrap();
+        assert!(f.is_streaming());
+        assert_eq!(f.n_flights(), Some(4));
+        assert_eq!(f.read_all().unwrap(), read_tidy(&pq, &opts).unwrap(), "{rows}");
+        let f = read_tidy_flights(&pq, &strict).unwrap();
+        assert_eq!(f.read_all().unwrap_err().to_string(), read_tidy(&pq, &strict).unwrap_err().to_string());
+    }
+}

@@ -1,9 +1,12 @@
 //! Tidy Parquet tracks read flight by flight (for [`crate::io::flights`]).
 //!
-//! A first pass reads only the `flight` column, a slice of rows at a time,
-//! and finds each flight's rows; then each flight's rows are read (a row
-//! slice: polars decodes only the pages they are in), parsed, checked and
-//! sorted when it is asked for, with the cell rules of the whole-file reader
+//! The file is opened and its footer parsed once. Its rows are read in
+//! batches (its row groups, cut into at most [`BATCH_ROWS`] rows), so each
+//! batch is decoded once: a first pass reads only the `flight` column and
+//! finds each flight's rows; then each flight, when it is asked for, is cut
+//! out of the batch it is in (a flight spanning batches is carried over from
+//! one batch to the next, one batch held at a time), parsed, checked and
+//! sorted, with the cell rules of the whole-file reader
 //! ([`crate::io::tracks`]), so a flight's observations are the same. Only a
 //! file sorted by flight (each flight's rows together, the flights
 //! ascending; any order within a flight) with a readable header and
