@@ -9,7 +9,7 @@
 //! c_L = ΔL/E_L in N·m·s/J (= N·m/W).
 
 /// Standard gravity, m/s².
-pub const G0_M_PER_S2: f64 = 9.80665;
+pub const G0_M_S2: f64 = 9.80665;
 
 /// Radians per degree.
 pub const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;

@@ -29,7 +29,7 @@ fn c_ref() -> f64 {
         t["laser"]["pulse_energy_J"].as_f64().unwrap(),
         t["laser"]["rep_rate_Hz"].as_f64().unwrap(),
     );
-    m * fitcoupling::units::G0_M_PER_S2 / (e * f)
+    m * fitcoupling::units::G0_M_S2 / (e * f)
 }
 
 /// 2% scatter: τ of c_m_s (truth 0.02·c_ref) and of c_L_s (truth

@@ -34,7 +34,7 @@ fn hover_config(energy: f64, rate: f64) -> PulsedConfig {
 /// A free body: no coupling at all, c_m_z = 0, no low-thrust drop-off.
 fn free_sim(g: f64, duration: f64) -> PulsedSim {
     let mut c = hover_config(110.0, 25.0);
-    c.g_m_per_s2 = g;
+    c.g_m_s2 = g;
     c.c_m_z_fallback = Some(0.0);
     c.low_thrust_time_s = f64::INFINITY;
     c.beam_radius_m = f64::INFINITY;
@@ -44,7 +44,7 @@ fn free_sim(g: f64, duration: f64) -> PulsedSim {
 
 #[test]
 fn zero_coupling_is_a_pure_parabola_and_conserves_energy_and_momentum() {
-    let g = G0_M_PER_S2;
+    let g = G0_M_S2;
     let sim = free_sim(g, 10.0);
     let launch = Launch {
         position_m: [0.01, -0.02, 1.0],
@@ -161,7 +161,7 @@ fn spinning_craft_under_repeated_torque_impulses_precesses_at_torque_over_ja_ws(
         axial: None,
     };
     let mut c = hover_config(1.0, 1000.0);
-    c.g_m_per_s2 = 0.0;
+    c.g_m_s2 = 0.0;
     c.c_m_z_fallback = Some(0.0);
     c.low_thrust_time_s = f64::INFINITY;
     c.beam_radius_m = f64::INFINITY;
@@ -381,20 +381,20 @@ fn hover_default_lifts_by_half_g_t_squared_per_pulse() {
     let t = 1.0 / 25.0;
     for (k, r) in f.pulses.iter().enumerate() {
         assert!(r.detail.velocity_m_per_s[2].abs() < 1e-12);
-        let want = 0.06 + k as f64 * 0.5 * G0_M_PER_S2 * t * t;
+        let want = 0.06 + k as f64 * 0.5 * G0_M_S2 * t * t;
         assert!((r.position_m[2] - want).abs() < 1e-12);
-        assert!((r.dp_n_s[2] - 0.070 * G0_M_PER_S2 * t).abs() < 1e-15);
+        assert!((r.dp_n_s[2] - 0.070 * G0_M_S2 * t).abs() < 1e-15);
     }
     // Launched at v_z = −g·T/2 the sawtooth is symmetric: a true hover, the
     // same height before every pulse, and the apex g·T²/8 above it.
     let launch =
-        Launch { velocity_m_per_s: [0.0, 0.0, -0.5 * G0_M_PER_S2 * t], ..Launch::at_rest([0.0, 0.0, 0.06], 0.0, 0.0) };
+        Launch { velocity_m_per_s: [0.0, 0.0, -0.5 * G0_M_S2 * t], ..Launch::at_rest([0.0, 0.0, 0.06], 0.0, 0.0) };
     let f = s.simulate(&launch, &mut FixedBeam([0.0; 2]), None).unwrap();
     assert_eq!(f.summary.reason, DropReason::Duration);
     for r in &f.pulses {
         assert!((r.position_m[2] - 0.06).abs() < 1e-12);
     }
-    assert!((f.summary.max_altitude_m - (0.06 + G0_M_PER_S2 * t * t / 8.0)).abs() < 1e-12);
+    assert!((f.summary.max_altitude_m - (0.06 + G0_M_S2 * t * t / 8.0)).abs() < 1e-12);
 }
 
 #[test]
@@ -669,7 +669,7 @@ fn pulse_altitudes(sim: &PulsedSim, z: f64, vz: f64) -> (Vec<f64>, Vec<f64>) {
 fn coupling_falling_with_altitude_holds_the_hover_at_c0_f_p_equal_m_g() {
     let (sim, law, c0) = altitude_sim(5.0);
     let cfg = sim.config().clone();
-    let (m, g, dt, e) = (cfg.mass_kg, cfg.g_m_per_s2, 1.0 / cfg.rep_rate_hz, cfg.pulse_energy_j);
+    let (m, g, dt, e) = (cfg.mass_kg, cfg.g_m_s2, 1.0 / cfg.rep_rate_hz, cfg.pulse_energy_j);
     let [z_lo, z_star] = law.equilibria(m * g / (c0 * cfg.power_w())).unwrap();
     assert!((z_star - 1.3).abs() < 1e-12 && (z_lo - 0.3).abs() < 1e-12);
     assert!((c0 * law.eval(z_star) * cfg.power_w() - m * g).abs() < 1e-12);
@@ -699,7 +699,7 @@ fn coupling_falling_with_altitude_holds_the_hover_at_c0_f_p_equal_m_g() {
 fn pulsed_hover_oscillates_about_the_equilibrium_altitude_at_the_linearised_period() {
     let (sim, law, c0) = altitude_sim(10.0);
     let cfg = sim.config().clone();
-    let (m, g, dt, e, p) = (cfg.mass_kg, cfg.g_m_per_s2, 1.0 / cfg.rep_rate_hz, cfg.pulse_energy_j, cfg.power_w());
+    let (m, g, dt, e, p) = (cfg.mass_kg, cfg.g_m_s2, 1.0 / cfg.rep_rate_hz, cfg.pulse_energy_j, cfg.power_w());
     let z_star = law.equilibria(m * g / (c0 * p)).unwrap()[1];
     let a = 2e-3;
     let (t, z) = pulse_altitudes(&sim, z_star + a, -0.5 * g * dt);

@@ -394,7 +394,7 @@ fn truth_files_have_the_intended_verdicts() {
         let an = Analysis::new(&slopes, &drive);
         assert_eq!(an.verdict.as_str(), verdict, "{name}");
         let c0 = c.axial.as_ref().unwrap().c_m_z.as_ref().unwrap().b("c0");
-        let weight = craft.mass_kg * fitcoupling::units::G0_M_PER_S2;
+        let weight = craft.mass_kg * fitcoupling::units::G0_M_S2;
         assert!((c0 * laser.power_w() / weight - lift).abs() < 1e-12, "{name}: c0·P/(m·g)");
         if name == "truth_hover.json" {
             assert!((an.delta + 1.27e-4).abs() < 0.005e-4, "{}", an.delta);

@@ -82,10 +82,10 @@ impl RigidState {
     /// Exact torque-free, ballistic propagation by `dt_s` under gravity `g`
     /// (−z), for transverse inertia `j_t`.
     #[inline(always)]
-    pub fn drift(&mut self, dt_s: f64, g_m_per_s2: f64, j_t: f64) {
+    pub fn drift(&mut self, dt_s: f64, g_m_s2: f64, j_t: f64) {
         self.position_m += self.velocity_m_per_s * dt_s;
-        self.position_m.z -= 0.5 * g_m_per_s2 * dt_s * dt_s;
-        self.velocity_m_per_s.z -= g_m_per_s2 * dt_s;
+        self.position_m.z -= 0.5 * g_m_s2 * dt_s * dt_s;
+        self.velocity_m_per_s.z -= g_m_s2 * dt_s;
         self.axis = precess_axis(&self.axis, &self.angular_momentum, dt_s / j_t);
         self.t_s += dt_s;
     }
@@ -93,8 +93,8 @@ impl RigidState {
     /// The lateral part of gravity (x, y), m/s², over a ballistic segment of
     /// `dt_s` (a beam that is not vertical); nothing when it is zero.
     #[inline(always)]
-    pub fn drift_lateral(&mut self, dt_s: f64, g_lateral_m_per_s2: [f64; 2]) {
-        let [gx, gy] = g_lateral_m_per_s2;
+    pub fn drift_lateral(&mut self, dt_s: f64, g_lateral_m_s2: [f64; 2]) {
+        let [gx, gy] = g_lateral_m_s2;
         if gx != 0.0 || gy != 0.0 {
             self.position_m.x += 0.5 * gx * dt_s * dt_s;
             self.position_m.y += 0.5 * gy * dt_s * dt_s;
@@ -105,8 +105,8 @@ impl RigidState {
 
     /// Translational kinetic plus potential energy per unit mass,
     /// ½|v|² + g·z, J/kg (conserved between pulses).
-    pub fn specific_mechanical_energy(&self, g_m_per_s2: f64) -> f64 {
-        0.5 * self.velocity_m_per_s.norm_squared() + g_m_per_s2 * self.position_m.z
+    pub fn specific_mechanical_energy(&self, g_m_s2: f64) -> f64 {
+        0.5 * self.velocity_m_per_s.norm_squared() + g_m_s2 * self.position_m.z
     }
 }
 
@@ -114,8 +114,8 @@ impl RigidState {
 /// lateral part (x, y) of a beam that is not vertical.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gravity {
-    pub g_m_per_s2: f64,
-    pub lateral_m_per_s2: [f64; 2],
+    pub g_m_s2: f64,
+    pub lateral_m_s2: [f64; 2],
 }
 
 /// The pose of the craft: centre of mass in the lab and body → lab orientation.
@@ -152,8 +152,8 @@ impl BodyState {
     /// ([`propagate_orientation`]).
     pub fn advanced(&self, mass: &MassProperties, gravity: &Gravity, dt_s: f64) -> BodyState {
         let mut state = self.state;
-        state.drift(dt_s, gravity.g_m_per_s2, mass.inertia_transverse_kg_m2);
-        state.drift_lateral(dt_s, gravity.lateral_m_per_s2);
+        state.drift(dt_s, gravity.g_m_s2, mass.inertia_transverse_kg_m2);
+        state.drift_lateral(dt_s, gravity.lateral_m_s2);
         let orientation = propagate_orientation(&self.orientation, &self.state.angular_momentum, mass, dt_s);
         BodyState { state, orientation }
     }
@@ -262,7 +262,7 @@ mod tests {
     #[test]
     fn torque_free_axis_cones_about_l_and_returns_after_a_period() {
         let m = mass();
-        let g = Gravity { g_m_per_s2: 9.80665, lateral_m_per_s2: [0.0, 0.0] };
+        let g = Gravity { g_m_s2: 9.80665, lateral_m_s2: [0.0, 0.0] };
         let q = orientation_from_angles(0.1, 0.0, 0.3);
         let l = Vector3::new(1e-5, 2e-5, 3e-5);
         let n0 = q * Vector3::z();

@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use super::beam::BeamAxis;
 use super::checks::{LabError, gravity_vector, invalid, unit_direction};
-use crate::units::G0_M_PER_S2 as G0;
+use crate::units::G0_M_S2 as G0;
 
 /// The tag of `lab.json`.
 pub const LAB_FORMAT: &str = "fitcoupling-lab/1";

@@ -6,7 +6,7 @@ use nalgebra::{Matrix2, Matrix3, Vector3};
 
 use super::beam::BeamAxis;
 use crate::ingest::pose::Pose;
-use crate::units::G0_M_PER_S2 as G0;
+use crate::units::G0_M_S2 as G0;
 
 /// A lab tilt is reported as significant (a warning) above this many σ.
 pub const TILT_WARN_SIGMA: f64 = 3.0;

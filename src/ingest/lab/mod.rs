@@ -55,8 +55,8 @@ pub use file::{LAB_FORMAT, LabFile};
 pub use gravity::{GravityEstimate, GravitySetting, LabTilt, TILT_WARN_SIGMA, beam_gravity_angle, estimate_gravity};
 pub use summary::{BEAM_GRAVITY_WARN_RAD, BeamSource, LabSummary};
 
-/// Standard gravity, m/s² (the one constant, [`crate::units::G0_M_PER_S2`]).
-pub use crate::units::G0_M_PER_S2 as G0;
+/// Standard gravity, m/s² (the one constant, [`crate::units::G0_M_S2`]).
+pub use crate::units::G0_M_S2 as G0;
 
 #[cfg(test)]
 #[path = "tests.rs"]

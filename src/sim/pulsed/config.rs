@@ -7,7 +7,7 @@ use serde::Serialize;
 use crate::coeffs::CoefficientFile;
 use crate::geometry::Attitude;
 use crate::sim::SimError;
-use crate::units::G0_M_PER_S2;
+use crate::units::G0_M_S2;
 
 /// Craft, laser and drop-off settings of a pulsed simulation, SI.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -40,13 +40,13 @@ pub struct PulsedConfig {
     /// Lever arm of the angular scatter, m.
     pub impulse_scatter_lever_m: f64,
     /// Gravity along −z, m/s².
-    pub g_m_per_s2: f64,
+    pub g_m_s2: f64,
     /// Lateral (x, y) components of gravity, m/s²: a beam (the z axis) that is
     /// not vertical (issue 11; `fitcoupling synth --beam-axis`). Zero by
     /// default, and then the flight is bit-identical to the vertical beam's.
     /// The recorded frames of [`super::PulsedSim::simulate`] move under it too
     /// ([`crate::sim::state::BodyState::advanced`]).
-    pub g_lateral_m_per_s2: [f64; 2],
+    pub g_lateral_m_s2: [f64; 2],
     /// c_m_z (N·s/J) used when the model has no axial field; `None` means the
     /// hover value m·g/P.
     pub c_m_z_fallback: Option<f64>,
@@ -76,8 +76,8 @@ impl PulsedConfig {
             energy_jitter_rel: 0.0,
             impulse_scatter_rel: 0.0,
             impulse_scatter_lever_m: 0.01,
-            g_m_per_s2: G0_M_PER_S2,
-            g_lateral_m_per_s2: [0.0, 0.0],
+            g_m_s2: G0_M_S2,
+            g_lateral_m_s2: [0.0, 0.0],
             c_m_z_fallback: None,
             duration_s: 5.0,
             beam_radius_m: 0.05,
@@ -105,7 +105,7 @@ impl PulsedConfig {
 
     /// The hover coupling m·g/P, N·s/J.
     pub fn hover_c_m_z(&self) -> f64 {
-        self.mass_kg * self.g_m_per_s2 / self.power_w()
+        self.mass_kg * self.g_m_s2 / self.power_w()
     }
 
     /// Check every setting; errors name the field.
@@ -130,10 +130,10 @@ impl PulsedConfig {
         nonneg("energy_jitter_rel", self.energy_jitter_rel)?;
         nonneg("impulse_scatter_rel", self.impulse_scatter_rel)?;
         nonneg("impulse_scatter_lever_m", self.impulse_scatter_lever_m)?;
-        nonneg("g_m_per_s2", self.g_m_per_s2)?;
-        for (i, v) in self.g_lateral_m_per_s2.iter().enumerate() {
+        nonneg("g_m_s2", self.g_m_s2)?;
+        for (i, v) in self.g_lateral_m_s2.iter().enumerate() {
             if !v.is_finite() {
-                return Err(SimError::invalid(&format!("g_lateral_m_per_s2[{i}]"), "a finite number", v));
+                return Err(SimError::invalid(&format!("g_lateral_m_s2[{i}]"), "a finite number", v));
             }
         }
         if let Some(c) = self.c_m_z_fallback

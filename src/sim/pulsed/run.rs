@@ -55,7 +55,7 @@ impl PulsedSim {
             kernel,
             period_s: 1.0 / config.rep_rate_hz,
             n_max,
-            weight_threshold_n: config.mass_kg * config.g_m_per_s2 * (1.0 - 1e-12),
+            weight_threshold_n: config.mass_kg * config.g_m_s2 * (1.0 - 1e-12),
             scatter_ref: config.hover_c_m_z(),
         })
     }
@@ -74,10 +74,10 @@ impl PulsedSim {
         self.mass
     }
 
-    /// Gravity in the simulation frame ([`PulsedConfig::g_m_per_s2`] and
-    /// [`PulsedConfig::g_lateral_m_per_s2`]).
+    /// Gravity in the simulation frame ([`PulsedConfig::g_m_s2`] and
+    /// [`PulsedConfig::g_lateral_m_s2`]).
     pub fn gravity(&self) -> Gravity {
-        Gravity { g_m_per_s2: self.config.g_m_per_s2, lateral_m_per_s2: self.config.g_lateral_m_per_s2 }
+        Gravity { g_m_s2: self.config.g_m_s2, lateral_m_s2: self.config.g_lateral_m_s2 }
     }
 
     /// Maximum number of pulses, ⌈t_s·f⌉.
@@ -245,7 +245,7 @@ impl PulsedSim {
         obs: &mut O,
     ) -> Option<DropReason> {
         let cfg = &self.config;
-        let g = cfg.g_m_per_s2;
+        let g = cfg.g_m_s2;
         let jt = self.mass.inertia_transverse_kg_m2;
         let Lane { st, rng, z_max, low_since, k } = lane;
         if *k >= self.n_max {
@@ -322,7 +322,7 @@ impl PulsedSim {
                 obs.segment(st, tau);
             }
             st.drift(tau, g, jt);
-            st.drift_lateral(tau, cfg.g_lateral_m_per_s2);
+            st.drift_lateral(tau, cfg.g_lateral_m_s2);
             st.t_s = t_k + tau;
             st.position_m.z = 0.0;
             return Some(DropReason::Ground);
@@ -331,7 +331,7 @@ impl PulsedSim {
             obs.segment(st, dt);
         }
         st.drift(dt, g, jt);
-        st.drift_lateral(dt, cfg.g_lateral_m_per_s2);
+        st.drift_lateral(dt, cfg.g_lateral_m_s2);
         st.t_s = t_stop;
         *z_max = z_max.max(st.position_m.z);
         None

@@ -25,7 +25,7 @@ pub mod spin;
 use crate::coeffs::{CoefficientFile, CoeffsError};
 use crate::coupling::{AxialField, CouplingModel};
 use crate::stability::{self, Drive, PlaneSlopes};
-use crate::units::G0_M_PER_S2;
+use crate::units::G0_M_S2;
 
 /// Default beam radius for drop-off when a file has no widths, m.
 pub const DEFAULT_BEAM_RADIUS_M: f64 = 0.02;
@@ -116,7 +116,7 @@ impl std::fmt::Display for DropReason {
 /// The hover coupling c_m_z = m·g/P: the thrust of a mean power P balances
 /// the weight.
 pub fn hover_c_m_z(mass_kg: f64, power_w: f64) -> f64 {
-    mass_kg * G0_M_PER_S2 / power_w
+    mass_kg * G0_M_S2 / power_w
 }
 
 /// What every study needs from a coefficient file, with defaults filled in.
@@ -212,7 +212,7 @@ mod tests {
         let s = StudySetup::from_file(&file).unwrap();
         assert!(s.axial_defaulted);
         // c0·P = m·g exactly.
-        assert!((s.c0() * s.drive.power_w - 0.07 * G0_M_PER_S2).abs() < 1e-15);
+        assert!((s.c0() * s.drive.power_w - 0.07 * G0_M_S2).abs() < 1e-15);
         assert_eq!(s.drive.power_w, 2750.0);
     }
 

@@ -263,7 +263,7 @@ impl Prepared {
     /// Slopes, drive and linear analysis of the craft loaded with `mp`.
     fn analyse(&self, setup: &StudySetup, comb: &Combined) -> (PlaneSlopes, Drive, Analysis) {
         let slopes = transform_slopes(&setup.slopes, self.c0_pendulum, comb.shift_m);
-        let hover_power_w = comb.body.mass_kg * crate::units::G0_M_PER_S2 / self.c0;
+        let hover_power_w = comb.body.mass_kg * crate::units::G0_M_S2 / self.c0;
         let drive =
             Drive { mass_kg: comb.body.mass_kg, inertia_kg_m2: comb.body.inertia_kg_m2, power_w: hover_power_w };
         let an = Analysis::new(&slopes, &drive);

@@ -119,7 +119,7 @@ pub struct SynthConfig {
 /// A point maps as x_C = p + R_CB·x_B, R_CB the inverse of the minimal
 /// rotation taking the beam direction to ẑ (the ingest's beam frame,
 /// [`crate::ingest::lab::BeamFrame`]). A beam that is not along the up gives
-/// gravity a lateral part in B ([`crate::sim::pulsed::PulsedConfig::g_lateral_m_per_s2`]).
+/// gravity a lateral part in B ([`crate::sim::pulsed::PulsedConfig::g_lateral_m_s2`]).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LabParams {

@@ -88,9 +88,9 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
     if !config.lab.is_level() {
         // Gravity in the beam frame (lateral when the beam is not vertical).
         let mut pc = sim.config().clone();
-        let g = config.lab.sim_gravity_m_s2(pc.g_m_per_s2);
-        pc.g_m_per_s2 = g[2];
-        pc.g_lateral_m_per_s2 = [g[0], g[1]];
+        let g = config.lab.sim_gravity_m_s2(pc.g_m_s2);
+        pc.g_m_s2 = g[2];
+        pc.g_lateral_m_s2 = [g[0], g[1]];
         sim = crate::sim::pulsed::PulsedSim::new(&truth.coupling_model(), &pc).map_err(sim_err)?;
     }
     let mass = sim.mass_properties();

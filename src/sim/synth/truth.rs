@@ -249,8 +249,8 @@ impl SynthTruth {
 
     /// Gravity in the simulation (beam) frame of the truth's lab.
     pub fn gravity(&self) -> Gravity {
-        let g = self.config.lab.sim_gravity_m_s2(crate::units::G0_M_PER_S2);
-        Gravity { g_m_per_s2: g[2], lateral_m_per_s2: [g[0], g[1]] }
+        let g = self.config.lab.sim_gravity_m_s2(crate::units::G0_M_S2);
+        Gravity { g_m_s2: g[2], lateral_m_s2: [g[0], g[1]] }
     }
 
     /// The exact trajectory of flight `flight` (1-based) in the files' clock,
