@@ -398,49 +398,68 @@ impl MarkerResiduals {
         let out = self;
         let index: HashMap<(u32, i64), &Pose> = poses.iter().map(|p| ((p.flight, p.frame), p)).collect();
         let com = Vector3::from(craft.com_m);
-        let body: HashMap<&str, Vector3<f64>> =
-            craft.markers_m.iter().map(|(k, v)| (k.as_str(), Vector3::from(*v) - com)).collect();
-        let mut add = |marker: &str, cam: u32, r: f64| {
-            out.by_camera.entry(cam).or_default().push(r);
-            let e = out.by_marker.entry((marker.to_string(), cam)).or_insert((0.0, 0));
-            e.0 += r * r;
-            e.1 += 1;
+        // (template position, slot of the marker) by marker name.
+        let body: HashMap<&str, (Vector3<f64>, usize)> =
+            craft.markers_m.iter().enumerate().map(|(i, (k, v))| (k.as_str(), (Vector3::from(*v) - com, i))).collect();
+        // The (Σ r², count) of each (marker, camera) met in this call, carried
+        // on from `by_marker` and summed in the same order, written back at the
+        // end (no key allocated per observation).
+        let mut sums: Vec<(usize, &str, u32, f64, usize)> = Vec::new();
+        let by_marker = &out.by_marker;
+        let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
+        let mut add = |slot: usize, cam: u32, r: f64, by_camera: &mut BTreeMap<u32, Vec<f64>>| {
+            by_camera.entry(cam).or_default().push(r);
+            let k = match sums.iter().position(|s| s.0 == slot && s.2 == cam) {
+                Some(k) => k,
+                None => {
+                    let (ss, n) = by_marker.get(&(names[slot].to_string(), cam)).copied().unwrap_or((0.0, 0));
+                    sums.push((slot, names[slot], cam, ss, n));
+                    sums.len() - 1
+                }
+            };
+            let e = &mut sums[k];
+            e.3 += r * r;
+            e.4 += 1;
         };
-        match tracks {
+        let by_camera = &mut out.by_camera;
+        let unit = match tracks {
             Tracks::Image(obs) => {
-                let Some(rig) = rig else {
-                    out.unit = "px";
-                    return;
-                };
-                for o in obs {
-                    let (Some(p), Some(m), Some(cam)) =
-                        (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()), rig.camera(o.camera))
-                    else {
-                        continue;
-                    };
-                    let lab = p.rotation * m + p.com_m;
-                    let (u, v) = cam.project(&lab);
-                    let r = (u - o.u_px).hypot(v - o.v_px);
-                    if r.is_finite() {
-                        add(&o.marker, o.camera, r);
+                if let Some(rig) = rig {
+                    for o in obs {
+                        let (Some(p), Some((m, slot)), Some(cam)) =
+                            (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()), rig.camera(o.camera))
+                        else {
+                            continue;
+                        };
+                        let lab = p.rotation * m + p.com_m;
+                        let (u, v) = cam.project(&lab);
+                        let r = (u - o.u_px).hypot(v - o.v_px);
+                        if r.is_finite() {
+                            add(*slot, o.camera, r, by_camera);
+                        }
                     }
                 }
-                out.unit = "px";
+                "px"
             }
             Tracks::Lab(obs) => {
                 for o in obs {
-                    let (Some(p), Some(m)) = (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str())) else {
+                    let (Some(p), Some((m, slot))) = (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()))
+                    else {
                         continue;
                     };
                     let lab = p.rotation * m + p.com_m;
                     let r = (lab - Vector3::new(o.x_m, o.y_m, o.z_m)).norm();
                     if r.is_finite() {
-                        add(&o.marker, 0, r);
+                        add(*slot, 0, r, by_camera);
                     }
                 }
-                out.unit = "m";
+                "m"
             }
+        };
+        for (_, marker, cam, ss, n) in sums {
+            out.by_marker.insert((marker.to_string(), cam), (ss, n));
         }
+        out.unit = unit;
     }
 }
 
