@@ -97,8 +97,9 @@ impl CsvFlights {
             }
             let flight = match layout.flight {
                 Some(c) => {
-                    let l = std::str::from_utf8(&buf).unwrap_or_default();
-                    match Layout::flight(l.split(',').nth(c).map(|s| Cell::Str(Some(s)))) {
+                    // The line is UTF-8 (`plain`), so is its cell between two commas.
+                    let cell = buf.split(|&b| b == b',').nth(c).map(|s| Cell::Str(std::str::from_utf8(s).ok()));
+                    match Layout::flight(cell) {
                         Ok(f) => f,
                         // The whole-file reader names the row.
                         Err(_) => return Ok(None),
@@ -153,11 +154,16 @@ impl CsvFlights {
         let mut bytes = vec![0u8; run.bytes.len()];
         self.file.seek(SeekFrom::Start(run.bytes.start as u64)).map_err(open_err)?;
         self.file.read_exact(&mut bytes).map_err(open_err)?;
-        let mut raw = Vec::new();
+        let mut raw = Vec::with_capacity(bytes.iter().filter(|&&b| b == b'\n').count() + 1);
         let mut fields: Vec<&str> = Vec::with_capacity(8);
+        // Checked to be UTF-8 by `open`; checked once more here, all the
+        // flight's rows at once (a line that is no longer text reads as empty).
+        let whole = std::str::from_utf8(&bytes).ok();
         for (k, line) in lines(&bytes, 0).enumerate() {
-            // Checked to be UTF-8 by `open`.
-            let l = std::str::from_utf8(&bytes[line]).unwrap_or_default();
+            let l = match whole {
+                Some(w) => &w[line],
+                None => std::str::from_utf8(&bytes[line]).unwrap_or_default(),
+            };
             fields.clear();
             fields.extend(l.split(','));
             raw.push(self.layout.row(&self.path, run.first_row + k, |c| Cell::Str(Some(fields[c])))?);

@@ -240,8 +240,9 @@ fn quantile(v: &[f64], q: f64) -> f64 {
     if s.is_empty() {
         return 0.0;
     }
-    s.sort_by(f64::total_cmp);
-    s[((s.len() - 1) as f64 * q).round() as usize]
+    // The element a total-order sort would put there (equal in that order is the same bits).
+    let k = ((s.len() - 1) as f64 * q).round() as usize;
+    *s.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
 /// Coordinate names and units of a model's width coordinates.
