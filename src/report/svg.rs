@@ -214,7 +214,34 @@ pub fn tick_label(v: f64, step: f64) -> String {
 }
 
 fn fmt_pt(o: &mut String, (x, y): (f64, f64)) {
-    let _ = write!(o, "{x:.2},{y:.2} ");
+    fixed(o, x, 2);
+    o.push(',');
+    fixed(o, y, 2);
+    o.push(' ');
+}
+
+/// Append `x` as `format!("{x:.dec$}")` would, for `dec` 1 or 2 (the
+/// per-point coordinates of lines and marks): the digits of `|x| · 10^dec`
+/// rounded, taken from the product where it is not within 1e-4 of a tie
+/// (there the product's rounding error, < 1e-5 below 1e9, cannot change the
+/// rounding of the exact value); anything else (ties, large, not finite) is
+/// formatted by `write!`. Same bytes, without the exact decimal expansion.
+fn fixed(o: &mut String, x: f64, dec: usize) {
+    let scale = if dec == 1 { 10.0 } else { 100.0 };
+    let a = x.abs();
+    let y = a * scale;
+    let fl = y.floor();
+    let frac = y - fl;
+    if (dec == 1 || dec == 2) && a < 1e9 && (frac - 0.5).abs() > 1e-4 {
+        let n = (if frac > 0.5 { fl + 1.0 } else { fl }) as u64;
+        let div = if dec == 1 { 10 } else { 100 };
+        if x.is_sign_negative() {
+            o.push('-');
+        }
+        let _ = write!(o, "{}.{:0dec$}", n / div, n % div);
+    } else {
+        let _ = write!(o, "{x:.dec$}");
+    }
 }
 
 /// Draw one panel at (x0, y0) in the figure, as a nested `<svg>`.
@@ -372,14 +399,27 @@ fn chart_svg(o: &mut String, c: &Chart, x0: f64, y0: f64, clip: &str) {
                     if let Some(e) = y_err.as_ref().and_then(|e| e.get(i)).filter(|e| e.is_finite() && **e > 0.0) {
                         let (_, lo) = f.px(q.0, q.1 - e);
                         let (_, hi) = f.px(q.0, q.1 + e);
-                        let _ = write!(bars, "M{px:.1} {lo:.1}V{hi:.1}");
+                        bars.push('M');
+                        fixed(&mut bars, px, 1);
+                        bars.push(' ');
+                        fixed(&mut bars, lo, 1);
+                        bars.push('V');
+                        fixed(&mut bars, hi, 1);
                     }
                     match shape {
                         Shape::Dot => {
-                            let _ = write!(marks, "M{px:.2} {py:.2}h0");
+                            marks.push('M');
+                            fixed(&mut marks, px, 2);
+                            marks.push(' ');
+                            fixed(&mut marks, py, 2);
+                            marks.push_str("h0");
                         }
                         Shape::Cross => {
-                            let _ = write!(marks, "M{:.2} {:.2}l7 7m0 -7l-7 7", px - 3.5, py - 3.5);
+                            marks.push('M');
+                            fixed(&mut marks, px - 3.5, 2);
+                            marks.push(' ');
+                            fixed(&mut marks, py - 3.5, 2);
+                            marks.push_str("l7 7m0 -7l-7 7");
                         }
                     }
                 }
@@ -477,6 +517,33 @@ pub fn figure_svg(fig: &Figure) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn fixed_is_format_precision() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut xs: Vec<f64> =
+            vec![0.0, -0.0, 0.005, -0.005, 0.015, 0.125, -0.125, 2.675, 1.005, 0.05, 0.45, 1e9, -1e9, 1e12];
+        xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e-300, 999.995, 999.9999]);
+        for k in -100_000..100_000 {
+            xs.push(k as f64 / 8.0);
+            xs.push(k as f64 / 200.0);
+            xs.push(k as f64 / 20.0 + 0.0049999999999);
+        }
+        for _ in 0..200_000 {
+            let u: f64 = rng.random();
+            xs.push((u - 0.5) * 2000.0);
+            xs.push((u - 0.5) * 1e-3);
+            xs.push((u - 0.5) * 1e10);
+        }
+        for x in xs {
+            for dec in [1, 2] {
+                let mut o = String::new();
+                super::fixed(&mut o, x, dec);
+                assert_eq!(o, format!("{x:.dec$}"), "{x:e} .{dec}");
+            }
+        }
+    }
+
     use super::*;
 
     #[test]
