@@ -44,7 +44,6 @@ pub struct FlightReader {
 }
 
 enum Inner {
-    Csv(Box<CsvFlights>),
     Stream(Counted),
     Whole(std::vec::IntoIter<Tracks>),
 }
@@ -79,7 +78,6 @@ impl FlightReader {
     /// Observations read so far, including the missing ones.
     pub fn n_rows(&self) -> usize {
         match &self.inner {
-            Inner::Csv(c) => c.n_rows(),
             Inner::Stream(c) => c.n_rows,
             Inner::Whole(_) => self.n_rows,
         }
@@ -88,7 +86,6 @@ impl FlightReader {
     /// Observations dropped so far because a coordinate was NaN or empty.
     pub fn n_missing(&self) -> usize {
         match &self.inner {
-            Inner::Csv(c) => c.n_missing(),
             Inner::Stream(c) => c.n_missing,
             Inner::Whole(_) => self.n_missing,
         }
@@ -96,7 +93,7 @@ impl FlightReader {
 
     /// Whether the file is read flight by flight (else it was read whole).
     pub fn is_streaming(&self) -> bool {
-        matches!(self.inner, Inner::Csv(_) | Inner::Stream(_))
+        matches!(self.inner, Inner::Stream(_))
     }
 
     /// Every flight, concatenated: the whole file's tracks as
@@ -127,7 +124,6 @@ impl Iterator for FlightReader {
 
     fn next(&mut self) -> Option<Self::Item> {
         match &mut self.inner {
-            Inner::Csv(c) => c.next(),
             Inner::Stream(c) => c.next(),
             Inner::Whole(it) => it.next().map(Ok),
         }
@@ -164,13 +160,7 @@ pub fn read_tidy_flights(path: &Path, opts: &TrackOptions) -> Result<FlightReade
             return Ok(FlightReader::streamed(p.kind(), p.n_flights(), Box::new(p)));
         }
     } else if let Some(c) = CsvFlights::open(path, opts)? {
-        return Ok(FlightReader {
-            kind: c.kind(),
-            n_flights: Some(c.n_flights()),
-            inner: Inner::Csv(Box::new(c)),
-            n_rows: 0,
-            n_missing: 0,
-        });
+        return Ok(FlightReader::streamed(c.kind(), c.n_flights(), Box::new(c)));
     }
     Ok(FlightReader::from_read(read_tidy(path, opts)?))
 }

@@ -18,9 +18,9 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use crate::io::cells::{Cell, FileError};
-use crate::io::checks::{TrackKind, TrackOptions, TracksError, assemble_part};
+use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError, assemble_part};
+use crate::io::flight_source::FlightSource;
 use crate::io::tracks::Layout;
-use crate::tracks::Tracks;
 
 /// The rows of one flight: their bytes and the 0-based index of the first.
 #[derive(Debug, Clone)]
@@ -37,10 +37,6 @@ pub(crate) struct CsvFlights {
     opts: TrackOptions,
     runs: std::vec::IntoIter<Run>,
     n_runs: usize,
-    n_rows: usize,
-    n_missing: usize,
-    kept: usize,
-    finished: bool,
 }
 
 /// The lines of `text` from `start`, each with its byte range (without the `\n`).
@@ -125,10 +121,6 @@ impl CsvFlights {
             file: file.into_inner(),
             layout,
             opts: opts.clone(),
-            n_rows: 0,
-            n_missing: 0,
-            kept: 0,
-            finished: false,
         }))
     }
 
@@ -140,16 +132,8 @@ impl CsvFlights {
         self.n_runs
     }
 
-    pub fn n_rows(&self) -> usize {
-        self.n_rows
-    }
-
-    pub fn n_missing(&self) -> usize {
-        self.n_missing
-    }
-
     /// Read, parse, check and sort the rows of one flight.
-    fn flight(&mut self, run: &Run) -> Result<crate::io::checks::ReadTracks, TracksError> {
+    fn flight(&mut self, run: &Run) -> Result<ReadTracks, TracksError> {
         let open_err = |source| TracksError::from(FileError::Open { path: self.path.clone(), source });
         let mut bytes = vec![0u8; run.bytes.len()];
         self.file.seek(SeekFrom::Start(run.bytes.start as u64)).map_err(open_err)?;
@@ -172,31 +156,13 @@ impl CsvFlights {
     }
 }
 
-impl Iterator for CsvFlights {
-    type Item = Result<Tracks, TracksError>;
+impl FlightSource for CsvFlights {
+    fn path(&self) -> &Path {
+        &self.path
+    }
 
-    fn next(&mut self) -> Option<Self::Item> {
-        if self.finished {
-            return None;
-        }
-        while let Some(run) = self.runs.next() {
-            let read = match self.flight(&run) {
-                Ok(r) => r,
-                Err(e) => {
-                    self.finished = true;
-                    return Some(Err(e));
-                }
-            };
-            self.n_rows += read.n_rows;
-            self.n_missing += read.n_missing;
-            if read.is_empty() {
-                // Every observation of this flight is missing: as in the whole file, it has none.
-                continue;
-            }
-            self.kept += read.len();
-            return Some(Ok(read.tracks));
-        }
-        self.finished = true;
-        (self.kept == 0).then(|| Err(TracksError::Empty { path: self.path.clone() }))
+    fn next_flight(&mut self) -> Option<Result<ReadTracks, TracksError>> {
+        let run = self.runs.next()?;
+        Some(self.flight(&run))
     }
 }
