@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::io::table::TableFormat;
+use crate::io::table::{TableFormat, is_integer};
 
 /// A file that could not be read, or not parsed as a table.
 #[derive(Debug, thiserror::Error)]
@@ -159,15 +159,7 @@ pub(crate) fn df_to_cells(df: &DataFrame) -> Result<CellTable, String> {
     for col in df.columns() {
         let s = col.as_materialized_series();
         let cells = match s.dtype() {
-            DataType::Int8
-            | DataType::Int16
-            | DataType::Int32
-            | DataType::Int64
-            | DataType::UInt8
-            | DataType::UInt16
-            | DataType::UInt32
-            | DataType::UInt64
-            | DataType::Boolean => {
+            dt if is_integer(dt) || *dt == DataType::Boolean => {
                 let c = s.cast(&DataType::Int64).map_err(|e| e.to_string())?;
                 Cells::I64(c.i64().map_err(|e| e.to_string())?.iter().collect())
             }

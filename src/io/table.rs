@@ -45,6 +45,22 @@ pub enum TableReadError {
     Io(#[from] IoError),
 }
 
+/// The integer column types polars reads from CSV and Parquet, which both
+/// table readers take as i64.
+pub(crate) fn is_integer(dt: &DataType) -> bool {
+    matches!(
+        dt,
+        DataType::Int8
+            | DataType::Int16
+            | DataType::Int32
+            | DataType::Int64
+            | DataType::UInt8
+            | DataType::UInt16
+            | DataType::UInt32
+            | DataType::UInt64
+    )
+}
+
 fn df_to_table(path: &Path, df: &DataFrame) -> Result<Table, TableReadError> {
     let mut t = Table::new();
     for col in df.columns() {
@@ -52,14 +68,7 @@ fn df_to_table(path: &Path, df: &DataFrame) -> Result<Table, TableReadError> {
         let cerr = |message: String| TableReadError::Column { path: path.to_path_buf(), column: name.clone(), message };
         let s = col.as_materialized_series();
         let data = match s.dtype() {
-            DataType::Int8
-            | DataType::Int16
-            | DataType::Int32
-            | DataType::Int64
-            | DataType::UInt8
-            | DataType::UInt16
-            | DataType::UInt32
-            | DataType::UInt64 => {
+            dt if is_integer(dt) => {
                 let c = s.cast(&DataType::Int64).map_err(|e| cerr(e.to_string()))?;
                 let ca = c.i64().map_err(|e| cerr(e.to_string()))?;
                 if ca.null_count() > 0 {
