@@ -252,11 +252,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let out =
         campaign::ingest_opened(&mut opened, &cfg, &lab, &mut |_, _, _| {}, &mut |_, _| {}).map_err(with_flags)?;
     let exp = &opened.experiment;
-    write_table(&a.out, &pulses::to_table(&out.pulses))?;
+    let pulse_table = pulses::to_table(&out.pulses);
+    write_table(&a.out, &pulse_table)?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {
             let beam = BeamLine::from_lab(out.summary.lab.as_ref());
-            write_replay(p, &out.poses, &pulses::to_table(&out.pulses), &exp.craft, &beam)?;
+            write_replay(p, &out.poses, &pulse_table, &exp.craft, &beam)?;
         } else {
             write_table(p, &pose_table(&out.poses))?;
         }
