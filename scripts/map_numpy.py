@@ -3,7 +3,7 @@
 speed comparison in docs/performance.md.
 
 It is the same model as `fitcoupling map --model pulsed` (the pulsed 3D
-rigid-body simulator of src/sim/pulsed.rs, plane model Eq. 18, fixed beam on
+rigid-body simulator of src/sim/pulsed/, plane model Eq. 18, fixed beam on
 the z axis, no energy jitter): at each pulse the coupling fields are evaluated
 from the attitude and offset, the impulses are applied, and the craft flies a
 ballistic, torque-free segment (the axis precesses about L at |L|/J_t) to the
