@@ -215,6 +215,7 @@ pub(super) fn pulse_record(
             rms_after_m: after.rms_m,
             rms_before_rad: before.rms_rad,
             rms_after_rad: after.rms_rad,
+            joint: None,
         },
     }
 }

@@ -165,7 +165,8 @@ pub const ERR_SUFFIX: &str = "_err";
 pub const CORR_PREV_SUFFIX: &str = "_corr_prev";
 
 /// True for the names the fit reads (geometry, coefficients, their `_err`
-/// and `_corr_prev` columns and the optional columns).
+/// and `_corr_prev` columns, the optional columns and the joint covariance
+/// columns of [`super::joint`]).
 pub fn is_known_column(name: &str) -> bool {
     let base = name.strip_suffix(ERR_SUFFIX).or_else(|| name.strip_suffix(CORR_PREV_SUFFIX)).unwrap_or(name);
     GEOMETRY_COLUMNS.contains(&name)
@@ -173,6 +174,7 @@ pub fn is_known_column(name: &str) -> bool {
         || COEFFICIENT_COLUMNS.contains(&base)
         || (name.ends_with(ERR_SUFFIX) && GEOMETRY_COLUMNS.contains(&base))
         || OPTIONAL_COLUMNS.contains(&name)
+        || super::joint::is_joint_column(name)
 }
 
 #[cfg(test)]

@@ -10,11 +10,14 @@
 //! * [`record`]: [`Pulse`], the one per-pulse record type of ingest
 //!   (values with errors, [`MeasuredPulse`]) and of the simulators (exact
 //!   values), with typed views by [`Field`] and [`GeometryColumn`];
+//! * [`joint`]: [`JointCov`], the joint covariance of a pulse's Cartesian
+//!   measurement vector and its cross-covariance with the previous pulse;
 //! * [`table`]: [`PulseTable`], the numeric columns by name as the fit reads
 //!   them; [`record::to_table`] writes ingest's records in the contract's
 //!   column order. The file readers and writers are in [`crate::io`].
 
 pub mod columns;
+pub mod joint;
 pub mod record;
 pub mod table;
 
@@ -22,5 +25,6 @@ pub use columns::{
     COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX, ERR_SUFFIX, Field, GEOMETRY_COLUMNS, GeometryColumn, IMPULSE_COLUMNS,
     MEASURED_COLUMNS, OPTIONAL_COLUMNS, QUALITY_COLUMNS, is_known_column,
 };
+pub use joint::{JOINT_COLUMNS, JointBlock, JointCov, N_JOINT};
 pub use record::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse, to_table};
 pub use table::{PulseTable, PulseTableError};

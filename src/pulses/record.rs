@@ -169,6 +169,9 @@ pub struct FitDetail {
     pub rms_after_m: f64,
     pub rms_before_rad: f64,
     pub rms_after_rad: f64,
+    /// The joint covariance of the pulse's Cartesian measurement vector
+    /// ([`super::joint`]), where ingest derived it.
+    pub joint: Option<super::joint::JointCov>,
 }
 
 /// Ingest's per-pulse record: values with 1σ errors and the fit detail.
@@ -206,7 +209,8 @@ fn push(t: &mut Table, name: &str, data: ColumnData) {
 /// their `_err` columns, the coefficients' `_corr_prev` columns, the impulses
 /// ([`IMPULSE_COLUMNS`]), their `_err` and `x_m_err`, `y_m_err`, `z_m_err`,
 /// `t_s_err`, and the quality columns
-/// ([`super::columns::QUALITY_COLUMNS`]).
+/// ([`super::columns::QUALITY_COLUMNS`]), then, when every record carries
+/// one, the joint covariance columns ([`super::joint`]).
 pub fn to_table(records: &[MeasuredPulse]) -> Table {
     let mut t = Table::new();
     let column = |name: &str, part: fn(Measured) -> f64| {
@@ -253,6 +257,21 @@ pub fn to_table(records: &[MeasuredPulse]) -> Table {
     push(&mut t, "rms_after_m", floats(|r| r.detail.rms_after_m));
     push(&mut t, "rms_before_rad", floats(|r| r.detail.rms_before_rad));
     push(&mut t, "rms_after_rad", floats(|r| r.detail.rms_after_rad));
+    if let Some(joint) = records.iter().map(|r| r.detail.joint).collect::<Option<Vec<_>>>()
+        && !joint.is_empty()
+    {
+        use super::joint::{N_JOINT, cov_column, cov_prev_column};
+        for a in 0..N_JOINT {
+            for b in a..N_JOINT {
+                push(&mut t, &cov_column(a, b), ColumnData::F64(joint.iter().map(|j| j.cov[a][b]).collect()));
+            }
+        }
+        for a in 0..N_JOINT {
+            for b in 0..N_JOINT {
+                push(&mut t, &cov_prev_column(a, b), ColumnData::F64(joint.iter().map(|j| j.cov_prev[a][b]).collect()));
+            }
+        }
+    }
     t
 }
 
