@@ -111,10 +111,46 @@ fn code_of(src: &str) -> String {
             i += ch.len_utf8();
         }
     }
-    // The inline test module (always last in this code base) imports `super`.
-    if let Some(k) = out.find("#[cfg(test)]\nmod tests") {
-        out.truncate(k);
+    strip_inline_test_modules(&out)
+}
+
+/// The code without its inline `#[cfg(test)] mod NAME { … }` blocks (they
+/// import `super`, which is no dependency of the module), wherever they stand;
+/// the rest of the file, before and after them, is kept. Comments and string
+/// contents are already gone, so the braces balance.
+fn strip_inline_test_modules(code: &str) -> String {
+    let mut out = String::with_capacity(code.len());
+    let mut rest = code;
+    while let Some(k) = rest.find("#[cfg(test)]") {
+        out.push_str(&rest[..k]);
+        let after = &rest[k + "#[cfg(test)]".len()..];
+        let item = after.trim_start();
+        let header_end = item.find(['{', ';']).unwrap_or(item.len());
+        let is_inline_mod = item.starts_with("mod ") && item[header_end..].starts_with('{');
+        if !is_inline_mod {
+            out.push_str("#[cfg(test)]");
+            rest = after;
+            continue;
+        }
+        let body = &item[header_end..];
+        let mut depth = 0usize;
+        let mut end = body.len();
+        for (i, c) in body.char_indices() {
+            match c {
+                '{' => depth += 1,
+                '}' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        end = i + 1;
+                        break;
+                    }
+                }
+                _ => {}
+            }
+        }
+        rest = &body[end..];
     }
+    out.push_str(rest);
     out
 }
 
@@ -324,11 +360,20 @@ fn the_checker_sees_paths_groups_and_cycles() {
     let here: Module = vec!["fit".into(), "lm".into()];
     let code = code_of(
         "use super::profile::{self, Interval};\nuse crate::{pulses::Field, io::{json, table::Table}};\n\
-         // use crate::sim;\nlet s = \"crate::cli\";\nfn f() { crate::units::G0 }\n#[cfg(test)]\nmod tests { use crate::stability; }",
+         // use crate::sim;\nlet s = \"crate::cli\";\nfn f() { crate::units::G0 }\n#[cfg(test)]\nmod tests { use crate::stability; fn g() { if true { crate::sim::x() } } }\n\
+         fn after_tests() { crate::report::y() }\n#[cfg(test)]\nuse crate::plot;",
     );
     let got: BTreeSet<String> = paths_in(&code, &here).iter().map(name).collect();
-    for want in ["fit::profile", "fit::profile::Interval", "pulses::Field", "io::json", "io::table::Table", "units::G0"]
-    {
+    for want in [
+        "fit::profile",
+        "fit::profile::Interval",
+        "pulses::Field",
+        "io::json",
+        "io::table::Table",
+        "units::G0",
+        "report::y",
+        "plot",
+    ] {
         assert!(got.contains(want), "{want} not in {got:?}");
     }
     for never in ["sim", "cli", "stability"] {
@@ -390,6 +435,9 @@ fn the_layers_point_one_way() {
         ("coupling", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("pulses", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("tracks", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("craft", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("table", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("coeffs", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("ingest", &["fit", "stability", "sim", "report", "plot", "cli", "campaign"]),
         ("fit", &["ingest", "sim", "report", "plot", "cli", "campaign"]),
         ("stability", &["ingest", "sim", "report", "plot", "cli", "campaign"]),

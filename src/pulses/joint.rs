@@ -7,11 +7,9 @@
 //! θx, θy, r_x, r_y and the lateral impulse coefficients c_m_x, c_m_y,
 //! c_L_x, c_L_y (paper Eqs. (1), (2); signs of `docs/conventions.md`).
 //! Ingest derives both blocks from the segment covariances; the joint
-//! estimator in `fit` reads them. In the pulse table they are the columns
+//! estimator in `fit` reads them ([`super::PulseTable::joint_cov`]). In the pulse table they are the columns
 //! `cov__{a}__{b}` (a ≤ b in [`JOINT_COLUMNS`] order, diagonal included) and
 //! `cov_prev__{a}__{b}` (every a, b: Cov(m_k[a], m_{k−1}[b])).
-
-use super::table::PulseTable;
 
 /// Number of entries of the joint measurement vector.
 pub const N_JOINT: usize = 8;
@@ -59,25 +57,6 @@ pub fn is_joint_column(name: &str) -> bool {
         || (!name.starts_with(COV_PREV_PREFIX) && name.strip_prefix(COV_PREFIX).is_some_and(pair))
 }
 
-impl PulseTable {
-    /// The joint covariance of row `row`, when the table carries every
-    /// joint-covariance column.
-    pub fn joint_cov(&self, row: usize) -> Option<JointCov> {
-        let mut j = JointCov::default();
-        for a in 0..N_JOINT {
-            for b in 0..N_JOINT {
-                if a <= b {
-                    let v = *self.get(&cov_column(a, b))?.get(row)?;
-                    j.cov[a][b] = v;
-                    j.cov[b][a] = v;
-                }
-                j.cov_prev[a][b] = *self.get(&cov_prev_column(a, b))?.get(row)?;
-            }
-        }
-        Some(j)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,27 +73,5 @@ mod tests {
         }
         assert!(!is_joint_column("cov__theta_rad__r_x_m"));
         assert!(!is_joint_column("cov_prev__r_x_m"));
-    }
-
-    #[test]
-    fn a_table_round_trips_one_row() {
-        let mut t = PulseTable::new("t");
-        let mut want = JointCov::default();
-        for a in 0..N_JOINT {
-            for b in 0..N_JOINT {
-                let v = (a * 10 + b) as f64;
-                if a <= b {
-                    let s = (b * 10 + a) as f64 + v;
-                    want.cov[a][b] = s;
-                    want.cov[b][a] = s;
-                    t = t.with_column(&cov_column(a, b), vec![s]).unwrap();
-                }
-                want.cov_prev[a][b] = -v;
-                t = t.with_column(&cov_prev_column(a, b), vec![-v]).unwrap();
-            }
-        }
-        assert_eq!(t.joint_cov(0), Some(want));
-        assert_eq!(t.joint_cov(1), None);
-        assert_eq!(PulseTable::new("e").joint_cov(0), None);
     }
 }

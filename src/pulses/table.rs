@@ -8,6 +8,7 @@
 use std::collections::BTreeMap;
 
 use super::columns::is_known_column;
+use super::joint::{JointCov, N_JOINT, cov_column, cov_prev_column};
 use crate::table::{ColumnData, Table};
 
 /// Numeric columns of a pulse table, by name.
@@ -116,6 +117,23 @@ impl PulseTable {
         self.columns.get(name).map(Vec::as_slice)
     }
 
+    /// The joint covariance of row `row`, when the table carries every
+    /// joint-covariance column.
+    pub fn joint_cov(&self, row: usize) -> Option<JointCov> {
+        let mut j = JointCov::default();
+        for a in 0..N_JOINT {
+            for b in 0..N_JOINT {
+                if a <= b {
+                    let v = *self.get(&cov_column(a, b))?.get(row)?;
+                    j.cov[a][b] = v;
+                    j.cov[b][a] = v;
+                }
+                j.cov_prev[a][b] = *self.get(&cov_prev_column(a, b))?.get(row)?;
+            }
+        }
+        Some(j)
+    }
+
     /// Median of the finite positive `energy_J` values, if any (the laser
     /// pulse energy of the coefficient file's `laser` section).
     pub fn median_energy_j(&self) -> Option<f64> {
@@ -165,5 +183,27 @@ mod tests {
         let p = PulseTable::from_table("f.csv", &t).unwrap();
         assert_eq!(p.get("flight").unwrap(), [0.0, 0.0, 1.0, 0.0, 2.0]);
         assert!(p.has("c_m_s_corr_prev") && p.has("theta_rad_err"));
+    }
+
+    #[test]
+    fn a_table_round_trips_one_row() {
+        let mut t = PulseTable::new("t");
+        let mut want = JointCov::default();
+        for a in 0..N_JOINT {
+            for b in 0..N_JOINT {
+                let v = (a * 10 + b) as f64;
+                if a <= b {
+                    let s = (b * 10 + a) as f64 + v;
+                    want.cov[a][b] = s;
+                    want.cov[b][a] = s;
+                    t = t.with_column(&cov_column(a, b), vec![s]).unwrap();
+                }
+                want.cov_prev[a][b] = -v;
+                t = t.with_column(&cov_prev_column(a, b), vec![-v]).unwrap();
+            }
+        }
+        assert_eq!(t.joint_cov(0), Some(want));
+        assert_eq!(t.joint_cov(1), None);
+        assert_eq!(PulseTable::new("e").joint_cov(0), None);
     }
 }
