@@ -6,6 +6,13 @@
 //! `params` (required), and optionally `stderr`, `covariance` and `fit`.
 //! Parameter values are SI (b_theta per radian, b_s/b_x per metre, σ in rad or
 //! m); a σ of `null` means undamped.
+//!
+//! A field's own `covariance` says nothing about how two fields' errors
+//! correlate. The optional top-level `joint_covariance` does: one
+//! [`Covariance`] whose names are `FIELD.PARAM` ([`joint_name`], e.g.
+//! `c_m_s.b_theta`) across any fields of the file, written by a joint fit.
+//! The stability criteria (Eqs. 3–4, 8, 15) read the four s-plane slopes
+//! [`STABILITY_SLOPES`] from it when it names them.
 
 use std::collections::BTreeMap;
 
@@ -30,6 +37,20 @@ pub const AXIAL_ALTITUDE_PARAMS: [&str; 2] = ["z_focus", "sigma_z"];
 /// Every parameter `axial.c_m_z` accepts.
 const AXIAL_FILE_PARAMS: [&str; 5] = ["c0", "sigma_theta", "sigma_r", "z_focus", "sigma_z"];
 
+/// The joint-covariance names of the four s-plane slopes of Eq. (3), in the
+/// order of `stability::PlaneSlopes::to_array`: b_θ^(m,s), b_s^(m,s),
+/// b_θ^(L,s), b_s^(L,s).
+pub const STABILITY_SLOPES: [&str; 4] = ["c_m_s.b_theta", "c_m_s.b_s", "c_L_s.b_theta", "c_L_s.b_s"];
+
+/// Relative tolerance of the joint covariance's symmetry and of its smallest
+/// eigenvalue (of the correlation matrix, against 1).
+const JOINT_COV_REL_TOL: f64 = 1e-9;
+
+/// The name of a parameter in `joint_covariance`: `FIELD.PARAM`.
+pub fn joint_name(field: &str, param: &str) -> String {
+    format!("{field}.{param}")
+}
+
 /// The whole coefficient file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -45,6 +66,10 @@ pub struct CoefficientFile {
     pub xy: Option<XySection>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axial: Option<AxialSection>,
+    /// Covariance of parameters across fields, names `FIELD.PARAM`
+    /// ([`joint_name`]); absent when the fields were fitted separately.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_covariance: Option<Covariance>,
 }
 
 /// Mass properties, SI.
@@ -137,6 +162,29 @@ pub struct Covariance {
 }
 
 impl Covariance {
+    /// A square matrix of the names' size, finite, with non-negative
+    /// variances; `path` is the covariance's JSON path.
+    fn check_matrix(&self, path: &str) -> Result<(), CoeffsError> {
+        let n = self.params.len();
+        if self.matrix.len() != n {
+            return Err(invalid(format!("{path}.matrix"), &format!("{n} rows"), self.matrix.len()));
+        }
+        for (i, row) in self.matrix.iter().enumerate() {
+            if row.len() != n {
+                return Err(invalid(format!("{path}.matrix[{i}]"), &format!("{n} columns"), row.len()));
+            }
+            for (j, v) in row.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(invalid(format!("{path}.matrix[{i}][{j}]"), "a finite number", v));
+                }
+            }
+            if row[i] < 0.0 {
+                return Err(invalid(format!("{path}.matrix[{i}][{i}]"), "a non-negative variance", row[i]));
+            }
+        }
+        Ok(())
+    }
+
     /// Cov(a, b) by name, when both are present.
     pub fn get(&self, a: &str, b: &str) -> Option<f64> {
         let i = self.params.iter().position(|p| p == a)?;
@@ -202,32 +250,12 @@ impl Field {
             }
         }
         if let Some(cov) = &self.covariance {
-            let n = cov.params.len();
             for name in &cov.params {
                 if !allowed.contains(&name.as_str()) {
                     return Err(CoeffsError::UnknownParam { path: format!("{path}.covariance.params"), expected });
                 }
             }
-            if cov.matrix.len() != n {
-                return Err(invalid(format!("{path}.covariance.matrix"), &format!("{n} rows"), cov.matrix.len()));
-            }
-            for (i, row) in cov.matrix.iter().enumerate() {
-                if row.len() != n {
-                    return Err(invalid(format!("{path}.covariance.matrix[{i}]"), &format!("{n} columns"), row.len()));
-                }
-                for (j, v) in row.iter().enumerate() {
-                    if !v.is_finite() {
-                        return Err(invalid(format!("{path}.covariance.matrix[{i}][{j}]"), "a finite number", v));
-                    }
-                }
-                if row[i] < 0.0 {
-                    return Err(invalid(
-                        format!("{path}.covariance.matrix[{i}][{i}]"),
-                        "a non-negative variance",
-                        row[i],
-                    ));
-                }
-            }
+            cov.check_matrix(&format!("{path}.covariance"))?;
         }
         Ok(())
     }
@@ -340,7 +368,15 @@ fn check_positive(path: &str, v: f64) -> Result<(), CoeffsError> {
 impl CoefficientFile {
     /// An empty file with the current format tag.
     pub fn new() -> Self {
-        CoefficientFile { format: FORMAT.into(), craft: None, laser: None, plane: None, xy: None, axial: None }
+        CoefficientFile {
+            format: FORMAT.into(),
+            craft: None,
+            laser: None,
+            plane: None,
+            xy: None,
+            axial: None,
+            joint_covariance: None,
+        }
     }
 
     /// Check the format tag, the physical sections and every field's params.
@@ -375,6 +411,92 @@ impl CoefficientFile {
         }
         if let Some(Some(f)) = self.axial.as_ref().map(|a| &a.c_m_z) {
             f.validate("$.axial.c_m_z", &AXIAL_FILE_PARAMS)?;
+        }
+        if let Some(cov) = &self.joint_covariance {
+            self.validate_joint(cov)?;
+        }
+        Ok(())
+    }
+
+    /// Every field of the file with its name and the parameters it accepts.
+    fn fields(&self) -> Vec<(&'static str, &Field, &'static [&'static str])> {
+        let mut out: Vec<(&'static str, &Field, &'static [&'static str])> = Vec::new();
+        if let Some(p) = &self.plane {
+            for (n, f) in [("c_m_s", &p.c_m_s), ("c_L_s", &p.c_L_s), ("c_m_k", &p.c_m_k), ("c_L_k", &p.c_L_k)] {
+                out.extend(f.as_ref().map(|f| (n, f, &PLANE_PARAMS[..])));
+            }
+        }
+        if let Some(p) = &self.xy {
+            for (n, f) in [("c_m_x", &p.c_m_x), ("c_L_x", &p.c_L_x), ("c_m_y", &p.c_m_y), ("c_L_y", &p.c_L_y)] {
+                out.extend(f.as_ref().map(|f| (n, f, &XY_PARAMS[..])));
+            }
+        }
+        if let Some(f) = self.axial.as_ref().and_then(|a| a.c_m_z.as_ref()) {
+            out.push(("c_m_z", f, &AXIAL_FILE_PARAMS[..]));
+        }
+        out
+    }
+
+    /// `joint_covariance`: names `FIELD.PARAM` of fields in the file, each
+    /// once; a square, finite, symmetric, positive semi-definite matrix.
+    fn validate_joint(&self, cov: &Covariance) -> Result<(), CoeffsError> {
+        const PATH: &str = "$.joint_covariance";
+        let fields = self.fields();
+        let known: Vec<String> =
+            fields.iter().flat_map(|(f, _, ps)| ps.iter().map(move |p| joint_name(f, p))).collect();
+        for (i, name) in cov.params.iter().enumerate() {
+            if !known.contains(name) {
+                let listed = fields.iter().map(|(f, _, _)| format!("{f}.*")).collect::<Vec<_>>().join(", ");
+                return Err(CoeffsError::UnknownParam {
+                    path: format!("{PATH}.params[{i}] ({name:?})"),
+                    expected: format!("FIELD.PARAM of a field in this file ({listed})"),
+                });
+            }
+            if cov.params[..i].contains(name) {
+                return Err(invalid(format!("{PATH}.params[{i}]"), "each name once", format!("{name:?} again")));
+            }
+        }
+        cov.check_matrix(PATH)?;
+        let n = cov.params.len();
+        let m = &cov.matrix;
+        let sd: Vec<f64> = (0..n).map(|i| m[i][i].sqrt()).collect();
+        for i in 0..n {
+            for j in 0..i {
+                let (a, b) = (m[i][j], m[j][i]);
+                if (a - b).abs() > JOINT_COV_REL_TOL * a.abs().max(b.abs()).max(sd[i] * sd[j]) {
+                    return Err(invalid(
+                        format!("{PATH}.matrix[{i}][{j}]"),
+                        &format!("a symmetric matrix, equal to matrix[{j}][{i}] = {b:e}"),
+                        format!("{a:e}"),
+                    ));
+                }
+            }
+        }
+        // Positive semi-definite: the correlation matrix of the rows with a
+        // non-zero variance has no negative eigenvalue (beyond rounding), and
+        // a row with zero variance has zero covariances.
+        let live: Vec<usize> = (0..n).filter(|&i| sd[i] > 0.0).collect();
+        for i in (0..n).filter(|&i| sd[i] == 0.0) {
+            if let Some(j) = (0..n).find(|&j| m[i][j] != 0.0) {
+                return Err(invalid(
+                    format!("{PATH}.matrix[{i}][{j}]"),
+                    &format!("0, since {}'s variance is 0", cov.params[i]),
+                    m[i][j],
+                ));
+            }
+        }
+        let corr = nalgebra::DMatrix::from_fn(live.len(), live.len(), |a, b| {
+            let (i, j) = (live[a], live[b]);
+            0.5 * (m[i][j] + m[j][i]) / (sd[i] * sd[j])
+        });
+        if let Some(min) = nalgebra::SymmetricEigen::new(corr).eigenvalues.iter().copied().reduce(f64::min)
+            && min < -JOINT_COV_REL_TOL * live.len() as f64
+        {
+            return Err(invalid(
+                format!("{PATH}.matrix"),
+                "a positive semi-definite covariance",
+                format!("a correlation matrix with eigenvalue {min:.3e}"),
+            ));
         }
         Ok(())
     }
@@ -427,5 +549,71 @@ impl CoefficientFile {
 impl Default for CoefficientFile {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file with c_m_s, c_L_s and a joint covariance over `names`.
+    fn file_with_joint(names: &[&str], matrix: Vec<Vec<f64>>) -> CoefficientFile {
+        let f = Field::from_plane(&PlaneField { b_theta: -1e-4, b_s: -4e-4, ..Default::default() });
+        CoefficientFile {
+            plane: Some(PlaneSection { c_m_s: Some(f.clone()), c_L_s: Some(f), ..Default::default() }),
+            joint_covariance: Some(Covariance { params: names.iter().map(|s| s.to_string()).collect(), matrix }),
+            ..CoefficientFile::new()
+        }
+    }
+
+    fn err(f: &CoefficientFile) -> String {
+        f.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_valid_joint_covariance_passes_and_round_trips() {
+        let m = vec![vec![4.0, 1.0, -0.5], vec![1.0, 1.0, 0.2], vec![-0.5, 0.2, 2.0]];
+        let f = file_with_joint(&["c_m_s.b_theta", "c_L_s.b_s", "c_L_s.sigma_k"], m);
+        f.validate().unwrap();
+        let text = serde_json::to_string(&f).unwrap();
+        assert!(text.contains(r#""joint_covariance":{"params":["c_m_s.b_theta","c_L_s.b_s","c_L_s.sigma_k"]"#));
+        let back: CoefficientFile = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, f);
+        assert_eq!(back.joint_covariance.unwrap().get("c_L_s.b_s", "c_m_s.b_theta"), Some(1.0));
+        // A file without it reads as before.
+        let old: CoefficientFile = serde_json::from_str(r#"{"format": "fitcoupling-coefficients/1"}"#).unwrap();
+        assert_eq!(old.joint_covariance, None);
+        assert_eq!(joint_name("c_m_s", "b_theta"), STABILITY_SLOPES[0]);
+    }
+
+    #[test]
+    fn bad_joint_covariances_name_the_path_and_what_was_expected() {
+        let id2 = || vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        // A field the file does not have, a parameter the model does not have.
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_k.b_k"], id2()));
+        assert!(e.contains("$.joint_covariance.params[1]") && e.contains("c_m_s.*, c_L_s.*"), "{e}");
+        assert!(err(&file_with_joint(&["c_m_s.b_x", "c_m_s.b_s"], id2())).contains("params[0]"));
+        let e = err(&file_with_joint(&["c_m_s.b_s", "c_m_s.b_s"], id2()));
+        assert!(e.contains("params[1]") && e.contains("each name once"), "{e}");
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![1.0, 0.0]]));
+        assert!(e.contains("$.joint_covariance.matrix: expected 2 rows"), "{e}");
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![1.0, 0.5], vec![0.4, 1.0]]));
+        assert!(e.contains("matrix[1][0]") && e.contains("symmetric"), "{e}");
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![-1.0, 0.0], vec![0.0, 1.0]]));
+        assert!(e.contains("matrix[0][0]") && e.contains("non-negative variance"), "{e}");
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![f64::NAN, 0.0], vec![0.0, 1.0]]));
+        assert!(e.contains("matrix[0][0]") && e.contains("finite"), "{e}");
+        // |ρ| > 1 is not a covariance; nor is a zero variance with a covariance.
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![1.0, 1.5], vec![1.5, 1.0]]));
+        assert!(e.contains("positive semi-definite"), "{e}");
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![0.0, 0.1], vec![0.1, 1.0]]));
+        assert!(e.contains("matrix[0][1]") && e.contains("variance is 0"), "{e}");
+        // Pairwise |ρ| < 1 but not jointly: ρ = −0.6 between each pair of 3.
+        let r = -0.6;
+        let m = vec![vec![1.0, r, r], vec![r, 1.0, r], vec![r, r, 1.0]];
+        let e = err(&file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s", "c_L_s.b_s"], m));
+        assert!(e.contains("positive semi-definite"), "{e}");
+        // Exact parameters (zero rows) are fine.
+        file_with_joint(&["c_m_s.b_theta", "c_m_s.b_s"], vec![vec![0.0, 0.0], vec![0.0, 1.0]]).validate().unwrap();
     }
 }

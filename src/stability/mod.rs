@@ -505,18 +505,36 @@ mod tests {
     }
 }
 
+/// Where the slopes' covariance of a [`StabilityInput`] comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CovarianceSource {
+    /// The file's `joint_covariance`: the cross-field terms of c_m_s and
+    /// c_L_s included.
+    Joint,
+    /// Each field's own `covariance` (or `stderr`): block-diagonal, the two
+    /// fields' errors taken as independent.
+    PerField,
+}
+
 /// The stability inputs of a coefficient file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StabilityInput {
     pub slopes: PlaneSlopes,
     pub drive: Drive,
-    /// 4×4 covariance of the slopes, when the file has `covariance` or
-    /// `stderr` for c_m_s or c_L_s (missing entries count as exact).
+    /// 4×4 covariance of the slopes in the order of [`PlaneSlopes::to_array`]:
+    /// the file's `joint_covariance` when it names them, else block-diagonal
+    /// from `covariance` or `stderr` of c_m_s and c_L_s (missing entries
+    /// count as exact); `None` when the file has none of these.
     pub covariance: Option<[[f64; 4]; 4]>,
+    /// Which of the two `covariance` is; `None` with it.
+    pub covariance_source: Option<CovarianceSource>,
 }
 
 /// What `stability` needs: `craft`, `laser`, and `plane.c_m_s`/`plane.c_L_s`
-/// with `b_theta` and `b_s`.
+/// with `b_theta` and `b_s`; the covariance from `joint_covariance` when it
+/// names the four slopes ([`crate::coeffs::STABILITY_SLOPES`]; some but not
+/// all of them is an error), else from the two fields.
 pub fn input_from_file(file: &crate::coeffs::CoefficientFile) -> Result<StabilityInput, crate::coeffs::CoeffsError> {
     const WHY: &str = "stability needs craft, laser, plane.c_m_s and plane.c_L_s";
     let craft = file.require_craft(WHY)?;
@@ -531,6 +549,31 @@ pub fn input_from_file(file: &crate::coeffs::CoefficientFile) -> Result<Stabilit
     };
     let drive =
         Drive { mass_kg: craft.mass_kg, inertia_kg_m2: craft.inertia_transverse_kg_m2, power_w: laser.power_w() };
+    if let Some(joint) = &file.joint_covariance {
+        let named = crate::coeffs::STABILITY_SLOPES.map(|n| joint.params.iter().any(|p| p == n));
+        if named.iter().all(|&x| x) {
+            let names = crate::coeffs::STABILITY_SLOPES;
+            let c = std::array::from_fn(|i| std::array::from_fn(|j| joint.get(names[i], names[j]).unwrap_or(0.0)));
+            return Ok(StabilityInput {
+                slopes,
+                drive,
+                covariance: Some(c),
+                covariance_source: Some(CovarianceSource::Joint),
+            });
+        }
+        if let Some(i) = named.iter().position(|&x| !x)
+            && named.iter().any(|&x| x)
+        {
+            return Err(crate::coeffs::CoeffsError::Missing {
+                path: "$.joint_covariance.params".into(),
+                why: format!(
+                    " ({:?}: the stability criteria need all four s-plane slopes {} in it, or none)",
+                    crate::coeffs::STABILITY_SLOPES[i],
+                    crate::coeffs::STABILITY_SLOPES.join(", ")
+                ),
+            });
+        }
+    }
     // 2×2 block (b_theta, b_s) of each field: full covariance if given, else
     // the squared standard errors.
     let block = |f: &crate::coeffs::Field| -> Option<[[f64; 2]; 2]> {
@@ -561,7 +604,8 @@ pub fn input_from_file(file: &crate::coeffs::CoefficientFile) -> Result<Stabilit
         }
         c
     });
-    Ok(StabilityInput { slopes, drive, covariance })
+    let covariance_source = covariance.map(|_| CovarianceSource::PerField);
+    Ok(StabilityInput { slopes, drive, covariance, covariance_source })
 }
 
 #[cfg(test)]
@@ -586,5 +630,76 @@ mod file_tests {
         let file = crate::coeffs::CoefficientFile::new();
         let e = input_from_file(&file).unwrap_err().to_string();
         assert!(e.contains("$.craft") && e.contains("stability needs"), "{e}");
+    }
+
+    /// Eq. 19's file with per-field covariances of c_m_s and c_L_s and,
+    /// optionally, a joint covariance over `joint` (names, matrix).
+    fn eq19_with(joint: Option<(&[&str], Vec<Vec<f64>>)>) -> crate::coeffs::CoefficientFile {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/paper_eq19.json");
+        let mut file = crate::io::json::read_coefficients(&path).unwrap();
+        let plane = file.plane.as_mut().unwrap();
+        for f in [plane.c_m_s.as_mut().unwrap(), plane.c_L_s.as_mut().unwrap()] {
+            let (vt, vs) = ((0.1 * f.b("b_theta")).powi(2), (0.1 * f.b("b_s")).powi(2));
+            let cts = 0.5 * (vt * vs).sqrt();
+            f.covariance = Some(crate::coeffs::Covariance {
+                params: vec!["b_theta".into(), "b_s".into()],
+                matrix: vec![vec![vt, cts], vec![cts, vs]],
+            });
+        }
+        file.joint_covariance = joint.map(|(names, matrix)| crate::coeffs::Covariance {
+            params: names.iter().map(|s| s.to_string()).collect(),
+            matrix,
+        });
+        file.validate().unwrap();
+        file
+    }
+
+    #[test]
+    fn per_field_covariance_is_block_diagonal() {
+        let input = input_from_file(&eq19_with(None)).unwrap();
+        let c = input.covariance.unwrap();
+        assert_eq!(input.covariance_source, Some(CovarianceSource::PerField));
+        let f = eq19_with(None);
+        let cm = f.plane.as_ref().unwrap().c_m_s.as_ref().unwrap().covariance.clone().unwrap();
+        assert_eq!(c[0][0], cm.get("b_theta", "b_theta").unwrap());
+        assert_eq!(c[0][1], cm.get("b_theta", "b_s").unwrap());
+        for (i, j) in [(0, 2), (0, 3), (1, 2), (1, 3)] {
+            assert_eq!((c[i][j], c[j][i]), (0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn joint_covariance_is_read_in_slope_order_with_its_cross_terms() {
+        // The joint matrix lists the slopes in another order, with a c_m_k
+        // parameter between them; entry (i, j) is 10·i + j + 100·[i = j]
+        // symmetrised, so each read-back value says where it came from.
+        let names = ["c_L_s.b_s", "c_m_k.b_k", "c_m_s.b_theta", "c_L_s.b_theta", "c_m_s.b_s"];
+        let n = names.len();
+        let m: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| if i == j { 1000.0 } else { (10 * i.max(j) + i.min(j)) as f64 }).collect())
+            .collect();
+        let input = input_from_file(&eq19_with(Some((&names, m.clone())))).unwrap();
+        assert_eq!(input.covariance_source, Some(CovarianceSource::Joint));
+        let c = input.covariance.unwrap();
+        // Slope order b_θ^m, b_s^m, b_θ^L, b_s^L = joint rows 2, 4, 3, 0.
+        let rows = [2, 4, 3, 0];
+        for i in 0..4 {
+            for j in 0..4 {
+                assert_eq!(c[i][j], m[rows[i]][rows[j]], "({i}, {j})");
+            }
+        }
+        assert_eq!(c[0][3], 20.0);
+    }
+
+    #[test]
+    fn a_joint_covariance_without_all_four_slopes_is_an_error_or_ignored() {
+        let id = |n: usize| (0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect();
+        let e = input_from_file(&eq19_with(Some((&["c_m_s.b_theta", "c_m_s.b_s", "c_L_s.b_theta"], id(3)))))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("$.joint_covariance.params") && e.contains("\"c_L_s.b_s\""), "{e}");
+        // Naming none of them (say, the k-plane only) leaves the per-field blocks.
+        let input = input_from_file(&eq19_with(Some((&["c_m_k.b_k", "c_L_k.b_k"], id(2))))).unwrap();
+        assert_eq!(input.covariance_source, Some(CovarianceSource::PerField));
     }
 }
