@@ -6,14 +6,12 @@
 //! (Eq. 15). Each builder returns a [`Figure`] (plain data), drawn by
 //! [`super::svg`]. Nothing here fits or decides anything; the only numbers
 //! computed are for display (model curves, normalised residuals, the
-//! reprojection of the fitted poses and a replay of the seeded Monte Carlo).
+//! reprojection of the fitted poses); the Monte Carlo cloud plots the draws
+//! of [`crate::stability::uncertainty::draws`].
 
 use std::collections::{BTreeMap, HashMap};
 
-use nalgebra::{Matrix4, Rotation3, SymmetricEigen, Vector3, Vector4};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
+use nalgebra::{Rotation3, Vector3};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 use super::svg::{Chart, Figure, Mark, Shape, color};
@@ -26,7 +24,7 @@ use crate::ingest::camera::Rig;
 use crate::ingest::pose::Pose;
 use crate::ingest::tracks::Tracks;
 use crate::pulses::MeasuredPulse;
-use crate::stability::{Criteria, Drive, FlightMatrix, PlaneSlopes, Verdict};
+use crate::stability::uncertainty::Draw;
 
 const RED: &str = "#d62728";
 const GREY: &str = "#7f7f7f";
@@ -510,55 +508,10 @@ pub fn camera_histograms(res: &MarkerResiduals) -> Option<Figure> {
     })
 }
 
-/// One Monte Carlo draw of the criteria.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CriteriaDraw {
-    pub delta: f64,
-    pub epsilon: f64,
-    pub verdict: Verdict,
-}
-
-/// The draws of [`crate::stability::uncertainty::propagate`] replayed: the
-/// same seed, the same eigen square root of the slope covariance and the
-/// same order of normal deviates, so that the verdict fractions equal its
-/// P(verdict). δ and ε are Eqs. (8) and (15) through [`Criteria::new`].
-pub fn criteria_draws(
-    slopes: &PlaneSlopes,
-    cov: [[f64; 4]; 4],
-    drive: &Drive,
-    samples: usize,
-    seed: u64,
-) -> Vec<CriteriaDraw> {
-    let cov_m = Matrix4::from_fn(|i, j| 0.5 * (cov[i][j] + cov[j][i]));
-    let eig = SymmetricEigen::new(cov_m);
-    let mut l = eig.eigenvectors;
-    for j in 0..4 {
-        let s = eig.eigenvalues[j].max(0.0).sqrt();
-        for i in 0..4 {
-            l[(i, j)] *= s;
-        }
-    }
-    let x0 = Vector4::from(slopes.to_array());
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..samples.max(2))
-        .map(|_| {
-            let z = Vector4::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
-            let x = x0 + l * z;
-            let m = FlightMatrix::new(
-                &PlaneSlopes::from_array([x[0], x[1], x[2], x[3]]),
-                drive.mass_kg,
-                drive.inertia_kg_m2,
-            );
-            let c = Criteria::new(&m);
-            CriteriaDraw { delta: c.delta, epsilon: c.epsilon, verdict: c.verdict }
-        })
-        .collect()
-}
-
 /// The (δ, ε) cloud with the verdict regions shaded and the point estimate,
 /// and the marginal histogram of δ with 0 marked. At most `max_points` of
 /// the draws are plotted in the cloud (the first ones); the histogram uses all.
-pub fn criteria_figures(draws: &[CriteriaDraw], delta: f64, epsilon: f64, max_points: usize) -> Vec<Figure> {
+pub fn criteria_figures(draws: &[Draw], delta: f64, epsilon: f64, max_points: usize) -> Vec<Figure> {
     let ds: Vec<f64> = draws.iter().map(|d| d.delta).collect();
     let es: Vec<f64> = draws.iter().map(|d| d.epsilon).collect();
     let (dlo, dhi) = (quantile(&ds, 0.001).min(0.0).min(delta), quantile(&ds, 0.999).max(0.0).max(delta));

@@ -3,7 +3,6 @@
 use super::*;
 use crate::coeffs::Field;
 use crate::ingest::{Dlt, Observation2d};
-use crate::stability::uncertainty::{UncertaintyOptions, propagate};
 
 fn lookup<'a>(v: &'a [(&'a str, Option<f64>)]) -> impl Fn(&str) -> Option<f64> + 'a {
     move |n: &str| v.iter().find(|(k, _)| *k == n).and_then(|(_, x)| *x)
@@ -42,32 +41,6 @@ fn model_curves_are_eq18_and_eq21_of_the_coefficient_file() {
     let va = [("c0", Some(2e-4)), ("sigma_theta", Some(0.2)), ("sigma_r", Some(0.01))];
     let want = 2e-4 / ((1.0 + 0.25) * (1.0 + 0.25));
     assert!((model_at(ModelKind::Axial, &lookup(&va), &[0.1, 0.005]) - want).abs() < 1e-18);
-}
-
-#[test]
-fn replayed_draws_give_the_verdict_probabilities_of_propagate() {
-    // Slopes near δ = 0 so that both signs of δ occur.
-    let slopes = PlaneSlopes { b_theta_m: -1.146e-4, b_s_m: -0.4e-3, b_theta_l: -4.0e-6, b_s_l: 2.0e-5 };
-    let drive = Drive { mass_kg: 0.07, inertia_kg_m2: 1e-4, power_w: 2750.0 };
-    let mut cov = [[0.0; 4]; 4];
-    for (i, s) in slopes.to_array().iter().enumerate() {
-        cov[i][i] = (0.2 * s).powi(2);
-    }
-    cov[0][1] = 0.3 * (0.2 * slopes.b_theta_m) * (0.2 * slopes.b_s_m);
-    cov[1][0] = cov[0][1];
-    let opts = UncertaintyOptions { samples: 4000, seed: 7 };
-    let u = propagate(&slopes, cov, &drive, &opts);
-    let d = criteria_draws(&slopes, cov, &drive, opts.samples, opts.seed);
-    let frac = |v: Verdict| d.iter().filter(|x| x.verdict == v).count() as f64 / d.len() as f64;
-    assert!(u.p_beam_riding > 0.0 && u.p_unstable_oscillatory > 0.0, "the test needs both verdicts: {u:?}");
-    assert_eq!(frac(Verdict::BeamRiding), u.p_beam_riding);
-    assert_eq!(frac(Verdict::UnstableOscillatory), u.p_unstable_oscillatory);
-    assert_eq!(frac(Verdict::UnstableDivergent), u.p_unstable_divergent);
-    let mut ds: Vec<f64> = d.iter().map(|x| x.delta).collect();
-    ds.sort_by(f64::total_cmp);
-    // The median as summarise interpolates it (n even).
-    let n = ds.len();
-    assert_eq!(ds[n / 2 - 1] + (ds[n / 2] - ds[n / 2 - 1]) * 0.5, u.delta.mc_quantiles[2]);
 }
 
 #[test]

@@ -18,6 +18,7 @@ use super::svg::{Figure, figure_svg};
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
 use crate::fit::coupling_fit::{FieldReport, field_data};
 use crate::ingest::Pose;
+use crate::stability::uncertainty::{self, UncertaintyOptions};
 use crate::units;
 
 /// HTML-escape text.
@@ -565,7 +566,8 @@ fn criteria_html(o: &mut String, inp: &ReportInput, opts: &RenderOptions, figs: 
     if opts.figures {
         match u {
             Some(u) => {
-                let draws = figures::criteria_draws(sl, u.slope_covariance, inp.drive, u.mc_samples, u.mc_seed);
+                let mc = UncertaintyOptions { samples: u.mc_samples, seed: u.mc_seed };
+                let draws: Vec<_> = uncertainty::draws(sl, u.slope_covariance, inp.drive, &mc).collect();
                 for fig in figures::criteria_figures(&draws, an.delta, an.epsilon, opts.cloud_points) {
                     figure_html(o, &fig, figs);
                 }

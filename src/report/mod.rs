@@ -62,8 +62,9 @@ pub struct Rendered {
 pub struct RenderOptions {
     /// Draw the figures (inline in the HTML and as standalone SVGs).
     pub figures: bool,
-    /// Monte Carlo draws replayed for the (δ, ε) cloud and the δ histogram
-    /// (the count and seed of the uncertainty, so that the fractions match).
+    /// Monte Carlo draws plotted in the (δ, ε) cloud (at most; the δ
+    /// histogram uses all of `stability::uncertainty::draws`, the count and
+    /// seed of the uncertainty, so that the fractions match).
     pub cloud_points: usize,
 }
 
