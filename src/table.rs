@@ -1,6 +1,10 @@
 //! A plain column table: the in-memory form of every tabular file (pulse
-//! tables, poses, trajectories, maps). Reading and writing CSV/Parquet is in
-//! [`crate::io::table`]; this type knows nothing of files.
+//! tables, poses, trajectories, maps), with an optional SI unit per column
+//! (e.g. `"N s/J"`), which Parquet files carry in each column's Arrow field
+//! metadata. Reading and writing CSV/Parquet is in [`crate::io::table`];
+//! this type knows nothing of files.
+
+use std::collections::BTreeMap;
 
 /// One column's values.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,11 +28,12 @@ impl ColumnData {
     }
 }
 
-/// Named columns of equal length, in order.
+/// Named columns of equal length, in order, with the units of those that have one.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Table {
     names: Vec<String>,
     columns: Vec<ColumnData>,
+    units: BTreeMap<String, String>,
 }
 
 /// Misuse of a [`Table`].
@@ -38,6 +43,8 @@ pub enum TableError {
     Length { name: String, expected: usize, found: usize },
     #[error("column {name:?} appears twice")]
     Duplicate { name: String },
+    #[error("column {name:?}: no such column to give the unit {unit:?}")]
+    NoColumn { name: String, unit: String },
 }
 
 impl Table {
@@ -82,6 +89,32 @@ impl Table {
     pub fn with_i64(mut self, name: &str, v: Vec<i64>) -> Result<Self, TableError> {
         self.push(name, ColumnData::I64(v))?;
         Ok(self)
+    }
+
+    /// Set the unit of column `name` (SI, e.g. `"m"`, `"N s/J"`; `"1"` for
+    /// a dimensionless number).
+    pub fn set_unit(&mut self, name: &str, unit: impl Into<String>) -> Result<&mut Self, TableError> {
+        let unit = unit.into();
+        if !self.has(name) {
+            return Err(TableError::NoColumn { name: name.to_string(), unit });
+        }
+        self.units.insert(name.to_string(), unit);
+        Ok(self)
+    }
+
+    /// Give every column the unit `unit_of` returns for its name (columns
+    /// for which it returns `None` keep none).
+    pub fn set_units(&mut self, unit_of: impl Fn(&str) -> Option<String>) {
+        for name in &self.names {
+            if let Some(u) = unit_of(name) {
+                self.units.insert(name.clone(), u);
+            }
+        }
+    }
+
+    /// The unit of column `name`, if it has one.
+    pub fn unit(&self, name: &str) -> Option<&str> {
+        self.units.get(name).map(String::as_str)
     }
 
     pub fn get(&self, name: &str) -> Option<&ColumnData> {
@@ -132,5 +165,15 @@ mod tests {
         assert!(matches!(t.push("a", ColumnData::I64(vec![1, 2])), Err(TableError::Duplicate { .. })));
         assert_eq!(t.n_rows(), 2);
         assert_eq!(t.f64("a").unwrap(), vec![1.0, 2.0]);
+    }
+
+    #[test]
+    fn units_belong_to_existing_columns() {
+        let mut t = Table::new().with_f64("r_s_m", vec![0.1]).unwrap().with_i64("flight", vec![1]).unwrap();
+        t.set_unit("r_s_m", "m").unwrap();
+        assert!(matches!(t.set_unit("r_k_m", "m"), Err(TableError::NoColumn { .. })));
+        t.set_units(|n| n.ends_with("_m").then(|| "km".to_string()));
+        assert_eq!(t.unit("r_s_m"), Some("km"));
+        assert_eq!(t.unit("flight"), None);
     }
 }

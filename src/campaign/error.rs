@@ -10,8 +10,13 @@ use crate::fit::coupling_fit::CouplingFitError;
 use crate::ingest::IngestError;
 use crate::ingest::distortion::DistortionError;
 use crate::ingest::lab::LabError;
+use crate::io::IoError;
+use crate::io::foxglove::FoxgloveError;
+use crate::io::json::JsonError;
 use crate::io::sidecar::SidecarError;
+use crate::io::table::TableReadError;
 use crate::pulses::PulseTableError;
+use crate::report::ReportError;
 
 /// Why [`super::run`] (or one of its steps) failed.
 #[derive(Debug, thiserror::Error)]
@@ -53,4 +58,25 @@ pub enum CampaignError {
     /// The progress callback asked to stop (after [`super::Progress`] it could not handle).
     #[error("stopped by the caller")]
     Stopped,
+    /// The output folder could not be created.
+    #[error("{path}: cannot create the output folder: {source}")]
+    OutputFolder { path: PathBuf, source: std::io::Error },
+    /// A replay path that is not an `.mcap` file.
+    #[error("{path}: a Foxglove replay is written to a .mcap file")]
+    NotReplayPath { path: PathBuf },
+    /// An output file could not be written (or would overwrite an input).
+    #[error(transparent)]
+    Write(#[from] IoError),
+    /// pulses.parquet or poses.parquet could not be written.
+    #[error(transparent)]
+    WriteTable(#[from] TableReadError),
+    /// coefficients.json or report.json could not be written.
+    #[error(transparent)]
+    WriteJson(#[from] JsonError),
+    /// The Foxglove replay could not be written.
+    #[error(transparent)]
+    Replay(#[from] FoxgloveError),
+    /// report.html could not be rendered.
+    #[error(transparent)]
+    Report(#[from] ReportError),
 }

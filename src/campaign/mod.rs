@@ -9,7 +9,8 @@
 //! renders report.md, report.json and report.html); it writes no file. The
 //! `fitcoupling TRACKS` command parses its flags into [`CampaignInputs`] and
 //! [`CampaignOptions`], calls [`open`] and [`run_opened`] (flight by flight) with a progress
-//! callback, and writes each output as soon as it exists.
+//! callback, and writes each output as soon as it exists ([`write_pulse_outputs`],
+//! [`write_reports`]); [`Campaign::write`] writes them all from a finished campaign.
 //!
 //! [`ingest`] is the one place that calls [`crate::ingest`]; the
 //! `fitcoupling ingest` command uses it too.
@@ -18,6 +19,7 @@ mod error;
 mod ingest;
 mod load;
 mod view;
+mod write;
 
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
@@ -25,6 +27,9 @@ use std::ops::ControlFlow;
 pub use error::CampaignError;
 pub use ingest::{LabOptions, ingest, ingest_opened};
 pub use load::{CAMERAS_SIDECAR, CampaignInputs, Loaded, Opened, load, open};
+pub use write::{
+    POSES_FILE, WriteOptions, default_out_dir, ensure_outputs_not_inputs, write_pulse_outputs, write_reports,
+};
 
 use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
 use crate::fit::coupling_fit::{CouplingFitOptions, Selection, TableFit, fit_table};

@@ -7,23 +7,20 @@
 //! `figures/`).
 
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use fitcoupling::campaign::{self, CampaignError, CampaignOptions, Progress, Stage};
-use fitcoupling::ingest::{IngestOutput, IngestPass, pose_table};
-use fitcoupling::io::ensure_not_input;
-use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
+use fitcoupling::campaign::{
+    self, CampaignError, CampaignOptions, Progress, Stage, default_out_dir, ensure_outputs_not_inputs,
+    write_pulse_outputs, write_reports,
+};
+use fitcoupling::ingest::IngestPass;
+use fitcoupling::io::foxglove::is_replay_path;
 use fitcoupling::io::json::write_json;
-use fitcoupling::io::sidecar::Experiment;
-use fitcoupling::io::table::write_table;
-use fitcoupling::io::write_atomic;
-use fitcoupling::report::{self, RenderOptions, ReportInput};
 use fitcoupling::stability::UncertaintyOptions;
-use fitcoupling::table::Table;
 
 /// Options of the main job (`fitcoupling TRACKS [options]`).
 #[derive(Debug, clap::Args)]
@@ -56,12 +53,6 @@ pub struct Args {
     pub no_figures: bool,
 }
 
-/// The default output folder: `<dir>/<stem>.fitcoupling/` next to the tracks.
-fn default_out_dir(tracks: &Path) -> PathBuf {
-    let stem = tracks.file_stem().map_or_else(|| "tracks".into(), |s| s.to_string_lossy().into_owned());
-    tracks.parent().unwrap_or(Path::new(".")).join(format!("{stem}.fitcoupling"))
-}
-
 /// The command line as typed: arguments joined with spaces, quoted where needed.
 fn command_line() -> String {
     let quote =
@@ -91,14 +82,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
     let out = |name: &str| out_dir.join(name);
-    let input_paths = opened.input_paths();
-    if let Some(p) = a.poses.as_ref().filter(|p| is_replay_path(p)) {
-        ensure_not_input(p, &input_paths)?;
-    }
-    for name in report::OUTPUTS.iter().chain(&["poses.parquet"]) {
-        ensure_not_input(&out(name), &input_paths)?;
-    }
-    drop(input_paths);
+    let replay = a.poses.as_deref().filter(|p| is_replay_path(p));
+    ensure_outputs_not_inputs(&out_dir, replay, &opened.input_paths())?;
     // The lab options are checked after the inputs are read and the output
     // folder exists, as before the campaign module: an input error comes first.
     let lab = a.input.lab_options()?;
@@ -133,7 +118,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             }
             Progress::Ingested { experiment, ingest, pulse_table } => {
                 bar.inc(1);
-                write_pulses(&out_dir, a.poses.as_deref(), experiment, ingest, pulse_table)
+                write_pulse_outputs(&out_dir, a.poses.is_some(), replay, experiment, ingest, pulse_table)
+                    .map_err(anyhow::Error::from)
             }
             Progress::Fitted { coefficients } => {
                 bar.inc(1);
@@ -159,11 +145,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     };
     bar.inc(1);
 
-    bar.set_message("writing the report");
-    let ri = c.report_input(&out_dir, command_line());
-    write_atomic(&out("report.md"), report::markdown::render(&ri).as_bytes())?;
-    write_json(&out("report.json"), &report::json::report(&ri))?;
-    write_html_report(&ri, &out_dir, !a.no_figures, &bar)?;
+    bar.set_message("report: figures per flight");
+    bar.inc_length(c.ingest.summary.flights.len() as u64);
+    write_reports(&c, &out_dir, command_line(), !a.no_figures, &mut || bar.inc(1))?;
     bar.inc(1);
     bar.finish_and_clear();
 
@@ -187,43 +171,4 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         println!("wrote {}", out_dir.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// pulses.parquet and, with `--poses`, poses.parquet and the Foxglove replay.
-fn write_pulses(
-    out_dir: &Path,
-    poses: Option<&Path>,
-    exp: &Experiment,
-    ing: &IngestOutput,
-    ptable: &Table,
-) -> anyhow::Result<()> {
-    write_table(&out_dir.join("pulses.parquet"), ptable)?;
-    if let Some(p) = poses {
-        write_table(&out_dir.join("poses.parquet"), &pose_table(&ing.poses))?;
-        if is_replay_path(p) {
-            write_replay(p, &ing.poses, ptable, &exp.craft, &BeamLine::from_lab(ing.summary.lab.as_ref()))?;
-        }
-    }
-    Ok(())
-}
-
-/// report.html and, with `figures`, `figures/*.svg` (issue 12); the bar
-/// counts the flights drawn.
-fn write_html_report(ri: &ReportInput, out_dir: &Path, figures: bool, bar: &ProgressBar) -> anyhow::Result<()> {
-    bar.set_message("report: figures per flight");
-    bar.inc_length(ri.summary.flights.len() as u64);
-    let opts = RenderOptions { figures, ..RenderOptions::default() };
-    let r = report::render(ri, &opts, &mut || bar.inc(1))?;
-    write_atomic(&out_dir.join("report.html"), r.html.as_bytes())?;
-    if !r.figures.is_empty() {
-        let dir = out_dir.join("figures");
-        std::fs::create_dir_all(&dir)
-            .with_context(|| format!("{}: cannot create the figures folder", dir.display()))?;
-        // In parallel: each atomic write waits for its own fsync.
-        use rayon::prelude::*;
-        r.figures
-            .par_iter()
-            .try_for_each(|(name, svg)| write_atomic(&dir.join(format!("{name}.svg")), svg.as_bytes()))?;
-    }
-    Ok(())
 }

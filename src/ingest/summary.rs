@@ -204,5 +204,20 @@ pub fn pose_table(poses: &[Pose]) -> Table {
     push(&mut t, "theta_y_rad", col(|p| p.attitude.theta_y_rad));
     push(&mut t, "rms_residual_m", col(|p| p.rms_residual_m));
     push(&mut t, "n_markers", ColumnData::I64(poses.iter().map(|p| p.n_markers as i64).collect()));
+    t.set_units(|name| POSE_UNITS.iter().find(|(n, _)| *n == name).map(|(_, u)| u.to_string()));
     t
 }
+
+/// The unit of each column of [`pose_table`] (SI; `1` for counts and indices).
+pub const POSE_UNITS: [(&str, &str); 10] = [
+    ("flight", "1"),
+    ("frame", "1"),
+    ("t_s", "s"),
+    ("x_m", "m"),
+    ("y_m", "m"),
+    ("z_m", "m"),
+    ("theta_x_rad", "rad"),
+    ("theta_y_rad", "rad"),
+    ("rms_residual_m", "m"),
+    ("n_markers", "1"),
+];

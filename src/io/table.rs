@@ -3,12 +3,20 @@
 //! The format follows the file extension: `.parquet` (or `.pq`) is Parquet,
 //! anything else CSV with a header. Writes are atomic. Read errors name the
 //! file; missing or mistyped columns are the caller's to report with
-//! [`TableReadError`] helpers.
+//! [`TableReadError`] helpers. A Parquet file carries each column's unit
+//! (`Table::unit`) in its Arrow field metadata under [`UNIT_KEY`], which the
+//! reader restores; CSV has no place for units.
 
 use std::fs::File;
+use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
 
+use polars::io::mmap::MmapBytesReader;
+use polars::io::parquet::write::KeyValueMetadata;
 use polars::prelude::*;
+
+/// The Arrow field-metadata key of a column's unit in a Parquet file.
+pub const UNIT_KEY: &str = "unit";
 
 use crate::io::{IoError, write_atomic_with};
 use crate::table::{ColumnData, Table};
@@ -115,30 +123,48 @@ fn df_to_table(path: &Path, df: &DataFrame) -> Result<Table, TableReadError> {
 
 /// Read a CSV (with header) or Parquet table.
 pub fn read_table(path: &Path) -> Result<Table, TableReadError> {
-    let perr = |format: &'static str, e: PolarsError| TableReadError::Parse {
-        path: path.to_path_buf(),
-        format,
-        message: e.to_string(),
-    };
-    let df = match TableFormat::from_path(path) {
-        TableFormat::Parquet => {
-            let f = File::open(path).map_err(|source| TableReadError::Open { path: path.to_path_buf(), source })?;
-            ParquetReader::new(f).finish().map_err(|e| perr("Parquet", e))?
-        }
+    let open = || File::open(path).map_err(|source| TableReadError::Open { path: path.to_path_buf(), source });
+    match TableFormat::from_path(path) {
+        TableFormat::Parquet => read_parquet_from(path, open()?),
         TableFormat::Csv => {
             // Check readability first for a clean "cannot open" error.
-            File::open(path).map_err(|source| TableReadError::Open { path: path.to_path_buf(), source })?;
-            CsvReadOptions::default()
+            open()?;
+            let df = CsvReadOptions::default()
                 .with_has_header(true)
                 .with_infer_schema_length(Some(10_000))
                 .map_parse_options(|o| o.with_null_values(Some(NullValues::AllColumnsSingle("NaN".into()))))
                 .try_into_reader_with_file_path(Some(path.to_path_buf()))
-                .map_err(|e| perr("CSV", e))?
-                .finish()
-                .map_err(|e| perr("CSV", e))?
+                .and_then(|r| r.finish())
+                .map_err(|e| parse_error(path, "CSV", e))?;
+            df_to_table(path, &df)
         }
-    };
-    df_to_table(path, &df)
+    }
+}
+
+/// Read a Parquet table held in memory; `name` stands for it in errors.
+pub fn read_parquet_bytes(name: &Path, bytes: &[u8]) -> Result<Table, TableReadError> {
+    read_parquet_from(name, Cursor::new(bytes))
+}
+
+fn parse_error(path: &Path, format: &'static str, e: PolarsError) -> TableReadError {
+    TableReadError::Parse { path: path.to_path_buf(), format, message: e.to_string() }
+}
+
+/// A Parquet table with the units of its Arrow field metadata.
+fn read_parquet_from<R: MmapBytesReader>(path: &Path, source: R) -> Result<Table, TableReadError> {
+    let perr = |e| parse_error(path, "Parquet", e);
+    let mut reader = ParquetReader::new(source);
+    let schema = reader.schema().map_err(perr)?;
+    let df = reader.finish().map_err(perr)?;
+    let mut t = df_to_table(path, &df)?;
+    for (name, field) in schema.iter() {
+        if let Some(unit) = field.metadata.as_ref().and_then(|m| m.get(UNIT_KEY))
+            && t.has(name)
+        {
+            t.set_unit(name, unit.as_str()).expect("the column exists");
+        }
+    }
+    Ok(t)
 }
 
 fn table_to_df(t: &Table) -> PolarsResult<DataFrame> {
@@ -153,6 +179,33 @@ fn table_to_df(t: &Table) -> PolarsResult<DataFrame> {
     DataFrame::new_infer_height(cols)
 }
 
+/// Write `df` as Parquet with the units of `t` in its Arrow field metadata:
+/// the file's `ARROW:schema` is the one polars would write, each field with
+/// a unit given the entry [`UNIT_KEY`].
+fn write_parquet<W: Write>(w: W, df: &mut DataFrame, t: &Table) -> PolarsResult<()> {
+    let mut schema = df.schema().to_arrow(CompatLevel::newest());
+    for (name, field) in schema.iter_mut() {
+        if let Some(unit) = t.unit(name) {
+            let mut md = field.metadata.as_deref().cloned().unwrap_or_default();
+            md.insert(UNIT_KEY.into(), unit.into());
+            field.metadata = Some(Arc::new(md));
+        }
+    }
+    let kv = polars_parquet::write::schema_to_metadata_key(&schema);
+    let metadata = KeyValueMetadata::from_static(vec![(kv.key, kv.value.unwrap_or_default())]);
+    ParquetWriter::new(w).with_key_value_metadata(Some(metadata)).finish(df).map(|_| ())
+}
+
+/// A table as the bytes of a Parquet file, units included (what
+/// [`write_table`] writes to a `.parquet` path).
+pub fn parquet_bytes(t: &Table) -> Result<Vec<u8>, TableReadError> {
+    let werr = |e: PolarsError| TableReadError::Write { path: PathBuf::from("(memory)"), message: e.to_string() };
+    let mut df = table_to_df(t).map_err(werr)?;
+    let mut out = Vec::new();
+    write_parquet(&mut out, &mut df, t).map_err(werr)?;
+    Ok(out)
+}
+
 /// Write a table as CSV or Parquet (by extension), atomically.
 pub fn write_table(path: &Path, t: &Table) -> Result<(), TableReadError> {
     let werr = |e: PolarsError| TableReadError::Write { path: path.to_path_buf(), message: e.to_string() };
@@ -161,7 +214,7 @@ pub fn write_table(path: &Path, t: &Table) -> Result<(), TableReadError> {
     let mut polars_err: Option<PolarsError> = None;
     let res = write_atomic_with(path, |f| {
         let r = match fmt {
-            TableFormat::Parquet => ParquetWriter::new(f).finish(&mut df).map(|_| ()),
+            TableFormat::Parquet => write_parquet(f, &mut df, t),
             TableFormat::Csv => CsvWriter::new(f).include_header(true).finish(&mut df),
         };
         r.map_err(|e| {
@@ -202,6 +255,28 @@ mod tests {
             assert!(t[2].is_nan());
             assert_eq!(back.str("marker").unwrap(), vec!["A1", "B2", "A3"]);
         }
+    }
+
+    #[test]
+    fn parquet_keeps_units_in_the_field_metadata() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut t = sample();
+        t.set_unit("t_s", "s").unwrap();
+        t.set_unit("flight", "1").unwrap();
+        let p = dir.path().join("t.parquet");
+        write_table(&p, &t).unwrap();
+        let back = read_table(&p).unwrap();
+        assert_eq!((back.unit("t_s"), back.unit("flight"), back.unit("marker")), (Some("s"), Some("1"), None));
+        // The units are in the Arrow schema polars itself reads, field by field.
+        let schema = ParquetReader::new(File::open(&p).unwrap()).schema().unwrap();
+        let unit = |n: &str| schema.get(n).unwrap().metadata.as_ref().and_then(|m| m.get(UNIT_KEY)).cloned();
+        assert_eq!(unit("t_s").as_deref(), Some("s"));
+        assert_eq!(unit("marker"), None);
+        // The bytes of a Parquet file read back the same (compared as text: t_s holds a NaN).
+        let mem = read_parquet_bytes(Path::new("mem"), &parquet_bytes(&t).unwrap()).unwrap();
+        assert_eq!(format!("{mem:?}"), format!("{back:?}"));
+        let e = read_parquet_bytes(Path::new("frame.parquet"), b"not parquet").unwrap_err().to_string();
+        assert!(e.contains("frame.parquet") && e.contains("Parquet"), "{e}");
     }
 
     #[test]

@@ -164,6 +164,53 @@ pub const ERR_SUFFIX: &str = "_err";
 /// the same flight (the row with `pulse` − 1); 0 where there is none.
 pub const CORR_PREV_SUFFIX: &str = "_corr_prev";
 
+/// The unit of a coupling coefficient c_m (N·s/J).
+pub const UNIT_C_M: &str = "N s/J";
+/// The unit of a coupling coefficient c_L (N·m·s/J).
+pub const UNIT_C_L: &str = "N m s/J";
+/// The unit of a dimensionless quantity: counts, indices, correlations.
+pub const UNIT_ONE: &str = "1";
+
+/// The SI unit of a base column (no `_err`/`_corr_prev` suffix, no joint
+/// covariance), as written in the pulse table's Parquet field metadata
+/// (`unit`): `rad`, `m`, `s`, `J`, `N s`, `N m s`, `N s/J`, `N m s/J`, or
+/// `1` for counts and indices.
+fn base_unit(name: &str) -> Option<&'static str> {
+    if let Some(f) = Field::from_column(name) {
+        return Some(if f.is_angular() { UNIT_C_L } else { UNIT_C_M });
+    }
+    match name {
+        "flight" | "pulse" | "n_frames_before" | "n_frames_after" => Some(UNIT_ONE),
+        "t_s" => Some("s"),
+        "energy_J" => Some("J"),
+        "rms_before_m" | "rms_after_m" => Some("m"),
+        "rms_before_rad" | "rms_after_rad" => Some("rad"),
+        _ if IMPULSE_COLUMNS.contains(&name) => Some(if name.ends_with("_Nms") { "N m s" } else { "N s" }),
+        _ if POSITION_COLUMNS.contains(&name) => Some("m"),
+        _ => GeometryColumn::from_column(name).map(|g| match g {
+            GeometryColumn::Theta | GeometryColumn::Phi | GeometryColumn::ThetaX | GeometryColumn::ThetaY => "rad",
+            GeometryColumn::RS | GeometryColumn::RK | GeometryColumn::RX | GeometryColumn::RY => "m",
+        }),
+    }
+}
+
+/// The SI unit of a pulse-table column: that of its base column for a
+/// `_err` column, `1` for a `_corr_prev` correlation, the product of the two
+/// columns' units for a joint covariance `cov__a__b` (e.g. `rad m`,
+/// `(N s/J)^2`); `None` for a column the pulse table does not define.
+pub fn unit(name: &str) -> Option<String> {
+    if let Some((a, b)) = super::joint::covariance_pair(name) {
+        let (ua, ub) = (base_unit(a)?, base_unit(b)?);
+        let wrap = |u: &str| if u.contains(' ') { format!("({u})") } else { u.to_string() };
+        return Some(if ua == ub { format!("{}^2", wrap(ua)) } else { format!("{} {}", wrap(ua), wrap(ub)) });
+    }
+    if let Some(base) = name.strip_suffix(CORR_PREV_SUFFIX) {
+        return Field::from_column(base).map(|_| UNIT_ONE.to_string());
+    }
+    let base = name.strip_suffix(ERR_SUFFIX).unwrap_or(name);
+    base_unit(base).map(str::to_string)
+}
+
 /// True for the names the fit reads (geometry, coefficients, their `_err`
 /// and `_corr_prev` columns, the optional columns and the joint covariance
 /// columns of [`super::joint`]).
@@ -204,5 +251,28 @@ mod tests {
         assert_eq!(Field::from_column("c_q"), None);
         assert!(is_known_column("c_L_s_err") && is_known_column("r_x_m") && !is_known_column("c_q"));
         assert!(is_known_column("c_m_s_corr_prev") && !is_known_column("theta_rad_corr_prev"));
+    }
+
+    #[test]
+    fn units_follow_the_paper_and_the_suffixes() {
+        // c_m = Δp/E_L (Eq. 1) in N·s/J, c_L = ΔL/E_L (Eq. 2) in N·m·s/J.
+        assert_eq!(unit("c_m_s").as_deref(), Some(UNIT_C_M));
+        assert_eq!(unit("c_L_k_err").as_deref(), Some(UNIT_C_L));
+        assert_eq!(unit("c_L_x_corr_prev").as_deref(), Some("1"));
+        assert_eq!(unit("theta_rad_corr_prev"), None);
+        assert_eq!(unit("r_s_m_err").as_deref(), Some("m"));
+        assert_eq!(unit("theta_y_rad").as_deref(), Some("rad"));
+        assert_eq!(unit("dp_z_Ns").as_deref(), Some("N s"));
+        assert_eq!(unit("dL_x_Nms_err").as_deref(), Some("N m s"));
+        assert_eq!(unit("energy_J").as_deref(), Some("J"));
+        assert_eq!(unit("t_s_err").as_deref(), Some("s"));
+        assert_eq!(unit("cov__theta_x_rad__r_x_m").as_deref(), Some("rad m"));
+        assert_eq!(unit("cov__c_m_x__c_m_x").as_deref(), Some("(N s/J)^2"));
+        assert_eq!(unit("cov_prev__r_y_m__c_L_y").as_deref(), Some("m (N m s/J)"));
+        assert_eq!(unit("c_q"), None);
+        // Every column the fit knows has a unit.
+        for name in MEASURED_COLUMNS.iter().chain(&OPTIONAL_COLUMNS).chain(&IMPULSE_COLUMNS).chain(&QUALITY_COLUMNS) {
+            assert!(unit(name).is_some(), "{name}");
+        }
     }
 }

@@ -50,11 +50,17 @@ pub fn cov_prev_column(a: usize, b: usize) -> String {
 
 /// True for a joint-covariance column name.
 pub fn is_joint_column(name: &str) -> bool {
-    let pair = |rest: &str| {
-        rest.split_once("__").is_some_and(|(a, b)| JOINT_COLUMNS.contains(&a) && JOINT_COLUMNS.contains(&b))
+    covariance_pair(name).is_some()
+}
+
+/// The two measurement columns (a, b) of a joint-covariance column
+/// `cov__a__b` or `cov_prev__a__b`, if `name` is one.
+pub fn covariance_pair(name: &str) -> Option<(&str, &str)> {
+    let rest = match name.strip_prefix(COV_PREV_PREFIX) {
+        Some(rest) => rest,
+        None => name.strip_prefix(COV_PREFIX)?,
     };
-    name.strip_prefix(COV_PREV_PREFIX).is_some_and(pair)
-        || (!name.starts_with(COV_PREV_PREFIX) && name.strip_prefix(COV_PREFIX).is_some_and(pair))
+    rest.split_once("__").filter(|(a, b)| JOINT_COLUMNS.contains(a) && JOINT_COLUMNS.contains(b))
 }
 
 #[cfg(test)]

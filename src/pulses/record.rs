@@ -272,6 +272,7 @@ pub fn to_table(records: &[MeasuredPulse]) -> Table {
             }
         }
     }
+    t.set_units(super::columns::unit);
     t
 }
 
@@ -317,5 +318,13 @@ mod tests {
             assert!(t.has(name), "{name}");
         }
         assert_eq!(t.names().len(), 7 + 17 * 2 + 9 + 6 * 2 + 4 + 6);
+        // Every column carries its unit, the joint covariance's too.
+        r.detail.joint = Some(super::super::joint::JointCov::default());
+        let t = to_table(&[r]);
+        for name in t.names() {
+            assert!(t.unit(name).is_some(), "{name} has no unit");
+        }
+        assert_eq!(t.unit("c_m_s"), Some("N s/J"));
+        assert_eq!(t.unit("cov__c_L_x__c_L_y"), Some("(N m s/J)^2"));
     }
 }
