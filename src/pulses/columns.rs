@@ -197,12 +197,19 @@ fn base_unit(name: &str) -> Option<&'static str> {
 /// The SI unit of a pulse-table column: that of its base column for a
 /// `_err` column, `1` for a `_corr_prev` correlation, the product of the two
 /// columns' units for a joint covariance `cov__a__b` (e.g. `rad m`,
-/// `(N s/J)^2`); `None` for a column the pulse table does not define.
+/// `(N s/J)^2`), the unit of m[a] per unit of the frame unknown for a frame
+/// sensitivity `dframe__a__f` (e.g. `(N s/J)/rad`, `1`); `None` for a column the pulse table does not define.
 pub fn unit(name: &str) -> Option<String> {
     if let Some((a, b)) = super::joint::covariance_pair(name) {
         let (ua, ub) = (base_unit(a)?, base_unit(b)?);
         let wrap = |u: &str| if u.contains(' ') { format!("({u})") } else { u.to_string() };
         return Some(if ua == ub { format!("{}^2", wrap(ua)) } else { format!("{} {}", wrap(ua), wrap(ub)) });
+    }
+    if let Some((a, f)) = super::joint::frame_pair(name) {
+        let ua = base_unit(a)?;
+        let uf = if f.ends_with("_rad") { "rad" } else { "m" };
+        let wrap = |u: &str| if u.contains(' ') { format!("({u})") } else { u.to_string() };
+        return Some(if ua == uf { UNIT_ONE.to_string() } else { format!("{}/{uf}", wrap(ua)) });
     }
     if let Some(base) = name.strip_suffix(CORR_PREV_SUFFIX) {
         return Field::from_column(base).map(|_| UNIT_ONE.to_string());

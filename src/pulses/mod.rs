@@ -11,7 +11,8 @@
 //!   (values with errors, [`MeasuredPulse`]) and of the simulators (exact
 //!   values), with typed views by [`Field`] and [`GeometryColumn`];
 //! * [`joint`]: [`JointCov`], the joint covariance of a pulse's Cartesian
-//!   measurement vector and its cross-covariance with the previous pulse;
+//!   measurement vector, its cross-covariance with the previous pulse and
+//!   its sensitivity to the beam frame's tilt and offset;
 //! * [`table`]: [`PulseTable`], the numeric columns by name as the fit reads
 //!   them; [`record::to_table`] writes ingest's records in the contract's
 //!   column order. The file readers and writers are in [`crate::io`].
@@ -25,6 +26,6 @@ pub use columns::{
     COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX, ERR_SUFFIX, Field, GEOMETRY_COLUMNS, GeometryColumn, IMPULSE_COLUMNS,
     MEASURED_COLUMNS, OPTIONAL_COLUMNS, QUALITY_COLUMNS, is_known_column,
 };
-pub use joint::{JOINT_COLUMNS, JointBlock, JointCov, N_JOINT};
+pub use joint::{FRAME_COLUMNS, FrameBlock, FramePrior, JOINT_COLUMNS, JointBlock, JointCov, N_FRAME, N_JOINT};
 pub use record::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse, to_table};
 pub use table::{PulseTable, PulseTableError};

@@ -260,7 +260,7 @@ pub fn to_table(records: &[MeasuredPulse]) -> Table {
     if let Some(joint) = records.iter().map(|r| r.detail.joint).collect::<Option<Vec<_>>>()
         && !joint.is_empty()
     {
-        use super::joint::{N_JOINT, cov_column, cov_prev_column};
+        use super::joint::{N_FRAME, N_JOINT, cov_column, cov_prev_column, frame_column};
         for a in 0..N_JOINT {
             for b in a..N_JOINT {
                 push(&mut t, &cov_column(a, b), ColumnData::F64(joint.iter().map(|j| j.cov[a][b]).collect()));
@@ -269,6 +269,11 @@ pub fn to_table(records: &[MeasuredPulse]) -> Table {
         for a in 0..N_JOINT {
             for b in 0..N_JOINT {
                 push(&mut t, &cov_prev_column(a, b), ColumnData::F64(joint.iter().map(|j| j.cov_prev[a][b]).collect()));
+            }
+        }
+        for a in 0..N_JOINT {
+            for f in 0..N_FRAME {
+                push(&mut t, &frame_column(a, f), ColumnData::F64(joint.iter().map(|j| j.frame[a][f]).collect()));
             }
         }
     }
@@ -326,5 +331,32 @@ mod tests {
         }
         assert_eq!(t.unit("c_m_s"), Some("N s/J"));
         assert_eq!(t.unit("cov__c_L_x__c_L_y"), Some("(N m s/J)^2"));
+    }
+
+    /// The joint covariance and the frame sensitivity go out as columns and
+    /// come back through [`PulseTable::joint_cov`] entry by entry; a table
+    /// of records without them has none of their columns.
+    #[test]
+    fn the_joint_model_round_trips_through_the_table() {
+        use super::super::joint::{JointCov, N_FRAME, N_JOINT, is_joint_column};
+        use super::super::table::PulseTable;
+        let mut j = JointCov::default();
+        for a in 0..N_JOINT {
+            for b in 0..N_JOINT {
+                j.cov[a][b] = 1.0 + (a.min(b) * 8 + a.max(b)) as f64;
+                j.cov_prev[a][b] = -((a * 8 + b) as f64);
+            }
+            for f in 0..N_FRAME {
+                j.frame[a][f] = 0.25 * (a * 4 + f) as f64 - 3.0;
+            }
+        }
+        let mut r = MeasuredPulse::default();
+        let plain = to_table(&[r.clone(), r.clone()]);
+        assert!(!plain.names().iter().any(|n| is_joint_column(n)));
+        r.detail.joint = Some(j);
+        let t = to_table(&[r.clone(), r]);
+        assert_eq!(t.names().iter().filter(|n| is_joint_column(n)).count(), 36 + 64 + 32);
+        let pt = PulseTable::from_table("t", &t).unwrap();
+        assert_eq!(pt.joint_cov(1), Some(j));
     }
 }

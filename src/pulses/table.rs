@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use super::columns::is_known_column;
-use super::joint::{JointCov, N_JOINT, cov_column, cov_prev_column};
+use super::joint::{JointCov, N_FRAME, N_JOINT, cov_column, cov_prev_column, frame_column};
 use crate::table::{ColumnData, Table};
 
 /// Numeric columns of a pulse table, by name.
@@ -117,8 +117,8 @@ impl PulseTable {
         self.columns.get(name).map(Vec::as_slice)
     }
 
-    /// The joint covariance of row `row`, when the table carries every
-    /// joint-covariance column.
+    /// The joint covariance and frame sensitivity of row `row`, when the
+    /// table carries every joint-covariance and frame-sensitivity column.
     pub fn joint_cov(&self, row: usize) -> Option<JointCov> {
         let mut j = JointCov::default();
         for a in 0..N_JOINT {
@@ -129,6 +129,9 @@ impl PulseTable {
                     j.cov[b][a] = v;
                 }
                 j.cov_prev[a][b] = *self.get(&cov_prev_column(a, b))?.get(row)?;
+            }
+            for f in 0..N_FRAME {
+                j.frame[a][f] = *self.get(&frame_column(a, f))?.get(row)?;
             }
         }
         Some(j)
@@ -200,6 +203,15 @@ mod tests {
                 }
                 want.cov_prev[a][b] = -v;
                 t = t.with_column(&cov_prev_column(a, b), vec![-v]).unwrap();
+            }
+        }
+        // Without the frame sensitivity the table does not carry the model.
+        assert_eq!(t.joint_cov(0), None);
+        for a in 0..N_JOINT {
+            for f in 0..N_FRAME {
+                let v = 0.5 + (a * 4 + f) as f64;
+                want.frame[a][f] = v;
+                t = t.with_column(&frame_column(a, f), vec![v]).unwrap();
             }
         }
         assert_eq!(t.joint_cov(0), Some(want));
