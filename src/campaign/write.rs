@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use super::{Campaign, CampaignError};
-use crate::ingest::{IngestOutput, pose_table};
+use crate::ingest::{IngestOutput, pose_table, segment_table};
 use crate::io::foxglove::{BeamLine, is_replay_path, write_replay};
 use crate::io::json::write_json;
 use crate::io::sidecar::Experiment;
@@ -24,6 +24,8 @@ use crate::table::Table;
 
 /// The pose table's file name in the output folder.
 pub const POSES_FILE: &str = "poses.parquet";
+/// Each ballistic segment's state and covariance, beside pulses.parquet.
+pub const SEGMENTS_FILE: &str = "segments.parquet";
 
 /// The default output folder of a campaign: `TRACKS_STEM.fitcoupling/`
 /// next to the tracks.
@@ -61,6 +63,7 @@ pub fn write_pulse_outputs(
     pulse_table: &Table,
 ) -> Result<(), CampaignError> {
     write_table(&out_dir.join("pulses.parquet"), pulse_table)?;
+    write_table(&out_dir.join(SEGMENTS_FILE), &segment_table(&ing.segments))?;
     if poses || replay.is_some() {
         write_table(&out_dir.join(POSES_FILE), &pose_table(&ing.poses))?;
     }
@@ -102,7 +105,7 @@ pub fn write_reports(
 /// Error if an output of the main job in `out_dir` (or the replay) would
 /// overwrite one of `inputs`.
 pub fn ensure_outputs_not_inputs(out_dir: &Path, replay: Option<&Path>, inputs: &[&Path]) -> Result<(), CampaignError> {
-    for name in OUTPUTS.iter().chain(&[POSES_FILE]) {
+    for name in OUTPUTS.iter().chain(&[SEGMENTS_FILE, POSES_FILE]) {
         ensure_not_input(&out_dir.join(name), inputs)?;
     }
     if let Some(p) = replay {

@@ -12,7 +12,7 @@ use anyhow::bail;
 
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
 use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
-use fitcoupling::ingest::{IngestConfig, pose_table};
+use fitcoupling::ingest::{IngestConfig, pose_table, segment_table};
 use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
@@ -214,15 +214,20 @@ pub struct Args {
     /// replay of the flights (.mcap; topics in docs/formats.md).
     #[arg(long)]
     pub poses: Option<PathBuf>,
+    /// Optional segment table to write (.parquet or .csv): each ballistic
+    /// segment's state at its reference time with its 12×12 covariance
+    /// (docs/formats.md).
+    #[arg(long)]
+    pub segments: Option<PathBuf>,
+    /// Estimate and correct constant sub-frame time offsets between cameras.
+    #[arg(long)]
+    pub time_offsets: bool,
     /// Guard window around each pulse excluded from the fits (plasma flash), s.
     #[arg(long)]
     pub guard_s: Option<f64>,
     /// Frames needed in each segment next to a pulse.
     #[arg(long)]
     pub min_frames: Option<usize>,
-    /// Estimate and correct constant sub-frame time offsets between cameras.
-    #[arg(long)]
-    pub time_offsets: bool,
 }
 
 fn same_path(a: &Path, b: &Path) -> bool {
@@ -237,6 +242,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         ensure_not_input(p, &inputs)?;
         if same_path(p, &a.out) {
             bail!("--poses {}: the same file as --out", p.display());
+        }
+    }
+    if let Some(p) = &a.segments {
+        ensure_not_input(p, &inputs)?;
+        if same_path(p, &a.out) || a.poses.as_deref().is_some_and(|q| same_path(p, q)) {
+            bail!("--segments {}: the same file as --out or --poses", p.display());
         }
     }
     let mut cfg = IngestConfig { estimate_time_offsets: a.time_offsets, ..IngestConfig::default() };
@@ -261,6 +272,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         } else {
             write_table(p, &pose_table(&out.poses))?;
         }
+    }
+    if let Some(p) = &a.segments {
+        write_table(p, &segment_table(&out.segments))?;
     }
     let used = |p: &Option<PathBuf>| p.as_ref().map_or("-".to_string(), |p| p.display().to_string());
     println!(
@@ -293,5 +307,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             None => String::new(),
         }
     );
+    if let Some(p) = &a.segments {
+        println!("wrote {} ({} segments)", p.display(), out.segments.len());
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -27,7 +27,7 @@ use clap::{Parser, Subcommand};
 #[command(name = "fitcoupling", version, about, long_about = None)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 #[command(after_help = "The main job: `fitcoupling TRACKS [options]` runs ingest → fit → stability and writes \
-coefficients.json, pulses.parquet and report.md.")]
+coefficients.json, pulses.parquet, segments.parquet and report.md.")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,

@@ -34,14 +34,16 @@ use nalgebra::Vector3;
 use super::camera::Rig;
 use super::config::{IngestConfig, IngestError, check_config};
 use super::group::group;
+use super::joint::{self, PulseInputs};
 use super::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, GravityEstimate, GravitySetting, LabSummary};
 use super::pose::{self, MAX_MARKERS, Pose, PoseError};
 use super::pulse::{neighbour_correlations, pulse_record};
 use super::segment::{self, PhaseOptions, SegmentFit};
+use super::segments;
 use super::summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary};
 use super::triangulate::{self, ImageGrid, Sight};
 use crate::craft::Craft;
-use crate::pulses::{Measured, MeasuredPulse};
+use crate::pulses::{FramePrior, Measured, MeasuredPulse};
 use crate::tracks::{LaserPulse, LaserSource, Tracks};
 
 /// The two per-flight passes of [`ingest_with_progress`] and [`Ingest`].
@@ -265,6 +267,7 @@ impl<'a> Ingest<'a> {
         // Reserved once: the flights' poses move in without the copies of a growing vector.
         let mut out_poses = Vec::with_capacity(staged.iter().map(|st| st.poses.len()).sum());
         let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
+        let mut out_segments = Vec::new();
         let mut seg_rms = (Vec::new(), Vec::new());
         // The gravity vector: given, or estimated over every segment of every
         // flight ([`super::lab::estimate_gravity`]); then, without a log, the
@@ -335,6 +338,8 @@ impl<'a> Ingest<'a> {
             let (pool, _) = pooled(fits.iter().flatten().filter(|&f| good(f)));
             fs.sigma_com_m = [pool.0.x.sqrt(), pool.0.y.sqrt(), pool.0.z.sqrt()];
             fs.sigma_rot_rad = [pool.1.x.sqrt(), pool.1.y.sqrt(), pool.1.z.sqrt()];
+            let ratio = craft.inertia_axial_kg_m2 / craft.inertia_transverse_kg_m2;
+            let sums = segments::summarise(flight, &poses, &segs, &fits, good, cfg.pool_variance, &frame, ratio);
             for (k, &tp) in times.iter().enumerate() {
                 let pulse = (k + 1) as u32;
                 let exclude = |reason| ExcludedPulse { flight, pulse, t_s: tp, reason };
@@ -366,11 +371,20 @@ impl<'a> Ingest<'a> {
                     craft,
                     &frame,
                 );
-                if let Some(prev) = out_pulses.last()
-                    && prev.flight == flight
-                    && prev.pulse + 1 == pulse
-                {
+                let prev = out_pulses.last().filter(|p| p.flight == flight && p.pulse + 1 == pulse);
+                if let Some(prev) = prev {
                     rec.detail.corr_prev = neighbour_correlations(prev, &rec, b, &var_of(b), craft, &frame);
+                }
+                if let (Some(sb), Some(sa)) = (&sums[k], &sums[k + 1]) {
+                    let inputs = PulseInputs {
+                        t_s: tp,
+                        energy_j: energies[k],
+                        mass_kg: craft.mass_kg,
+                        inertia_transverse_kg_m2: craft.inertia_transverse_kg_m2,
+                    };
+                    let coupled = beam_source == BeamSource::Assumed;
+                    let prev_e = prev.map(|p| p.energy_j);
+                    rec.detail.joint = Some(joint::joint_cov(sb, sa, &inputs, t_var[k], prev_e, coupled));
                 }
                 out_pulses.push(rec);
                 fs.pulses_kept += 1;
@@ -378,6 +392,7 @@ impl<'a> Ingest<'a> {
             summary.pulses_kept += fs.pulses_kept;
             summary.pulses_excluded += fs.pulses_excluded;
             summary.flights.push(fs);
+            out_segments.extend(sums.into_iter().flatten());
             out_poses.extend(poses);
         }
         progress(IngestPass::Segments, n_flights, n_flights);
@@ -391,6 +406,7 @@ impl<'a> Ingest<'a> {
             beam_source,
             beam_gravity_angle_rad: super::lab::beam_gravity_angle(&beam, &gravity),
             alignment: CampaignAlignment::from_pulses(&out_pulses),
+            frame_prior: frame_prior(&gravity, &frame, beam_source),
         });
         summary.poses = out_poses.len();
         summary.poses_rejected =
@@ -399,8 +415,19 @@ impl<'a> Ingest<'a> {
         summary.median_pose_rms_m = median(&mut pose_rms);
         summary.median_segment_rms_m = median(&mut seg_rms.0);
         summary.median_segment_rms_rad = median(&mut seg_rms.1);
-        Ok(IngestOutput { poses: out_poses, pulses: out_pulses, summary })
+        Ok(IngestOutput { poses: out_poses, pulses: out_pulses, segments: out_segments, summary })
     }
+}
+
+/// The prior of the frame unknowns: where the beam is the vertical, the up
+/// −ĝ's covariance Cov(g)/|g|² turned into the beam frame (its lateral
+/// block is that of the tilt a); none for a given beam axis.
+fn frame_prior(gravity: &GravityEstimate, frame: &BeamFrame, source: BeamSource) -> FramePrior {
+    if source == BeamSource::Given {
+        return FramePrior::default();
+    }
+    let c = frame.covariance(&gravity.cov) / gravity.g_m_s2.norm_squared();
+    FramePrior { tilt_cov_rad2: Some([[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]]), offset_cov_m2: None }
 }
 
 /// Pulse times, energies and time variances (s²) of one flight.

@@ -7,6 +7,10 @@
 //! * [`triangulate`]: DLT least-squares triangulation, camera time offsets;
 //! * [`pose`]: Kabsch/Umeyama pose per frame, outliers and label swaps;
 //! * [`segment`]: ballistic/torque-free segment fits, pulse phase;
+//! * [`segments`]: each segment's state with its 12×12 covariance
+//!   (`segments.parquet`), from the pooled 6×6 residual covariance;
+//! * [`joint`]: the joint covariance of a pulse's Cartesian measurement
+//!   vector, its lag-1 block and its frame sensitivity, from the segments;
 //! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
 //! * [`driver`]: the whole chain ([`ingest`]), flight by flight, with
 //!   [`config`] (options, errors), `group` (checks and grouping), `pulse`
@@ -23,10 +27,12 @@ pub mod config;
 pub mod distortion;
 pub mod driver;
 mod group;
+pub mod joint;
 pub mod lab;
 pub mod pose;
 mod pulse;
 pub mod segment;
+pub mod segments;
 pub mod summary;
 pub mod triangulate;
 
@@ -37,5 +43,6 @@ pub use config::{IngestConfig, IngestError};
 pub use driver::{Ingest, IngestPass, ingest, ingest_with_progress};
 pub use pose::{Pose, PoseError};
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
+pub use segments::{SegmentSummary, segment_table};
 pub use summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary, pose_table};
 pub use triangulate::{Sight, TimeOffsets, TriangulateError, Triangulated, triangulate};

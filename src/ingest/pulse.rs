@@ -16,7 +16,9 @@
 //! squares. Angle errors come from the rotation-vector
 //! covariance through the numerical Jacobian of the angles; errors of
 //! s/k-projected values include the φ error. Correlations between the
-//! position and attitude fits of one segment are neglected.
+//! position and attitude fits of one segment are neglected here; the joint
+//! covariance of the Cartesian entries (`FitDetail::joint`, [`super::joint`])
+//! carries them.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 

@@ -180,6 +180,8 @@ pub struct IngestOutput {
     pub poses: Vec<Pose>,
     /// Kept pulses, in (flight, time) order.
     pub pulses: Vec<MeasuredPulse>,
+    /// Every fitted segment's summary, in (flight, segment) order.
+    pub segments: Vec<super::segments::SegmentSummary>,
     pub summary: Summary,
 }
 

@@ -5,6 +5,7 @@
 use super::alignment::CampaignAlignment;
 use super::beam::{BeamAxis, BeamFrame};
 use super::gravity::LabTilt;
+use crate::pulses::FramePrior;
 
 /// The report warns when the beam and gravity differ by more than this, rad.
 /// A beam tilted by α from the vertical adds the lateral force m·g·α that the
@@ -38,6 +39,10 @@ pub struct LabSummary {
     /// Angle between the beam and the up, rad.
     pub beam_gravity_angle_rad: f64,
     pub alignment: Option<CampaignAlignment>,
+    /// The prior of the joint estimators' frame unknowns (the tilt a and
+    /// offset d of the beam axis relative to the beam frame,
+    /// [`crate::pulses::joint`]).
+    pub frame_prior: FramePrior,
 }
 
 impl LabSummary {
@@ -170,6 +175,7 @@ impl LabSummary {
                 ),
             ),
             ("beam–gravity angle".into(), format!("{:.3} mrad", 1e3 * self.beam_gravity_angle_rad)),
+            ("frame tilt prior (beam frame)".into(), self.frame_prior_text()),
         ];
         for w in self.warnings() {
             r.push(("warning".into(), w));
@@ -179,6 +185,18 @@ impl LabSummary {
 }
 
 impl LabSummary {
+    /// The frame tilt prior as text: σ of a_x, a_y and their correlation.
+    pub fn frame_prior_text(&self) -> String {
+        match self.frame_prior.tilt_cov_rad2 {
+            None => "none (beam axis given)".into(),
+            Some(c) if c[0][0] == 0.0 && c[1][1] == 0.0 => "exact (gravity given, beam vertical)".into(),
+            Some(c) => {
+                let (sx, sy) = (c[0][0].max(0.0).sqrt(), c[1][1].max(0.0).sqrt());
+                format!("σ(a_x) {:.3} mrad, σ(a_y) {:.3} mrad, ρ {:+.2}", 1e3 * sx, 1e3 * sy, c[0][1] / (sx * sy))
+            }
+        }
+    }
+
     /// The beam frame the pulse quantities were measured in.
     pub fn beam_frame(&self) -> BeamFrame {
         BeamFrame::new(&BeamAxis { point_m: self.beam_point_m.into(), direction: self.beam_direction.into() })
