@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use crate::coeffs::CoeffsError;
 use crate::fit::coupling_fit::CouplingFitError;
-use crate::ingest::IngestError;
 use crate::ingest::distortion::DistortionError;
 use crate::ingest::lab::LabError;
+use crate::ingest::{IngestError, Summary};
 use crate::io::IoError;
 use crate::io::foxglove::FoxgloveError;
 use crate::io::json::JsonError;
@@ -42,6 +42,9 @@ pub enum CampaignError {
     /// Triangulation, poses or segments failed.
     #[error("{tracks}: ingest")]
     Ingest { tracks: PathBuf, source: IngestError },
+    /// The ingest kept no pulse; the reasons, from its summary ([`no_pulse_reasons`]).
+    #[error("{tracks}: no pulse could be measured: {}", reasons.join("; "))]
+    NoPulses { tracks: PathBuf, reasons: Vec<String> },
     /// The ingest's pulse table is not a valid pulse table.
     #[error(transparent)]
     PulseTable(#[from] PulseTableError),
@@ -79,4 +82,43 @@ pub enum CampaignError {
     /// report.html could not be rendered.
     #[error(transparent)]
     Report(#[from] ReportError),
+}
+
+/// Why the ingest kept no pulse, from its summary: the frames without a
+/// pose and why, the markers seen by one camera only, and the exclusions
+/// (each distinct reason with its count, the commonest first).
+pub fn no_pulse_reasons(s: &Summary) -> Vec<String> {
+    let mut out = Vec::new();
+    if s.single_camera_markers > 0 {
+        out.push(format!("{} markers seen by one camera only (triangulation needs two)", s.single_camera_markers));
+    }
+    if s.poses == 0 {
+        out.push(format!(
+            "no pose in {} frames ({} with fewer than 3 triangulated markers, {} collinear, {} inconsistent with the craft's markers)",
+            s.frames, s.frames_too_few_markers, s.frames_collinear, s.frames_inconsistent
+        ));
+    }
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for e in &s.excluded {
+        let r = e.reason.to_string();
+        match counts.iter_mut().find(|(k, _)| *k == r) {
+            Some((_, n)) => *n += 1,
+            None => counts.push((r, 1)),
+        }
+    }
+    counts.sort_by(|a, b| b.1.cmp(&a.1));
+    if !counts.is_empty() {
+        const SHOWN: usize = 4;
+        let mut list: Vec<String> = counts.iter().take(SHOWN).map(|(r, n)| format!("{n} × {r}")).collect();
+        if counts.len() > SHOWN {
+            list.push(format!("{} other reasons", counts.len() - SHOWN));
+        }
+        out.push(format!("{} pulses excluded: {}", s.excluded.len(), list.join(", ")));
+    } else if s.poses > 0 {
+        out.push(format!(
+            "no logged pulse falls within the {} tracked frames: check the laser log's flights and times against the tracks (and the frame rate)",
+            s.frames
+        ));
+    }
+    out
 }

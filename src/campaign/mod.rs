@@ -24,7 +24,7 @@ mod write;
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 
-pub use error::CampaignError;
+pub use error::{CampaignError, no_pulse_reasons};
 pub use ingest::{LabOptions, ingest, ingest_opened};
 pub use load::{CAMERAS_SIDECAR, CampaignInputs, Loaded, Opened, load, open};
 pub use write::{
@@ -203,6 +203,10 @@ fn finish(
     options: &CampaignOptions,
     progress: &mut OnProgress<'_>,
 ) -> Result<Campaign, CampaignError> {
+    if ing.pulses.is_empty() {
+        let reasons = no_pulse_reasons(&ing.summary);
+        return Err(CampaignError::NoPulses { tracks: experiment.paths.tracks.clone(), reasons });
+    }
     let ptable = pulses::to_table(&ing.pulses);
     tell(progress, Progress::Ingested { experiment: &experiment, ingest: &ing, pulse_table: &ptable })?;
 

@@ -3,10 +3,10 @@
 //! replay), `coefficients.json`, then the reports of [`crate::report`]
 //! (`report.md`, `report.json`, `report.html` and `figures/*.svg`).
 //!
-//! The `fitcoupling TRACKS` command writes each group as soon as its step
-//! is done ([`write_pulse_outputs`] from its progress callback, then
-//! [`write_reports`]); [`Campaign::write`] writes them all from a finished
-//! campaign (the Python package's `Campaign.write`). Both give the same files.
+//! [`Campaign::write`] writes them all from a finished campaign, into a
+//! staging folder moved into place at the end ([`crate::io::staged`]): the
+//! `fitcoupling TRACKS` command and the Python package's `Campaign.write`
+//! both call it, so both give the same files, and a failed run leaves none.
 
 use std::path::{Path, PathBuf};
 
@@ -17,6 +17,7 @@ use crate::ingest::{IngestOutput, pose_table, segment_table};
 use crate::io::foxglove::{BeamLine, is_replay_path, write_replay};
 use crate::io::json::write_json;
 use crate::io::sidecar::Experiment;
+use crate::io::staged::StagedDir;
 use crate::io::table::write_table;
 use crate::io::{ensure_not_input, write_atomic};
 use crate::report::{self, OUTPUTS, RenderOptions};
@@ -77,16 +78,19 @@ pub fn write_pulse_outputs(
     Ok(())
 }
 
-/// report.md, report.json and report.html of `c` in `out_dir` (with
-/// `figures`, also `figures/*.svg`); `tick` is called once per flight drawn.
+/// report.md, report.json and report.html of `c` written into `out_dir`
+/// (with `figures`, also `figures/*.svg`), listing the outputs as they will
+/// lie in `shown_dir` (the output folder, where `out_dir` is its staging
+/// folder); `tick` is called once per flight drawn.
 pub fn write_reports(
     c: &Campaign,
     out_dir: &Path,
+    shown_dir: &Path,
     command_line: String,
     figures: bool,
     tick: &mut dyn FnMut(),
 ) -> Result<(), CampaignError> {
-    let ri = c.report_input(out_dir, command_line);
+    let ri = c.report_input(shown_dir, command_line);
     write_atomic(&out_dir.join("report.md"), report::markdown::render(&ri).as_bytes())?;
     write_json(&out_dir.join("report.json"), &report::json::report(&ri))?;
     let r = report::render(&ri, &RenderOptions { figures, ..RenderOptions::default() }, tick)?;
@@ -122,21 +126,35 @@ impl Campaign {
         inputs
     }
 
-    /// Write the main job's files into `out_dir` (created if missing), as
-    /// `fitcoupling TRACKS --out-dir OUT_DIR` does; an input is never overwritten.
+    /// Write the main job's files into `out_dir`, as `fitcoupling TRACKS
+    /// --out-dir OUT_DIR` does: an input is never overwritten, and the files
+    /// appear together at the end or not at all ([`StagedDir`]: a failure
+    /// leaves no partial output, and an earlier run's files stay as they were).
     pub fn write(&self, out_dir: &Path, options: &WriteOptions) -> Result<(), CampaignError> {
+        self.write_with_progress(out_dir, options, &mut || {})
+    }
+
+    /// [`Campaign::write`], with `tick` called once per flight drawn.
+    pub fn write_with_progress(
+        &self,
+        out_dir: &Path,
+        options: &WriteOptions,
+        tick: &mut dyn FnMut(),
+    ) -> Result<(), CampaignError> {
         ensure_outputs_not_inputs(out_dir, options.replay.as_deref(), &self.input_paths())?;
-        std::fs::create_dir_all(out_dir)
-            .map_err(|source| CampaignError::OutputFolder { path: out_dir.to_path_buf(), source })?;
+        let mut staged = StagedDir::new(out_dir)?;
+        let replay = options.replay.as_deref().map(|p| staged.path_for(p));
         write_pulse_outputs(
-            out_dir,
+            staged.stage(),
             options.poses,
-            options.replay.as_deref(),
+            replay.as_deref(),
             &self.experiment,
             &self.ingest,
             &self.pulse_table,
         )?;
-        write_json(&out_dir.join("coefficients.json"), &self.coefficients)?;
-        write_reports(self, out_dir, options.command_line.clone(), options.figures, &mut || {})
+        write_json(&staged.path("coefficients.json"), &self.coefficients)?;
+        write_reports(self, staged.stage(), out_dir, options.command_line.clone(), options.figures, tick)?;
+        staged.commit()?;
+        Ok(())
     }
 }

@@ -64,6 +64,41 @@ pub enum Command {
     Beam(beam::Args),
 }
 
+/// The error and its causes on one line, `a: b: c`, each cause once: a
+/// cause whose text its parent's message already holds (a `thiserror`
+/// variant that prints its `source`, an `io::Error` under a context that
+/// quotes it) is not printed again.
+pub fn error_message(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.is_empty() {
+            out = text;
+        } else if !out.contains(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+    }
+    out
+}
+
+/// A closed pipe on stdout (`fitcoupling stability --json | head -c 600`)
+/// ends the program quietly, as it does `cat`: the Rust runtime ignores
+/// SIGPIPE, so that `println!` would panic on the write instead; this puts the
+/// default action back.
+#[cfg(unix)]
+pub fn quiet_broken_pipe() {
+    // SAFETY: called first thing in `main`, before any thread exists;
+    // `signal` with `SIG_DFL` installs no handler code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Elsewhere a closed pipe is an error of the write, as the runtime makes it.
+#[cfg(not(unix))]
+pub fn quiet_broken_pipe() {}
+
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let Some(command) = cli.command else {
         return run::run(cli.main_job);
@@ -81,5 +116,33 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Merge(a) => merge::run(a),
         Command::Spin(a) => spin::run(a),
         Command::Beam(a) => beam::run(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_message;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("{path}: cannot read: {source}")]
+    struct Quoting {
+        path: &'static str,
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn a_cause_that_its_parent_prints_is_not_repeated() {
+        let io = std::io::Error::from(std::io::ErrorKind::IsADirectory);
+        let io_text = io.to_string();
+        let err = anyhow::Error::new(Quoting { path: "craft.json", source: io }).context("--craft");
+        let msg = error_message(&err);
+        assert_eq!(msg, format!("--craft: craft.json: cannot read: {io_text}"));
+        assert_eq!(msg.matches(&io_text).count(), 1, "{msg}");
+    }
+
+    #[test]
+    fn a_cause_its_parent_does_not_print_is_appended() {
+        let err = anyhow::anyhow!("row 3: expected a number").context("laser.csv");
+        assert_eq!(error_message(&err), "laser.csv: row 3: expected a number");
     }
 }

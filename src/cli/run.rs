@@ -1,8 +1,10 @@
 //! The main job, `fitcoupling TRACKS`: the flags parsed into
 //! [`CampaignInputs`](fitcoupling::campaign::CampaignInputs) and
 //! [`CampaignOptions`], [`fitcoupling::campaign`] run with a progress bar,
-//! and its outputs written atomically as soon as each exists:
-//! `pulses.parquet`, `coefficients.json`, then the reports of
+//! and its outputs written by [`Campaign::write_with_progress`](fitcoupling::campaign::Campaign::write_with_progress)
+//! into a staging folder that becomes the output folder at the end (a
+//! failed run leaves nothing):
+//! `pulses.parquet`, `coefficients.json` and the reports of
 //! [`fitcoupling::report`] (`report.md`, `report.json`, `report.html` and
 //! `figures/`).
 
@@ -14,12 +16,10 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use fitcoupling::campaign::{
-    self, CampaignError, CampaignOptions, Progress, Stage, default_out_dir, ensure_outputs_not_inputs,
-    write_pulse_outputs, write_reports,
+    self, CampaignOptions, Progress, Stage, WriteOptions, default_out_dir, ensure_outputs_not_inputs,
 };
 use fitcoupling::ingest::IngestPass;
 use fitcoupling::io::foxglove::is_replay_path;
-use fitcoupling::io::json::write_json;
 use fitcoupling::stability::UncertaintyOptions;
 
 /// Options of the main job (`fitcoupling TRACKS [options]`).
@@ -79,13 +79,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--poses {}: expected no value (poses.parquet) or a .mcap file (Foxglove replay)", p.display());
     }
     let out_dir = a.out_dir.clone().unwrap_or_else(|| default_out_dir(&tracks));
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("{}: cannot create the output folder", out_dir.display()))?;
-    let out = |name: &str| out_dir.join(name);
-    let replay = a.poses.as_deref().filter(|p| is_replay_path(p));
-    ensure_outputs_not_inputs(&out_dir, replay, &opened.input_paths())?;
+    let replay = a.poses.clone().filter(|p| is_replay_path(p));
+    ensure_outputs_not_inputs(&out_dir, replay.as_deref(), &opened.input_paths())?;
     // The lab options are checked after the inputs are read and the output
-    // folder exists, as before the campaign module: an input error comes first.
+    // folder is checked: an input error comes first.
     let lab = a.input.lab_options()?;
     bar.inc(1);
 
@@ -93,61 +90,33 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         lab,
         fit: a.model.options(),
         uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
-        pulse_table_name: Some(out("pulses.parquet").display().to_string()),
         ..CampaignOptions::default()
     };
-    // Each step's results are written as soon as they exist; a failed write stops the campaign.
-    let mut failed: Option<anyhow::Error> = None;
     let mut on_progress = |p: Progress<'_>| {
-        let written = match p {
-            Progress::Stage(stage) => {
-                bar.set_message(match stage {
-                    Stage::Ingest => "ingest: triangulation, poses, pulse segments",
-                    Stage::Fit => "fit: plane, xy and axial models",
-                    Stage::Stability => "stability: criteria and Monte Carlo",
-                });
-                Ok(())
-            }
+        match p {
+            Progress::Stage(stage) => bar.set_message(match stage {
+                Stage::Ingest => "ingest: triangulation, poses, pulse segments",
+                Stage::Fit => "fit: plane, xy and axial models",
+                Stage::Stability => "stability: criteria and Monte Carlo",
+            }),
             Progress::Flight { pass, done, n } => {
                 let what = match pass {
                     IngestPass::Poses => "triangulation and poses",
                     IngestPass::Segments => "segments and pulses",
                 };
                 bar.set_message(format!("ingest, {what}: flight {done}/{n}"));
-                Ok(())
             }
-            Progress::Ingested { experiment, ingest, pulse_table } => {
-                bar.inc(1);
-                write_pulse_outputs(&out_dir, a.poses.is_some(), replay, experiment, ingest, pulse_table)
-                    .map_err(anyhow::Error::from)
-            }
-            Progress::Fitted { coefficients } => {
-                bar.inc(1);
-                write_json(&out("coefficients.json"), coefficients).map_err(anyhow::Error::from)
-            }
-        };
-        match written {
-            Ok(()) => ControlFlow::Continue(()),
-            Err(e) => {
-                failed = Some(e);
-                ControlFlow::Break(())
-            }
+            Progress::Ingested { .. } | Progress::Fitted { .. } => bar.inc(1),
         }
+        ControlFlow::Continue(())
     };
-    let result = campaign::run_opened(opened, &options, &mut on_progress);
-    let c = match result {
-        Ok(c) => c,
-        Err(_) if failed.is_some() => return Err(failed.take().expect("checked")),
-        Err(CampaignError::Stability { source, .. }) => {
-            return Err(anyhow::Error::new(source).context(out("coefficients.json").display().to_string()));
-        }
-        Err(e) => return Err(super::ingest::with_flags(e)),
-    };
+    let c = campaign::run_opened(opened, &options, &mut on_progress).map_err(super::ingest::with_flags)?;
     bar.inc(1);
 
     bar.set_message("report: figures per flight");
     bar.inc_length(c.ingest.summary.flights.len() as u64);
-    write_reports(&c, &out_dir, command_line(), !a.no_figures, &mut || bar.inc(1))?;
+    let write = WriteOptions { poses: a.poses.is_some(), replay, figures: !a.no_figures, command_line: command_line() };
+    c.write_with_progress(&out_dir, &write, &mut || bar.inc(1))?;
     bar.inc(1);
     bar.finish_and_clear();
 
@@ -162,6 +131,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         );
         println!("{}", c.headline.line());
         match &c.uncertainty {
+            _ if c.headline.probability.is_none() => {
+                println!("point estimate: δ = {:.3e} J⁻²s⁻² (no verdict drawn from it)", c.analysis.delta)
+            }
             Some(u) => println!(
                 "point estimate: {}; P(beam-riding) = {:.3}; δ = {:.3e} ± {:.2e} J⁻²s⁻²",
                 c.analysis.verdict, u.p_beam_riding, c.analysis.delta, u.delta.stderr

@@ -14,7 +14,7 @@ use anyhow::{Context, bail};
 use fitcoupling::io::json::{read_coefficients, write_json};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::{ensure_not_input, write_atomic};
-use fitcoupling::sim::synth::{Experiment, SynthConfig, generate, lens_profiles, precision_estimate};
+use fitcoupling::sim::synth::{Experiment, SynthConfig, SynthError, generate, lens_profiles, precision_estimate};
 use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, UncertaintyOptions, uncertainty};
 use fitcoupling::table::{ColumnData, Table};
 
@@ -165,8 +165,52 @@ impl Args {
             }
             Some(v) => bail!("--beam-axis: expected px,py,pz,dx,dy,dz, found {} numbers", v.len()),
         }
+        self.check_offset()?;
+        c.validate().map_err(|e| match e {
+            SynthError::Invalid { field, expected, found } => {
+                anyhow::anyhow!("{}: expected {expected}, found {found}", flag_of(&field))
+            }
+            e => e.into(),
+        })?;
         Ok(c)
     }
+
+    /// `--time-offset-s` against the frame of `--fps`: the limit comes from
+    /// another flag, so the message names both.
+    fn check_offset(&self) -> anyhow::Result<()> {
+        let frame_s = 1.0 / self.fps;
+        if self.fps.is_finite() && self.fps > 0.0 && !(self.time_offset_s.abs() < frame_s) {
+            bail!(
+                "--time-offset-s {} s: expected an exposure offset of camera 2 below one frame, \
+                 1/fps = {frame_s:e} s at --fps {}: give a smaller --time-offset-s (e.g. 0) or a lower --fps",
+                self.time_offset_s,
+                self.fps
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The flag that sets a field of [`SynthConfig`] (`scene.`, `launch.`,
+/// `flight.`, `lab.` fields and their `[i]` components).
+fn flag_of(field: &str) -> String {
+    let name = field.rsplit('.').next().unwrap_or(field);
+    let name = name.split('[').next().unwrap_or(name);
+    let flag = match name {
+        "fps_hz" => "fps",
+        "time_offsets_s" => "time-offset-s",
+        "drop_prob" => "drop-prob",
+        "hover_z_m" => "hover-z-m",
+        "sigma_offset_m" => "launch-sigma-offset-m",
+        "sigma_tilt_rad" => "launch-sigma-tilt-rad",
+        "sigma_rate_rad_per_s" => "launch-sigma-rate-rad-per-s",
+        "energy_jitter_rel" => "energy-jitter",
+        "impulse_scatter_rel" => "impulse-scatter",
+        "tilt_rad" => "lab-tilt-rad",
+        "beam_point_m" | "beam_direction" => "beam-axis",
+        other => return format!("--{}", other.replace('_', "-")),
+    };
+    format!("--{flag}")
 }
 
 fn tracks_table(e: &Experiment) -> anyhow::Result<Table> {

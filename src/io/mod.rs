@@ -18,6 +18,7 @@ pub mod mcap_flights;
 pub mod parquet_flights;
 pub mod pulses;
 pub mod sidecar;
+pub mod staged;
 pub mod table;
 pub mod tidy_csv;
 pub mod tracks;
@@ -33,6 +34,8 @@ pub enum IoError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: refusing to overwrite an input file")]
     WouldOverwriteInput { path: PathBuf },
+    #[error("{path}: is a file: expected a folder (or a path that does not exist yet)")]
+    NotAFolder { path: PathBuf },
 }
 
 /// Write `bytes` to `path` atomically: write a sibling temporary file, flush

@@ -57,11 +57,18 @@ impl FromStr for TrackFormat {
     }
 }
 
+/// The track formats, as the errors about a missing tracks file list them.
+const TRACK_FORMATS: &str = "tidy CSV/Parquet, DLTdv/Argus xypts.csv or MCAP";
+
 /// Why an experiment could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SidecarError {
     #[error("{path}: cannot read: {source}")]
     Read { path: PathBuf, source: std::io::Error },
+    #[error("{tracks}: no such file: expected a tracks file ({TRACK_FORMATS})")]
+    NoTracks { tracks: PathBuf },
+    #[error("{tracks}: is a folder: expected a tracks file ({TRACK_FORMATS})")]
+    TracksIsFolder { tracks: PathBuf },
     #[error("{tracks}: no craft: name a craft file, or put {CRAFT_SIDECAR} beside the tracks")]
     NoCraft { tracks: PathBuf },
     #[error("{tracks}: 2D tracks need a DLT calibration: name a DLT file, or put {DLT_SIDECAR} beside the tracks")]
@@ -279,6 +286,7 @@ pub struct ExperimentFlights {
 /// other formats are read whole and split.
 pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, SidecarError> {
     let tracks_path = spec.tracks.clone();
+    check_tracks_file(&tracks_path)?;
     let side = discover_sidecars(&tracks_path);
     let craft_path =
         spec.craft.clone().or(side.craft).ok_or_else(|| SidecarError::NoCraft { tracks: tracks_path.clone() })?;
@@ -333,6 +341,18 @@ pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, Sidec
             lab: lab_path,
         },
     })
+}
+
+/// The tracks path names a file: not a missing path, not a folder (the
+/// first thing checked, so that a mistyped tracks path is not reported as a
+/// missing sidecar).
+fn check_tracks_file(tracks: &Path) -> Result<(), SidecarError> {
+    match std::fs::metadata(tracks) {
+        Ok(m) if m.is_dir() => Err(SidecarError::TracksIsFolder { tracks: tracks.into() }),
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(SidecarError::NoTracks { tracks: tracks.into() }),
+        Err(source) => Err(SidecarError::Read { path: tracks.into(), source }),
+    }
 }
 
 /// Non-standard JSON number tokens (`NaN`, `Infinity`, `-Infinity`, as
