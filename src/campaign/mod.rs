@@ -33,12 +33,15 @@ pub use write::{
 
 use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
 use crate::fit::coupling_fit::{CouplingFitOptions, Selection, TableFit, fit_table};
+use crate::fit::models::ModelKind;
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
 use crate::pulses::{self, PulseTable};
 use crate::report::figures::{MarkerResiduals, marker_residuals};
-use crate::stability::headline::{Headline, headline};
-use crate::stability::{Analysis, StabilityInput, Uncertainty, UncertaintyOptions, input_from_file, uncertainty};
+use crate::stability::headline::{CameraNoise, Headline, LinearAlternative, headline, probability_of};
+use crate::stability::{
+    Analysis, StabilityInput, Uncertainty, UncertaintyOptions, Verdict, input_from_file, uncertainty,
+};
 use crate::table::Table;
 
 /// Every choice of the main job that is not about the files it writes.
@@ -225,7 +228,17 @@ fn finish(
     let unc = stability
         .covariance
         .map(|c| uncertainty::propagate(&stability.slopes, c, &stability.drive, &options.uncertainty));
-    let headline = headline(&fits.reports, &analysis, unc.as_ref(), options.fit.linear);
+    let noise = CameraNoise {
+        median_reprojection_px: ing.summary.median_reprojection_px,
+        n_cameras: experiment.rig.as_ref().map_or(0, |r| r.cameras.len()),
+    };
+    let mut headline = headline(&fits.reports, &analysis, unc.as_ref(), options.fit.linear, Some(noise));
+    if !headline.widths_at_bound.is_empty()
+        && headline.probability.is_some()
+        && let Some(alt) = linear_alternative(&table, &experiment, options, analysis.verdict)
+    {
+        headline = headline.with_linear(alt);
+    }
     Ok(Campaign {
         experiment,
         cameras,
@@ -240,6 +253,27 @@ fn finish(
         analysis,
         uncertainty: unc,
         headline,
+    })
+}
+
+/// The plane model refitted with every width fixed at σ = ∞ (the linear
+/// Eq. 17, `--linear`), its verdict and P(`verdict`); `None` when that fit
+/// or its stability input fails (the alternative is advice, not a result).
+fn linear_alternative(
+    table: &PulseTable,
+    exp: &Experiment,
+    options: &CampaignOptions,
+    verdict: Verdict,
+) -> Option<LinearAlternative> {
+    let fit = CouplingFitOptions { linear: true, ..options.fit.clone() };
+    let fits = fit_table(table, Selection::Model(ModelKind::Plane), &fit).ok()?;
+    let input = input_from_file(&coefficient_file(&fits, exp, table).ok()?).ok()?;
+    let an = Analysis::new(&input.slopes, &input.drive);
+    let u = uncertainty::propagate(&input.slopes, input.covariance?, &input.drive, &options.uncertainty);
+    Some(LinearAlternative {
+        verdict: an.verdict.as_str().to_string(),
+        probability_of_headline_verdict: probability_of(&u, verdict),
+        probability: probability_of(&u, an.verdict),
     })
 }
 

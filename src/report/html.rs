@@ -127,13 +127,25 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
 
     // ── Verdict ──
     let _ = writeln!(o, r#"<section id="verdict"><h2>Verdict</h2>"#);
+    // An undetermined headline gets no verdict badge, and the point
+    // estimate's verdict and probabilities are not shown under it.
+    let determined = inp.headline.is_none_or(|h| h.probability.is_some());
     if let Some(h) = inp.headline {
-        let _ = writeln!(
-            o,
-            r#"<p><span class="verdict v-{v}" data-json="headline.verdict" data-value="{v}">{}</span></p>"#,
-            esc(&h.line()),
-            v = esc(&h.verdict)
-        );
+        let _ = if determined {
+            writeln!(
+                o,
+                r#"<p><span class="verdict v-{v}" data-json="headline.verdict" data-value="{v}">{}</span></p>"#,
+                esc(&h.line()),
+                v = esc(&h.verdict)
+            )
+        } else {
+            writeln!(
+                o,
+                r#"<p class="warn"><b data-json="headline.verdict" data-value="{v}">{}</b></p>"#,
+                esc(&h.line()),
+                v = esc(&h.verdict)
+            )
+        };
         for r in &h.reasons {
             let _ = writeln!(o, r#"<p class="warn">undetermined because {}</p>"#, esc(r));
         }
@@ -145,14 +157,18 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
             let _ = writeln!(o, "</ul>");
         }
     }
-    let _ = writeln!(
-        o,
-        r#"<p>Point estimate of the plane-of-inclination slopes: <span class="verdict v-{v}" data-json="stability.verdict" data-value="{v}">{v}</span></p>"#,
-        v = an.verdict.as_str()
-    );
+    if determined {
+        let _ = writeln!(
+            o,
+            r#"<p>Point estimate of the plane-of-inclination slopes: <span class="verdict v-{v}" data-json="stability.verdict" data-value="{v}">{v}</span></p>"#,
+            v = an.verdict.as_str()
+        );
+    } else {
+        let _ = writeln!(o, "<p>No verdict is drawn from the point estimate of the slopes.</p>");
+    }
     let _ = writeln!(o, r#"<dl class="nums" id="verdict-numbers">"#);
     let u = inp.uncertainty;
-    if let Some(u) = u {
+    if let Some(u) = u.filter(|_| determined) {
         let p_of = match an.verdict {
             crate::stability::Verdict::BeamRiding => ("p_beam_riding", u.p_beam_riding),
             crate::stability::Verdict::UnstableOscillatory => ("p_unstable_oscillatory", u.p_unstable_oscillatory),

@@ -20,6 +20,7 @@ pub fn render(inp: &ReportInput) -> String {
         let _ = writeln!(o, "- {k}: `{v}`");
     }
     let _ = writeln!(o, "\n## Verdict\n");
+    let determined = inp.headline.is_none_or(|h| h.probability.is_some());
     if let Some(headline) = inp.headline {
         let _ = writeln!(o, "**{}**\n", headline.line());
         for r in &headline.reasons {
@@ -29,20 +30,37 @@ pub fn render(inp: &ReportInput) -> String {
             let _ = writeln!(o);
         }
     }
-    let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
-    if let Some(u) = unc {
-        let _ = writeln!(
-            o,
-            "P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}, P(unstable-divergent) = {:.3} \
-             (Monte Carlo over the fitted covariance, {} draws, seed {}).\n",
-            u.p_beam_riding, u.p_unstable_oscillatory, u.p_unstable_divergent, u.mc_samples, u.mc_seed
-        );
-        let _ = writeln!(
-            o,
-            "δ balances two nearly equal terms, (a−d)² and −4bc: read the verdict with its probability. \
-             δ = {:.3e} ± {:.2e} J⁻²s⁻² (delta method), Monte Carlo 95% [{:.3e}, {:.3e}].\n",
-            an.delta, u.delta.stderr, u.delta.mc_quantiles[0], u.delta.mc_quantiles[4]
-        );
+    match unc {
+        Some(u) if determined => {
+            let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
+            let _ = writeln!(
+                o,
+                "P(beam-riding) = {:.3}, P(unstable-oscillatory) = {:.3}, P(unstable-divergent) = {:.3} \
+                 (Monte Carlo over the fitted covariance, {} draws, seed {}).\n",
+                u.p_beam_riding, u.p_unstable_oscillatory, u.p_unstable_divergent, u.mc_samples, u.mc_seed
+            );
+            if inp.headline.is_some_and(|h| h.delta_terms_cancel) {
+                let _ = writeln!(
+                    o,
+                    "δ balances two nearly equal terms, (a−d)² and −4bc: read the verdict with its probability.\n"
+                );
+            }
+            let _ = writeln!(
+                o,
+                "δ = {:.3e} ± {:.2e} J⁻²s⁻² (delta method), Monte Carlo 95% [{:.3e}, {:.3e}].\n",
+                an.delta, u.delta.stderr, u.delta.mc_quantiles[0], u.delta.mc_quantiles[4]
+            );
+        }
+        None if determined => {
+            let _ = writeln!(o, "Point estimate of the plane-of-inclination slopes: {}.\n", an.verdict);
+        }
+        _ => {
+            let _ = writeln!(
+                o,
+                "No verdict is drawn from the point estimate of the slopes (δ = {:.3e} J⁻²s⁻², ε = {:.3e} J⁻¹s⁻¹).\n",
+                an.delta, an.epsilon
+            );
+        }
     }
     if let Some(lab) = &summary.lab {
         let _ = writeln!(o, "## Lab frame\n");
