@@ -45,6 +45,13 @@ pub enum CampaignError {
     /// The ingest kept no pulse; the reasons, from its summary ([`no_pulse_reasons`]).
     #[error("{tracks}: no pulse could be measured: {}", reasons.join("; "))]
     NoPulses { tracks: PathBuf, reasons: Vec<String> },
+    /// A consistency check of the ingest found `file` (the laser log, the
+    /// craft file or the DLT) at odds with the other inputs.
+    #[error("{file}")]
+    InputCheck { file: PathBuf, source: IngestError },
+    /// The time shift of the laser log cannot be applied.
+    #[error("{tracks}: laser-log time shift {offset_s} s: {what}")]
+    BadLaserOffset { tracks: PathBuf, offset_s: f64, what: &'static str },
     /// The ingest's pulse table is not a valid pulse table.
     #[error(transparent)]
     PulseTable(#[from] PulseTableError),

@@ -6,9 +6,10 @@
 use nalgebra::Vector3;
 
 use super::{CampaignError, Loaded, Opened};
+use crate::ingest::checks::CheckedInput;
 use crate::ingest::lab::{BeamAxis, G0, GravitySetting, LabFile, gravity_vector};
-use crate::ingest::{Ingest, IngestConfig, IngestOutput, IngestPass, Pose, ingest_with_progress};
-use crate::io::sidecar::SidecarError;
+use crate::ingest::{Ingest, IngestConfig, IngestError, IngestOutput, IngestPass, Pose, ingest_with_progress};
+use crate::io::sidecar::{Experiment, SidecarError};
 use crate::tracks::Tracks;
 
 /// The lab-frame choices that override lab.json.
@@ -54,11 +55,28 @@ pub fn ingest(
     let exp = &loaded.experiment;
     let cfg = lab.apply(&exp.lab, cfg)?;
     let mut out = ingest_with_progress(&exp.tracks.tracks, exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg, progress)
-        .map_err(|source| CampaignError::Ingest { tracks: exp.paths.tracks.clone(), source })?;
+        .map_err(|source| ingest_error(exp, source))?;
     // The readers drop missing (NaN) observations; count them in the summary.
     out.summary.observations += exp.tracks.n_missing;
     out.summary.missing_observations += exp.tracks.n_missing;
     Ok(out)
+}
+
+/// An ingest error, naming the input a consistency check found at fault
+/// (the laser log, else the tracks that carry it; the craft file; the DLT),
+/// else the tracks.
+fn ingest_error(exp: &Experiment, source: IngestError) -> CampaignError {
+    let p = &exp.paths;
+    let file = match source.checked_input() {
+        Some(CheckedInput::Laser) => Some(p.laser.clone().unwrap_or_else(|| p.tracks.clone())),
+        Some(CheckedInput::Craft) => Some(p.craft.clone()),
+        Some(CheckedInput::Dlt) => p.dlt.clone(),
+        None => None,
+    };
+    match file {
+        Some(file) => CampaignError::InputCheck { file, source },
+        None => CampaignError::Ingest { tracks: p.tracks.clone(), source },
+    }
 }
 
 /// [`ingest`] flight by flight: each flight of `opened` is read, prepared,
@@ -73,7 +91,7 @@ pub fn ingest_opened(
 ) -> Result<IngestOutput, CampaignError> {
     let cfg = lab.apply(&opened.experiment.lab, cfg)?;
     let exp = &opened.experiment;
-    let err = |source| CampaignError::Ingest { tracks: exp.paths.tracks.clone(), source };
+    let err = |source| ingest_error(exp, source);
     let mut ing = Ingest::new(exp.rig.as_ref(), &exp.craft, &exp.laser, &cfg).map_err(err)?;
     let n = opened.flights.n_flights().unwrap_or(0);
     let mut done = 0;

@@ -13,7 +13,7 @@ use crate::io::dltdv::shift_times;
 use crate::io::flights::FlightReader;
 pub use crate::io::sidecar::CAMERAS_SIDECAR;
 use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, beside, load_experiment, open_experiment};
-use crate::tracks::Tracks;
+use crate::tracks::{LaserSource, Tracks};
 
 /// What a campaign reads.
 #[derive(Debug, Clone, Default)]
@@ -27,6 +27,9 @@ pub struct CampaignInputs {
     /// Time of the first xypts.csv row in the laser log's clock, s (DLTdv
     /// tracks only; `None`: row N at t = (N − 1)/fps).
     pub t0_s: Option<f64>,
+    /// Added to every time of the laser log, s (a log late by 10 ms takes
+    /// −0.010); `None`: the log as read.
+    pub laser_offset_s: Option<f64>,
 }
 
 impl CampaignInputs {
@@ -72,6 +75,7 @@ pub fn load(inputs: &CampaignInputs) -> Result<Loaded, CampaignError> {
         }
         shift_times(&mut experiment.tracks.tracks, t0_s);
     }
+    shift_laser(&mut experiment, inputs.laser_offset_s)?;
     let cameras = inputs.cameras.clone().or_else(|| beside(&experiment.paths.tracks, CAMERAS_SIDECAR));
     if let Some(p) = &cameras {
         read_cameras(p)?.undistort_tracks(&mut experiment.tracks.tracks, &experiment.paths.tracks)?;
@@ -115,10 +119,36 @@ impl Opened {
     }
 }
 
+fn shift_laser(e: &mut Experiment, offset_s: Option<f64>) -> Result<(), CampaignError> {
+    match offset_s {
+        Some(dt) => shift_log(&mut e.laser, dt, &e.paths.tracks),
+        None => Ok(()),
+    }
+}
+
+/// Every time of the laser log + `offset_s`.
+fn shift_log(laser: &mut LaserSource, offset_s: f64, tracks: &Path) -> Result<(), CampaignError> {
+    let bad = |what| Err(CampaignError::BadLaserOffset { tracks: tracks.to_path_buf(), offset_s, what });
+    if !offset_s.is_finite() {
+        return bad("expected a finite time");
+    }
+    match laser {
+        LaserSource::Log(log) => {
+            for p in log {
+                p.t_s += offset_s;
+            }
+            Ok(())
+        }
+        LaserSource::RepRate { .. } => {
+            bad("there is no laser log to shift (the pulse phase comes from the kinematics)")
+        }
+    }
+}
+
 /// [`load`] without reading the tracks: open them flight by flight
 /// ([`crate::io::flights`]), read and check everything else.
 pub fn open(inputs: &CampaignInputs) -> Result<Opened, CampaignError> {
-    let e = open_experiment(&inputs.experiment)?;
+    let mut e = open_experiment(&inputs.experiment)?;
     if let Some(t0_s) = inputs.t0_s {
         let tracks = e.paths.tracks.clone();
         if e.format != TrackFormat::Dltdv {
@@ -127,6 +157,9 @@ pub fn open(inputs: &CampaignInputs) -> Result<Opened, CampaignError> {
         if !t0_s.is_finite() {
             return Err(CampaignError::BadTimeBase { tracks, t0_s });
         }
+    }
+    if let Some(offset_s) = inputs.laser_offset_s {
+        shift_log(&mut e.laser, offset_s, &e.paths.tracks)?;
     }
     let cameras = inputs.cameras.clone().or_else(|| beside(&e.paths.tracks, CAMERAS_SIDECAR));
     let profiles = cameras.as_deref().map(read_cameras).transpose()?;

@@ -12,7 +12,7 @@ use anyhow::bail;
 
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
 use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
-use fitcoupling::ingest::{IngestConfig, pose_table, segment_table};
+use fitcoupling::ingest::{IngestConfig, IngestError, pose_table, segment_table};
 use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
@@ -89,6 +89,15 @@ pub struct InputArgs {
     /// Unit beam direction dx,dy,dz (calibration frame, upwards); with --beam-point-m.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, requires = "beam_point_m")]
     pub beam_direction: Option<Vec<f64>>,
+    /// Add this to every time of the laser log, s (a log 10 ms late takes -0.010). The ingest
+    /// compares the log with the pulse phase of the motion and names the shift it measures.
+    #[arg(long, allow_hyphen_values = true)]
+    pub laser_offset_s: Option<f64>,
+    /// Leave out the flights that the laser log and the tracks do not both cover (tracks without
+    /// logged pulses, logged flights without tracks or without pulses in the motion) instead of
+    /// stopping; they are named in the report.
+    #[arg(long)]
+    pub allow_unlogged: bool,
 }
 
 impl InputArgs {
@@ -116,7 +125,12 @@ impl InputArgs {
             marker_map,
             lab: self.lab.clone(),
         };
-        Ok(CampaignInputs { experiment, cameras: self.cameras.clone(), t0_s: self.t0_s })
+        Ok(CampaignInputs {
+            experiment,
+            cameras: self.cameras.clone(),
+            t0_s: self.t0_s,
+            laser_offset_s: self.laser_offset_s,
+        })
     }
 
     /// The gravity and beam flags, checked (lab.json's settings apply
@@ -146,6 +160,18 @@ impl InputArgs {
 
 /// A campaign error with the flag it concerns, where one does.
 pub fn with_flags(err: CampaignError) -> anyhow::Error {
+    let check_hint = match &err {
+        CampaignError::InputCheck { source: IngestError::LaserOffset { offset_s, .. }, .. } => {
+            Some(format!("--laser-offset-s {:.6} applies the measured shift", -offset_s))
+        }
+        CampaignError::InputCheck { source: IngestError::Unlogged { .. }, .. } => {
+            Some("--allow-unlogged fits the flights that the log and the tracks both cover".to_string())
+        }
+        _ => None,
+    };
+    if let Some(hint) = check_hint {
+        return anyhow::Error::from(err).context(hint);
+    }
     match err {
         CampaignError::TimeBaseNotDltdv { .. } => {
             anyhow::anyhow!("--t0-s: only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)")
@@ -250,7 +276,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             bail!("--segments {}: the same file as --out or --poses", p.display());
         }
     }
-    let mut cfg = IngestConfig { estimate_time_offsets: a.time_offsets, ..IngestConfig::default() };
+    let mut cfg = IngestConfig {
+        estimate_time_offsets: a.time_offsets,
+        allow_unlogged: a.input.allow_unlogged,
+        ..IngestConfig::default()
+    };
     if let Some(g) = a.guard_s {
         cfg.guard_s = g;
     }

@@ -18,7 +18,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use fitcoupling::campaign::{
     self, CampaignOptions, Progress, Stage, WriteOptions, default_out_dir, ensure_outputs_not_inputs,
 };
-use fitcoupling::ingest::IngestPass;
+use fitcoupling::ingest::{IngestConfig, IngestPass};
 use fitcoupling::io::foxglove::is_replay_path;
 use fitcoupling::stability::UncertaintyOptions;
 
@@ -90,6 +90,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         lab,
         fit: a.model.options(),
         uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
+        ingest: IngestConfig { allow_unlogged: a.input.allow_unlogged, ..IngestConfig::default() },
         ..CampaignOptions::default()
     };
     let mut on_progress = |p: Progress<'_>| {

@@ -27,11 +27,12 @@
 //!    c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E, c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E.
 //!
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::Vector3;
 
 use super::camera::Rig;
+use super::checks::{self, InputChecks};
 use super::config::{IngestConfig, IngestError, check_config};
 use super::group::group;
 use super::joint::{self, PulseInputs};
@@ -200,9 +201,10 @@ impl<'a> Ingest<'a> {
             }
             let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
             self.summary.frames += fl.frames.len();
-            // 2. Triangulation.
+            // 2. Triangulation, and the checks of the cameras and the template.
             let lab = match (&fl.grid2d, rig) {
                 (Some(grid), Some(rig)) => {
+                    let (r0, s0) = (self.reproj.len(), self.summary.single_camera_markers);
                     let shifted;
                     let grid = if cfg.estimate_time_offsets && grid.n_cameras >= 2 {
                         match triangulate::estimate_time_offsets(grid, rig, cfg.max_time_offset_frames) {
@@ -220,10 +222,17 @@ impl<'a> Ingest<'a> {
                     } else {
                         grid
                     };
-                    triangulate_grid(grid, rig, cfg, &mut self.summary, &mut self.reproj)
+                    let lab = triangulate_grid(grid, rig, cfg, &mut self.summary, &mut self.reproj);
+                    let single = self.summary.single_camera_markers - s0;
+                    let cams = checks::camera_check(fl.flight, grid, rig.cameras.len(), single, &self.reproj[r0..])?;
+                    self.summary.checks.cameras.push(cams);
+                    lab
                 }
                 _ => fl.lab,
             };
+            if let Some(s) = checks::template_scale(fl.flight, &lab, &self.template)? {
+                self.summary.checks.template_scale.push(s);
+            }
             // 3. Poses.
             let poses = fit_poses(
                 fl.flight,
@@ -263,6 +272,12 @@ impl<'a> Ingest<'a> {
         if staged.is_empty() {
             return Err(IngestError::NoTracks);
         }
+        // The checks of the craft file and of the log against the motion.
+        summary.checks.craft = Some(checks::gyration(craft)?);
+        let period_s = match laser {
+            LaserSource::Log(_) => check_log(&mut staged, &log_index, &nominal_g, cfg, &mut summary.checks)?,
+            LaserSource::RepRate { rep_rate_hz, .. } => 1.0 / rep_rate_hz,
+        };
         let n_flights = staged.len();
         // Reserved once: the flights' poses move in without the copies of a growing vector.
         let mut out_poses = Vec::with_capacity(staged.iter().map(|st| st.poses.len()).sum());
@@ -272,17 +287,28 @@ impl<'a> Ingest<'a> {
         // The gravity vector: given, or estimated over every segment of every
         // flight ([`super::lab::estimate_gravity`]); then, without a log, the
         // phases again with it.
-        let gravity = match cfg.gravity {
-            GravitySetting::Given(g) => GravityEstimate::given(g),
-            GravitySetting::Estimate { magnitude_m_s2 } => {
-                let needed = cfg.min_frames_per_segment.max(4);
-                let mut segs: Vec<&[Pose]> = Vec::new();
-                for st in &staged {
+        // The free-fit |g| of every flight's segments is checked against the known |g|.
+        let gravity = {
+            let needed = cfg.min_frames_per_segment.max(4);
+            let per_flight: Vec<(u32, Vec<&[Pose]>)> = staged
+                .iter()
+                .map(|st| {
                     let (ranges, _) = segment::split(&st.poses, &st.pulses.0, cfg.guard_s);
-                    segs.extend(ranges.into_iter().filter(|r| r.len() >= needed).map(|r| &st.poses[r]));
+                    (st.flight, ranges.into_iter().filter(|r| r.len() >= needed).map(|r| &st.poses[r]).collect())
+                })
+                .collect();
+            let known = match cfg.gravity {
+                GravitySetting::Given(g) => g.norm(),
+                GravitySetting::Estimate { magnitude_m_s2 } => magnitude_m_s2.unwrap_or(crate::units::G0_M_S2),
+            };
+            summary.checks.gravity = checks::gravity_check(&per_flight, known, cfg);
+            match cfg.gravity {
+                GravitySetting::Given(g) => GravityEstimate::given(g),
+                GravitySetting::Estimate { magnitude_m_s2 } => {
+                    let segs: Vec<&[Pose]> = per_flight.iter().flat_map(|f| f.1.iter().copied()).collect();
+                    super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
+                        .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
                 }
-                super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
-                    .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
             }
         };
         let g_vec = gravity.g_m_s2;
@@ -396,6 +422,15 @@ impl<'a> Ingest<'a> {
             out_poses.extend(poses);
         }
         progress(IngestPass::Segments, n_flights, n_flights);
+        if let Some(c) = checks::coupling_check(&out_pulses, craft.mass_kg, g_vec.norm(), 1.0 / period_s) {
+            if c.fails() {
+                return Err(IngestError::CouplingMagnitude {
+                    c_m_z_n_per_w: c.median_abs_c_m_z_n_per_w,
+                    limit_n_per_w: checks::COUPLING_LIMIT_N_PER_W,
+                });
+            }
+            summary.checks.coupling = Some(c);
+        }
         summary.lab = Some(LabSummary {
             gravity_m_s2: g_vec.into(),
             gravity_given: gravity.given,
@@ -432,6 +467,44 @@ fn frame_prior(gravity: &GravityEstimate, frame: &BeamFrame, source: BeamSource)
 
 /// Pulse times, energies and time variances (s²) of one flight.
 type PulseTimes = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// The laser log against the tracked flights ([`checks::coverage`]; with
+/// `allow_unlogged` the flights that do not match are dropped from `staged`)
+/// and against each flight's motion ([`checks::laser_phase`]). Returns the
+/// log's pulse period, s.
+fn check_log(
+    staged: &mut Vec<Staged>,
+    index: &LogIndex,
+    g: &Vector3<f64>,
+    cfg: &IngestConfig,
+    out: &mut InputChecks,
+) -> Result<f64, IngestError> {
+    let flights: Vec<(u32, &[Pose], &[f64])> =
+        staged.iter().map(|st| (st.flight, &st.poses[..], &st.pulses.0[..])).collect();
+    let logged: BTreeSet<u32> = index.keys().copied().collect();
+    let mut cov = checks::coverage(&flights, &logged, g, cfg);
+    if cov.mismatched() {
+        let err = IngestError::Unlogged {
+            without_log: cov.without_log.clone(),
+            without_tracks: cov.without_tracks.clone(),
+            without_motion: cov.without_motion.clone(),
+        };
+        let mut skipped: Vec<u32> =
+            cov.without_log.iter().chain(&cov.without_tracks).chain(&cov.without_motion).copied().collect();
+        skipped.sort_unstable();
+        staged.retain(|st| !skipped.contains(&st.flight));
+        if !cfg.allow_unlogged || staged.is_empty() {
+            return Err(err);
+        }
+        cov.skipped = skipped;
+    }
+    out.coverage = Some(cov);
+    let period_s = checks::log_period(staged.iter().map(|st| &st.pulses.0[..]));
+    out.laser_phase =
+        staged.iter().map(|st| checks::laser_phase(st.flight, &st.poses, &st.pulses.0, period_s, g, cfg)).collect();
+    checks::laser_offset_error(&out.laser_phase)?;
+    Ok(period_s)
+}
 
 /// Pulse times, energies and time variances of one flight: from the log, or
 /// at the repetition rate with the phase found from the kinematics under the

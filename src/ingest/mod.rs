@@ -11,6 +11,9 @@
 //!   (`segments.parquet`), from the pooled 6×6 residual covariance;
 //! * [`joint`]: the joint covariance of a pulse's Cartesian measurement
 //!   vector, its lag-1 block and its frame sensitivity, from the segments;
+//! * [`checks`]: consistency checks between the inputs (laser log against
+//!   the motion, log coverage, gravity, coupling magnitude, craft file,
+//!   cameras), run before any fit;
 //! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
 //! * [`driver`]: the whole chain ([`ingest`]), flight by flight, with
 //!   [`config`] (options, errors), `group` (checks and grouping), `pulse`
@@ -23,6 +26,7 @@
 //! The method and its choices are described in `docs/ingest.md`.
 
 pub mod camera;
+pub mod checks;
 pub mod config;
 pub mod distortion;
 pub mod driver;

@@ -4,6 +4,7 @@
 
 use std::fmt;
 
+use super::checks::InputChecks;
 use super::lab::LabSummary;
 use super::pose::Pose;
 use super::segment::PhaseEstimate;
@@ -104,6 +105,8 @@ pub struct Summary {
     pub median_segment_rms_rad: f64,
     /// The gravity vector, lab tilt, beam axis and campaign alignment ([`super::lab`]).
     pub lab: Option<LabSummary>,
+    /// The consistency checks between the inputs ([`super::checks`]).
+    pub checks: InputChecks,
 }
 
 impl fmt::Display for Summary {
@@ -148,6 +151,7 @@ impl fmt::Display for Summary {
         if let Some(lab) = &self.lab {
             write!(f, "{lab}")?;
         }
+        write!(f, "{}", self.checks)?;
         for fl in &self.flights {
             if let Some(p) = &fl.phase {
                 writeln!(

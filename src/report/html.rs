@@ -250,6 +250,7 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
     if s.pulses_excluded > 0 {
         warnings.push(format!("{} pulses excluded by the ingest (see the campaign)", s.pulses_excluded));
     }
+    warnings.extend(s.checks.warnings());
     let _ = writeln!(o, r#"<h3>Warnings</h3><div id="warnings">"#);
     if warnings.is_empty() && fit_warnings.is_empty() {
         let _ = writeln!(o, r#"<p class="na">none</p>"#);
@@ -330,6 +331,8 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
     // LAB TILT: from the CLI (the ingest's lab frame); SCATTER τ: from the fits.
     let _ = writeln!(o, r#"<div id="lab-tilt">"#);
     opt_rows(&mut o, "Lab tilt (gravity direction)", &inp.lab_tilt);
+    let _ = writeln!(o, r#"</div><div id="input-checks">"#);
+    opt_rows(&mut o, "Input checks", &Some(s.checks.rows()));
     let _ = writeln!(o, r#"</div><div id="scatter-tau">"#);
     let tau: super::Optional = {
         let rows: Vec<(String, String)> = inp

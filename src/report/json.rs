@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::ReportInput;
 use crate::coeffs::{CraftSection, LaserSection};
 use crate::fit::coupling_fit::{FieldReport, Skipped};
+use crate::ingest::checks::InputChecks;
 use crate::ingest::lab::LabSummary;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, PlaneSlopes, Uncertainty};
@@ -42,6 +43,10 @@ pub struct IngestJson {
     /// Gravity, lab tilt, beam axis, campaign alignment (issue 11) and their warnings.
     pub lab: Option<LabSummary>,
     pub lab_warnings: Vec<String>,
+    /// The consistency checks between the inputs: each check's statistic.
+    pub checks: InputChecks,
+    /// The doubts they found.
+    pub check_warnings: Vec<String>,
 }
 
 /// report.json of the main job's results.
@@ -62,6 +67,8 @@ pub fn report<'a>(inp: &ReportInput<'a>) -> ReportJson<'a> {
             pulses_excluded: s.pulses_excluded,
             lab: s.lab.clone(),
             lab_warnings: s.lab.as_ref().map(LabSummary::warnings).unwrap_or_default(),
+            checks: s.checks.clone(),
+            check_warnings: s.checks.warnings(),
         },
         fits: inp.fits,
         headline: inp.headline,

@@ -69,6 +69,14 @@ pub fn render(inp: &ReportInput) -> String {
         }
         let _ = writeln!(o);
     }
+    let checks = summary.checks.rows();
+    if !checks.is_empty() {
+        let _ = writeln!(o, "## Input checks\n");
+        for (k, v) in checks {
+            let _ = if k == "warning" { writeln!(o, "- **warning**: {v}") } else { writeln!(o, "- {k}: {v}") };
+        }
+        let _ = writeln!(o);
+    }
     let _ = writeln!(o, "## Beam-riding criteria (paper §2)\n");
     let _ = writeln!(o, "```text");
     o.push_str(&render_table(an, inp.slopes, None, unc));
