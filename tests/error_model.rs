@@ -161,12 +161,15 @@ fn calibrate(c: Condition, seeds: std::ops::Range<u64>) -> (Vec<(String, Vec<f64
     let dir = tempfile::tempdir().unwrap();
     let (flights, flags) = c.synth_flags();
     let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
+    // FITCOUPLING_MAIN_ARGS: extra flags of the main job (e.g. `--estimator joint`).
+    let main_args = std::env::var("FITCOUPLING_MAIN_ARGS").unwrap_or_default();
+    let main_args: Vec<&str> = main_args.split_whitespace().collect();
     let per_seed: Vec<(Vec<f64>, f64)> = seeds
         .into_par_iter()
         .map(|seed| {
             let exp = dir.path().join(format!("seed{seed}"));
             synth("truth_hover.json", &exp, flights, seed, c.noise_px, &flags);
-            let (co, rep) = chain::main_job(&exp.join("tracks.csv"), &exp.join("out"));
+            let (co, rep) = chain::main_job_with(&exp.join("tracks.csv"), &exp.join("out"), &main_args);
             // NaN where a campaign leaves an error undetermined (its headline
             // is `undetermined`); counted apart from the z statistics.
             let num = |v: &Value| v.as_f64().unwrap_or(f64::NAN);

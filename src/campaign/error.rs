@@ -58,6 +58,9 @@ pub enum CampaignError {
     /// The coupling models could not be fitted to the pulse table.
     #[error(transparent)]
     Fit(#[from] CouplingFitError),
+    /// The joint fit of the plane fields could not be made.
+    #[error("{tracks}: joint plane fit")]
+    Joint { tracks: PathBuf, source: crate::fit::joint::JointError },
     /// The fitted coefficient file is not a valid fitcoupling-coefficients/1 file (a bug).
     #[error("internal: the fitted coefficient file does not validate")]
     InvalidCoefficients { source: CoeffsError },

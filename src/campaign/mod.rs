@@ -17,6 +17,7 @@
 
 mod error;
 mod ingest;
+mod joint;
 mod load;
 mod view;
 mod write;
@@ -26,13 +27,14 @@ use std::ops::ControlFlow;
 
 pub use error::{CampaignError, no_pulse_reasons};
 pub use ingest::{LabOptions, ingest, ingest_opened};
+pub use joint::{BEAM_OFFSET_PRIOR_M, frame_prior};
 pub use load::{CAMERAS_SIDECAR, CampaignInputs, Loaded, Opened, load, open};
 pub use write::{
     POSES_FILE, WriteOptions, default_out_dir, ensure_outputs_not_inputs, write_pulse_outputs, write_reports,
 };
 
 use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
-use crate::fit::coupling_fit::{CouplingFitOptions, Selection, TableFit, fit_table};
+use crate::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, TableFit, fit_table};
 use crate::fit::models::ModelKind;
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
@@ -217,7 +219,12 @@ fn finish(
     let tracks = &experiment.paths.tracks;
     let name = options.pulse_table_name.clone().unwrap_or_else(|| format!("{} (pulse table)", tracks.display()));
     let table = PulseTable::from_table(name, &ptable)?;
-    let fits = fit_table(&table, Selection::All, &options.fit)?;
+    let mut fits = fit_table(&table, Selection::All, &options.fit)?;
+    if options.fit.estimator == Estimator::Joint && fits.plane.is_some() {
+        let (scatter, linear) = (options.fit.scatter, options.fit.linear);
+        joint::joint_plane(&mut fits, &table, &ing, experiment.craft.mass_kg, scatter, linear)
+            .map_err(|source| CampaignError::Joint { tracks: tracks.clone(), source })?;
+    }
     let coefficients = coefficient_file(&fits, &experiment, &table)?;
     tell(progress, Progress::Fitted { coefficients: &coefficients })?;
 

@@ -7,7 +7,10 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 
 use fitcoupling::coeffs::{CraftSection, LaserSection};
-use fitcoupling::fit::coupling_fit::{CouplingFitError, CouplingFitOptions, Selection, SigmaChoice, fit_table};
+use fitcoupling::fit::coupling_fit::{
+    CouplingFitError, CouplingFitOptions, Estimator, Selection, SigmaChoice, fit_table,
+};
+use fitcoupling::fit::joint::{FrameInputs, FramePrior, JointOptions, fit_table_joint};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
@@ -25,6 +28,15 @@ pub enum ModelArg {
     Axial,
     /// Every model and field whose columns are present.
     All,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EstimatorArg {
+    /// Each plane field by its own generalised least squares.
+    PerField,
+    /// The four plane fields together as lab-frame vectors, latent regressors
+    /// and the frame (tilt, beam offset) fitted, τ by marginal likelihood.
+    Joint,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -81,6 +93,14 @@ pub struct Args {
     /// refit (by default their effect is added to each point's variance).
     #[arg(long)]
     pub exact_geometry: bool,
+    /// With `--estimator joint`: the prior sd of the frame tilt per axis,
+    /// rad (the vertical estimate's error; 0 holds the tilt fixed).
+    #[arg(long, default_value_t = 1e-3)]
+    pub frame_tilt_sd_rad: f64,
+    /// With `--estimator joint`: the prior sd of the beam offset per axis, m
+    /// (0 holds it fixed).
+    #[arg(long, default_value_t = 2e-3)]
+    pub beam_offset_sd_m: f64,
     #[command(flatten)]
     pub model_opts: ErrorModelArgs,
 }
@@ -97,12 +117,27 @@ pub struct ErrorModelArgs {
     /// fitted Lorentz widths; the fallback for flights of few pulses.
     #[arg(long)]
     pub linear: bool,
+    /// The estimator of the Eq. 18 plane fields: `per-field` (each field
+    /// by its own generalised least squares) or `joint` (the four fields
+    /// together as lab-frame vectors, with latent regressors and the frame
+    /// tilt and beam offset as unknowns; docs/fitting.md). The x/y and axial
+    /// models are always fitted per field.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::PerField)]
+    pub estimator: EstimatorArg,
 }
 
 impl ErrorModelArgs {
     /// The default fit options with these choices.
     pub fn options(&self) -> CouplingFitOptions {
-        CouplingFitOptions { scatter: !self.measurement_only, linear: self.linear, ..Default::default() }
+        CouplingFitOptions {
+            scatter: !self.measurement_only,
+            linear: self.linear,
+            estimator: match self.estimator {
+                EstimatorArg::PerField => Estimator::PerField,
+                EstimatorArg::Joint => Estimator::Joint,
+            },
+            ..Default::default()
+        }
     }
 }
 
@@ -167,10 +202,28 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         errors_in_variables: !a.exact_geometry,
         ..a.model_opts.options()
     };
-    let fitted = fit_table(&table, selection, &opts).map_err(|e| match e {
+    let mut fitted = fit_table(&table, selection, &opts).map_err(|e| match e {
         CouplingFitError::NeedsErrColumn { .. } => anyhow::Error::new(e).context("--sigma-mode absolute"),
         e => e.into(),
     })?;
+    if opts.estimator == Estimator::Joint && fitted.plane.is_some() {
+        let tilt = a.frame_tilt_sd_rad;
+        let offset = a.beam_offset_sd_m;
+        if !(tilt >= 0.0 && tilt.is_finite() && offset >= 0.0 && offset.is_finite()) {
+            bail!("--frame-tilt-sd-rad, --beam-offset-sd-m: expected finite numbers ≥ 0, found {tilt}, {offset}");
+        }
+        let joint = JointOptions {
+            scatter: opts.scatter,
+            linear: opts.linear,
+            frame: FramePrior::Gaussian {
+                tilt_cov_rad2: [[tilt * tilt, 0.0], [0.0, tilt * tilt]],
+                offset_sd_m: offset,
+            },
+            ..Default::default()
+        };
+        let inputs = FrameInputs { mass_kg: craft.as_ref().map(|c| c.mass_kg), g_m_s2: fitcoupling::units::G0_M_S2 };
+        fit_table_joint(&table, &mut fitted, None, inputs, &joint).context("--estimator joint")?;
+    }
     let file = fitted.coefficient_file(craft.clone(), laser.clone());
     file.validate().context("internal: the fitted coefficient file does not validate")?;
     write_json(&a.out, &file)?;

@@ -8,11 +8,14 @@
 //! * [`lm::fit`]: the two composed, returning a [`FitReport`] with an honest
 //!   [`Termination`];
 //! * [`models`]: Eq. (18), Eq. (21) and the axial model as problems, with
-//!   variable-projection start values ([`varpro`]).
+//!   variable-projection start values ([`varpro`]);
+//! * [`joint`]: the four Eq. (18) plane fields fitted jointly as lab-frame
+//!   vectors, with latent regressors and the frame as unknowns.
 
 pub mod coupling_fit;
 pub mod engine;
 pub mod inference;
+pub mod joint;
 pub mod lm;
 pub mod models;
 pub mod scatter;

@@ -219,8 +219,9 @@ pub fn unit(name: &str) -> Option<String> {
 }
 
 /// True for the names the fit reads (geometry, coefficients, their `_err`
-/// and `_corr_prev` columns, the optional columns and the joint covariance
-/// columns of [`super::joint`]).
+/// and `_corr_prev` columns, the optional columns, the altitude `z_m` (the
+/// frame sensitivity of the joint fit) and the joint covariance columns of
+/// [`super::joint`]).
 pub fn is_known_column(name: &str) -> bool {
     let base = name.strip_suffix(ERR_SUFFIX).or_else(|| name.strip_suffix(CORR_PREV_SUFFIX)).unwrap_or(name);
     GEOMETRY_COLUMNS.contains(&name)
@@ -228,6 +229,7 @@ pub fn is_known_column(name: &str) -> bool {
         || COEFFICIENT_COLUMNS.contains(&base)
         || (name.ends_with(ERR_SUFFIX) && GEOMETRY_COLUMNS.contains(&base))
         || OPTIONAL_COLUMNS.contains(&name)
+        || name == POSITION_COLUMNS[2]
         || super::joint::is_joint_column(name)
 }
 

@@ -26,7 +26,7 @@ fn t_quantile(dof: usize, level: f64) -> Option<f64> {
 }
 
 /// Paper's unit of a parameter of `field`, and the SI → paper factor.
-fn paper_unit(field: Field, name: &str) -> (&'static str, f64) {
+pub(crate) fn paper_unit(field: Field, name: &str) -> (&'static str, f64) {
     let angular = field.is_angular();
     let one = 1.0;
     if name == "c0" {
@@ -47,7 +47,7 @@ fn paper_unit(field: Field, name: &str) -> (&'static str, f64) {
 }
 
 /// SI unit of a parameter of `field`.
-fn si_unit(field: Field, name: &str) -> &'static str {
+pub(crate) fn si_unit(field: Field, name: &str) -> &'static str {
     let angular = field.is_angular();
     match (name, angular) {
         ("c0", _) => "N·s/J",

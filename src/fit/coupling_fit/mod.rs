@@ -47,9 +47,10 @@ pub mod solve;
 
 use rayon::prelude::*;
 
+pub(crate) use convert::{paper_unit, si_unit};
 pub use data::{Exclusions, FieldData, field_data, field_data_of};
 pub use error::CouplingFitError;
-pub use options::{CouplingFitOptions, Selection, SigmaChoice};
+pub use options::{CouplingFitOptions, Estimator, Selection, SigmaChoice};
 pub use report::{
     Correlation, FieldFit, FieldReport, FitStats, PaperValue, ParamReport, ParamStatus, Skipped, TableFit,
 };

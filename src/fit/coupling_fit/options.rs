@@ -19,9 +19,25 @@ pub enum SigmaChoice {
     Scaled,
 }
 
+/// Which estimator fits the Eq. (18) plane fields.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Estimator {
+    /// Each field by its own generalised least squares (this module).
+    #[default]
+    PerField,
+    /// The four fields together as lab-frame vectors, with latent regressors
+    /// and the frame as unknowns ([`crate::fit::joint`]), started from the
+    /// per-field fits.
+    Joint,
+}
+
 /// Options of a coupling fit.
 #[derive(Debug, Clone)]
 pub struct CouplingFitOptions {
+    /// The estimator of the plane fields (the x/y and axial models are
+    /// always fitted per field).
+    pub estimator: Estimator,
     pub sigma: SigmaChoice,
     /// Level of the t-intervals and of the undamped lower bound.
     pub confidence_level: f64,
@@ -50,6 +66,7 @@ pub struct CouplingFitOptions {
 impl Default for CouplingFitOptions {
     fn default() -> Self {
         CouplingFitOptions {
+            estimator: Estimator::default(),
             sigma: SigmaChoice::Auto,
             confidence_level: 0.95,
             profile: false,

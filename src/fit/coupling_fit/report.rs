@@ -125,6 +125,8 @@ pub struct TableFit {
     pub axial: Option<AxialSection>,
     pub reports: Vec<FieldReport>,
     pub skipped: Vec<Skipped>,
+    /// The joint fit of the plane fields, when it made `plane`.
+    pub joint: Option<crate::fit::joint::JointFit>,
 }
 
 impl TableFit {
