@@ -24,6 +24,11 @@ pub struct Craft {
     /// Marker positions in the body frame, by marker name.
     #[serde(default)]
     pub markers_m: BTreeMap<String, [f64; 3]>,
+    /// Digitised point names → marker names (DLTdv's `pt1` → `A1`), for
+    /// tracks that name points, not markers; the marker map of the command
+    /// line overrides it point by point.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub points: BTreeMap<String, String>,
 }
 
 /// Why a craft description is not physical.
@@ -92,6 +97,7 @@ impl Craft {
             inertia_axial_kg_m2: 1.2e-4,
             com_m: [0.0, 0.0, 0.025],
             markers_m: markers,
+            points: BTreeMap::new(),
         }
     }
 }

@@ -202,17 +202,27 @@ fn xypts_with_marker_map_and_errors() {
     let mut opts = strict(2);
     opts.fps = Some(500.0);
     opts.marker_map = [("pt1".to_string(), "A1".to_string()), ("pt2".to_string(), "B1".to_string())].into();
-    let r = parse_xypts(path, text.as_bytes(), &opts).unwrap();
+    let r = parse_xypts(path, text.as_bytes(), &opts).unwrap().read;
     assert_eq!((r.n_rows, r.n_missing, r.len()), (8, 2, 6));
     let Tracks::Image(v) = &r.tracks else { panic!("2D") };
     let b1: Vec<_> = v.iter().filter(|o| o.marker == "B1" && o.frame == 2).collect();
     assert_eq!(b1.len(), 1);
     // DLTdv time base: row N at (N − 1)/fps (issue 15).
     assert_eq!((b1[0].camera, b1[0].u_px, b1[0].v_px, b1[0].t_s), (2, 7.5, 8.5, 1.0 / 500.0));
-    // Without the map the point names are unknown markers.
+    // A point that maps to no marker is skipped and listed with its digitised rows (pt2: both rows).
+    opts.marker_map = [("pt1".to_string(), "A1".to_string())].into();
+    let r = parse_xypts(path, text.as_bytes(), &opts).unwrap();
+    assert_eq!((r.read.n_rows, r.read.n_missing, r.read.len()), (4, 1, 3));
+    assert_eq!(r.skipped.len(), 1);
+    assert_eq!((r.skipped[0].point.as_str(), r.skipped[0].rows, r.skipped[0].files), ("pt2", 2, 1));
+    // Mapped to a name that is no marker: an error, not a skip.
+    opts.marker_map.insert("pt2".into(), "Z9".into());
+    let e = parse_xypts(path, text.as_bytes(), &opts).unwrap_err().to_string();
+    has_all(&e, &["xypts.csv", "row 1", "Z9"]);
+    // Without any map, every point is skipped: an error naming them.
     opts.marker_map.clear();
     let e = parse_xypts(path, text.as_bytes(), &opts).unwrap_err().to_string();
-    has_all(&e, &["xypts.csv", "row 1", "pt1", "mapped"]);
+    has_all(&e, &["xypts.csv", "pt1, pt2", "marker map"]);
     // A third camera not in the DLT file.
     opts.marker_map = [("pt1".to_string(), "A1".to_string())].into();
     let e =

@@ -304,6 +304,7 @@ fn distortion_matches_opencv() {
             p1: v[col("p1")],
             p2: v[col("p2")],
             k3: v[col("k3")],
+            ..LensProfile::ideal(1, 1.0, 0.0, 0.0)
         };
         let (ud, vd) = lens.distort(v[col("u_ideal_px")], v[col("v_ideal_px")]);
         wd = wd.max((ud - v[col("u_dist_px")]).hypot(vd - v[col("v_dist_px")]));

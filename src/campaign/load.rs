@@ -12,7 +12,7 @@ use crate::io::checks::{ReadTracks, TrackKind};
 use crate::io::dltdv::shift_times;
 use crate::io::flights::FlightReader;
 pub use crate::io::sidecar::CAMERAS_SIDECAR;
-use crate::io::sidecar::{Experiment, ExperimentSpec, TrackFormat, beside, load_experiment, open_experiment};
+use crate::io::sidecar::{Experiment, ExperimentSpec, beside, load_experiment, open_experiment};
 use crate::tracks::{LaserSource, Tracks};
 
 /// What a campaign reads.
@@ -67,7 +67,7 @@ pub fn load(inputs: &CampaignInputs) -> Result<Loaded, CampaignError> {
     let mut experiment = load_experiment(&inputs.experiment)?;
     if let Some(t0_s) = inputs.t0_s {
         let tracks = experiment.paths.tracks.clone();
-        if experiment.format != TrackFormat::Dltdv {
+        if !experiment.format.has_dltdv_time_base() {
             return Err(CampaignError::TimeBaseNotDltdv { tracks });
         }
         if !t0_s.is_finite() {
@@ -151,7 +151,7 @@ pub fn open(inputs: &CampaignInputs) -> Result<Opened, CampaignError> {
     let mut e = open_experiment(&inputs.experiment)?;
     if let Some(t0_s) = inputs.t0_s {
         let tracks = e.paths.tracks.clone();
-        if e.format != TrackFormat::Dltdv {
+        if !e.format.has_dltdv_time_base() {
             return Err(CampaignError::TimeBaseNotDltdv { tracks });
         }
         if !t0_s.is_finite() {
@@ -175,6 +175,8 @@ pub fn open(inputs: &CampaignInputs) -> Result<Opened, CampaignError> {
         laser: e.laser,
         lab: e.lab,
         paths: e.paths,
+        flight_labels: e.flight_labels,
+        skipped_points: e.skipped_points,
     };
     Ok(Opened { experiment, cameras, flights: e.flights, profiles, t0_s: inputs.t0_s })
 }

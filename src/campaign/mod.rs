@@ -38,13 +38,13 @@ use crate::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, TableFi
 use crate::fit::models::ModelKind;
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
-use crate::pulses::{self, PulseTable};
+use crate::pulses::{self, MeasuredPulse, PulseTable};
 use crate::report::figures::{MarkerResiduals, marker_residuals};
 use crate::stability::headline::{CameraNoise, Headline, LinearAlternative, headline, probability_of};
 use crate::stability::{
     Analysis, StabilityInput, Uncertainty, UncertaintyOptions, Verdict, input_from_file, uncertainty,
 };
-use crate::table::Table;
+use crate::table::{ColumnData, Table};
 
 /// Every choice of the main job that is not about the files it writes.
 #[derive(Debug, Clone, Default)]
@@ -212,7 +212,7 @@ fn finish(
         let reasons = no_pulse_reasons(&ing.summary);
         return Err(CampaignError::NoPulses { tracks: experiment.paths.tracks.clone(), reasons });
     }
-    let ptable = pulses::to_table(&ing.pulses);
+    let ptable = pulse_table(&ing.pulses, &experiment.flight_labels);
     tell(progress, Progress::Ingested { experiment: &experiment, ingest: &ing, pulse_table: &ptable })?;
 
     tell(progress, Progress::Stage(Stage::Fit))?;
@@ -282,6 +282,19 @@ fn linear_alternative(
         probability_of_headline_verdict: probability_of(&u, verdict),
         probability: probability_of(&u, an.verdict),
     })
+}
+
+/// The pulse table of `pulses` (pulses.parquet), with a `flight_label`
+/// column, the trials' folder names, when the flights have labels (a
+/// campaign folder).
+pub fn pulse_table(pulses: &[MeasuredPulse], labels: &BTreeMap<u32, String>) -> Table {
+    let mut t = pulses::to_table(pulses);
+    if !labels.is_empty() {
+        let label = |f: u32| labels.get(&f).cloned().unwrap_or_else(|| f.to_string());
+        let column = ColumnData::Str(pulses.iter().map(|p| label(p.flight)).collect());
+        t.push("flight_label", column).expect("one label per pulse, as the table's rows");
+    }
+    t
 }
 
 /// The fits as a coefficient file, with the craft and, when the pulse

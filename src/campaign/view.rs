@@ -16,7 +16,13 @@ impl Campaign {
     pub fn report_input(&self, out_dir: &Path, command_line: String) -> ReportInput<'_> {
         let summary = &self.ingest.summary;
         let p = &self.experiment.paths;
-        let mut inputs = vec![("tracks".to_string(), p.tracks.clone()), ("craft".to_string(), p.craft.clone())];
+        // A campaign folder is listed by its trial files (the report hashes each input).
+        let mut inputs: Vec<(String, std::path::PathBuf)> = if p.trials.is_empty() {
+            vec![("tracks".to_string(), p.tracks.clone())]
+        } else {
+            p.trials.iter().map(|t| ("trial".to_string(), t.clone())).collect()
+        };
+        inputs.push(("craft".to_string(), p.craft.clone()));
         inputs.extend(p.dlt.iter().map(|d| ("dlt".to_string(), d.clone())));
         inputs.extend(p.laser.iter().map(|l| ("laser".to_string(), l.clone())));
         ReportInput {
@@ -44,6 +50,7 @@ impl Campaign {
             uncertainty: self.uncertainty.as_ref(),
             headline: Some(&self.headline),
             lab_tilt: summary.lab.as_ref().map(LabSummary::rows),
+            flight_labels: &self.experiment.flight_labels,
         }
     }
 }

@@ -31,10 +31,10 @@ pub struct Args {
     /// Coefficient file (fitcoupling-coefficients/1).
     pub coeffs: PathBuf,
     /// Launch offsets r0, m, log-spaced: A:B:N.
-    #[arg(long, default_value = "1e-5:1e-2:31")]
+    #[arg(long = "r0-m", alias = "offset-m", default_value = "1e-5:1e-2:31")]
     pub offset_m: String,
     /// Launch inclinations θ0, rad, log-spaced: A:B:N.
-    #[arg(long, default_value = "1e-4:1e-1:31")]
+    #[arg(long = "theta0-rad", alias = "inclination-rad", default_value = "1e-4:1e-1:31")]
     pub inclination_rad: String,
     /// Longest flight simulated, s.
     #[arg(long, default_value_t = 30.0)]

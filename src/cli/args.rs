@@ -1,6 +1,7 @@
 //! Command-line syntax shared by the simulation commands: the `A:B:N` range
-//! and comma-list value syntax, and the option blocks that several commands
-//! repeat (flattened with `#[command(flatten)]`).
+//! and comma-list value syntax (a list also takes a range; docs/cli.md),
+//! and the option blocks that several commands repeat (flattened with
+//! `#[command(flatten)]`).
 
 use std::path::Path;
 
@@ -25,8 +26,13 @@ pub(crate) fn parse_range(name: &str, s: &str) -> anyhow::Result<(f64, f64, usiz
     Ok((a, b, n))
 }
 
-/// Parse the comma-separated finite numbers of the option `--{name}`.
+/// Parse the comma-separated finite numbers of the option `--{name}`, or a
+/// range `A:B:N`: its N evenly spaced values from A to B (docs/cli.md).
 pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
+    if s.contains(':') {
+        let (a, b, n) = parse_range(name, s)?;
+        return Ok((0..n).map(|i| if n == 1 { a } else { a + (b - a) * i as f64 / (n - 1) as f64 }).collect());
+    }
     s.split(',')
         .map(|p| {
             let v: f64 = p.trim().parse().with_context(|| format!("--{name}: {p:?} is not a number"))?;
@@ -96,5 +102,13 @@ mod tests {
         }
         assert_eq!(parse_list("theta0", "0, 0.5,-1").unwrap(), vec![0.0, 0.5, -1.0]);
         assert!(parse_list("theta0", "0,x").unwrap_err().to_string().starts_with("--theta0:"));
+        // A list takes a range too: N evenly spaced values, both ends included.
+        let v = parse_list("r0-m", "-0.002:0.002:5").unwrap();
+        assert_eq!(v.len(), 5);
+        for (x, want) in v.iter().zip([-0.002, -0.001, 0.0, 0.001, 0.002]) {
+            assert!((x - want).abs() < 1e-18, "{v:?}");
+        }
+        assert_eq!(parse_list("r0-m", "0.5:9:1").unwrap(), vec![0.5]);
+        assert!(parse_list("r0-m", "1:2").unwrap_err().to_string().starts_with("--r0-m: expected A:B:N"));
     }
 }

@@ -24,7 +24,7 @@ pub struct Args {
     #[arg(long, default_value = "0:1:11")]
     pub gain: String,
     /// Latencies in pulses (comma-separated).
-    #[arg(long, default_value = "0,1,2,4")]
+    #[arg(long = "latency-pulses", alias = "latency", default_value = "0,1,2,4")]
     pub latency: String,
     /// Spin rates, rpm (comma-separated; 0 = without spin).
     #[arg(long, default_value = "0,2000")]
@@ -32,11 +32,11 @@ pub struct Args {
     /// Position measurement noise σ per axis, m.
     #[arg(long, default_value_t = 1e-4)]
     pub noise_m: f64,
-    /// Launch offsets r0, m (comma-separated; paired with --theta0).
-    #[arg(long, default_value = "0.001,0.0005", allow_hyphen_values = true)]
+    /// Launch offsets r0, m (comma-separated or A:B:N; paired with --theta0-rad).
+    #[arg(long = "r0-m", alias = "r0", default_value = "0.001,0.0005", allow_hyphen_values = true)]
     pub r0: String,
-    /// Launch inclinations θ0, rad (comma-separated).
-    #[arg(long, default_value = "0,0.005", allow_hyphen_values = true)]
+    /// Launch inclinations θ0, rad (comma-separated or A:B:N).
+    #[arg(long = "theta0-rad", alias = "theta0", default_value = "0,0.005", allow_hyphen_values = true)]
     pub theta0: String,
     #[command(flatten)]
     pub flight: StudyFlight,

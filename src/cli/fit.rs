@@ -67,10 +67,10 @@ pub struct Args {
     #[arg(long)]
     pub craft: Option<PathBuf>,
     /// Laser pulse energy, J (default: the median of the energy_J column).
-    #[arg(long)]
+    #[arg(long = "energy-j", alias = "energy")]
     pub energy: Option<f64>,
     /// Laser repetition rate, Hz (with the energy it makes the laser section).
-    #[arg(long)]
+    #[arg(long = "rep-rate-hz", alias = "rep-rate")]
     pub rep_rate: Option<f64>,
     /// Output coefficient file (fitcoupling-coefficients/1).
     #[arg(long)]
@@ -176,11 +176,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let laser = match (energy, rep_rate) {
         (Some(e), Some(f)) => Some(LaserSection { pulse_energy_j: e, rep_rate_hz: f }),
         (None, Some(_)) => {
-            notes.push("laser section omitted: no --energy and no energy_J column".into());
+            notes.push("laser section omitted: no --energy-j and no energy_J column".into());
             None
         }
         (Some(_), None) => {
-            notes.push("laser section omitted: --rep-rate not given".into());
+            notes.push("laser section omitted: --rep-rate-hz not given".into());
             None
         }
         (None, None) => None,

@@ -18,10 +18,10 @@ use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
 use fitcoupling::io::mcap::McapLogError;
 use fitcoupling::io::sidecar::SidecarError;
-use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
+use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser, TrackFormat};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::{TracksError, parse_marker_map};
-use fitcoupling::pulses;
+use fitcoupling::io::trials::TrialsError;
 
 /// The layout of the tracks file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -32,6 +32,8 @@ pub enum Format {
     Dltdv,
     /// MCAP log with JSON messages.
     Mcap,
+    /// A campaign folder: one subfolder per flight with its xypts.csv (docs/formats.md).
+    Trials,
 }
 
 /// The experiment's inputs besides the tracks (shared with the main job).
@@ -53,10 +55,10 @@ pub struct InputArgs {
     #[arg(long)]
     pub fps: Option<f64>,
     /// Laser repetition rate, Hz, instead of a laser log (the phase is found from the kinematics).
-    #[arg(long, requires = "energy")]
+    #[arg(long = "rep-rate-hz", alias = "rep-rate", requires = "energy")]
     pub rep_rate: Option<f64>,
-    /// Pulse energy, J, with --rep-rate.
-    #[arg(long, requires = "rep_rate")]
+    /// Pulse energy, J, with --rep-rate-hz.
+    #[arg(long = "energy-j", alias = "energy", requires = "rep_rate")]
     pub energy: Option<f64>,
     /// Point names → craft marker names, e.g. pt1=A1,pt2=A2.
     #[arg(long)]
@@ -74,11 +76,17 @@ pub struct InputArgs {
     pub lab: Option<PathBuf>,
     /// Gravity vector gx,gy,gz (free-fall acceleration in the calibration frame), m/s², e.g. 0,0,-9.80665.
     /// Default: lab.json's, else estimated jointly over all free-flight segments.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "gravity_magnitude")]
+    #[arg(
+        long = "gravity-m-s2",
+        alias = "gravity",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "gravity_magnitude"
+    )]
     pub gravity: Option<Vec<f64>>,
     /// |g| (m/s²) of the gravity estimate, which fits the direction only (default 9.80665);
     /// `--fit-gravity-magnitude` fits |g| too.
-    #[arg(long, conflicts_with = "fit_gravity_magnitude")]
+    #[arg(long = "gravity-magnitude-m-s2", alias = "gravity-magnitude", conflicts_with = "fit_gravity_magnitude")]
     pub gravity_magnitude: Option<f64>,
     /// Fit |g| with the direction (its error is then not propagated to c_m_z).
     #[arg(long, conflicts_with = "gravity")]
@@ -113,6 +121,7 @@ impl InputArgs {
                 Format::Tidy => TrackFormat::Tidy,
                 Format::Dltdv => TrackFormat::Dltdv,
                 Format::Mcap => TrackFormat::Mcap,
+                Format::Trials => TrackFormat::Trials,
             }),
             craft: self.craft.clone(),
             dlt: self.dlt.clone(),
@@ -141,7 +150,7 @@ impl InputArgs {
                 .map_err(|_| anyhow::anyhow!("--{flag}: expected three comma-separated numbers, found {}", v.len()))
         };
         let gravity_m_s2 = match &self.gravity {
-            Some(g) => Some(gravity_vector("--gravity", three("gravity", g)?)?),
+            Some(g) => Some(gravity_vector("--gravity-m-s2", three("gravity-m-s2", g)?)?),
             None => None,
         };
         let gravity_magnitude_m_s2 =
@@ -189,15 +198,24 @@ pub fn flag_hint(e: &SidecarError) -> Option<&'static str> {
     match e {
         SidecarError::NoCraft { .. } => Some("--craft"),
         SidecarError::NoDlt { .. } => Some("--dlt"),
-        SidecarError::NoLaser { .. } => Some("--laser LOG, or --rep-rate HZ --energy J"),
-        SidecarError::BadLaserSetting { .. } => Some("--rep-rate/--energy"),
+        SidecarError::NoLaser { .. } => Some("--laser LOG, or --rep-rate-hz HZ --energy-j J"),
+        SidecarError::BadLaserSetting { .. } => Some("--rep-rate-hz/--energy-j"),
         SidecarError::Tracks(t) => tracks_flag_hint(t),
         SidecarError::Dltdv(d) => match d.as_ref() {
             DltdvError::Tracks(t) => tracks_flag_hint(t),
+            DltdvError::NoMappedPoint { .. } => Some("--marker-map"),
             _ => None,
         },
         SidecarError::Mcap(m) => match m.as_ref() {
             McapLogError::Tracks(t) => tracks_flag_hint(t),
+            _ => None,
+        },
+        SidecarError::Trials(t) => match t.as_ref() {
+            TrialsError::Dltdv(d) => match d.as_ref() {
+                DltdvError::Tracks(t) => tracks_flag_hint(t),
+                DltdvError::NoMappedPoint { .. } => Some("--marker-map"),
+                _ => None,
+            },
             _ => None,
         },
         _ => None,
@@ -226,7 +244,7 @@ pub fn hinted(e: impl Into<SidecarError>) -> anyhow::Error {
 ///
 /// TRACKS is a tidy CSV/Parquet file, a DLTdv/Argus xypts.csv or an MCAP log
 /// (see docs/formats.md). craft.json, dlt.csv, laser.csv and lab.json beside TRACKS are
-/// used unless --craft, --dlt, --laser (or --rep-rate/--energy), --lab are given.
+/// used unless --craft, --dlt, --laser (or --rep-rate-hz/--energy-j), --lab are given.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Tracks file (tidy CSV/Parquet, xypts.csv, or .mcap).
@@ -260,8 +278,16 @@ fn same_path(a: &Path, b: &Path) -> bool {
     a == b || matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
 }
 
+/// One warning on stderr per digitised point that maps to no craft marker.
+pub fn warn_skipped(exp: &Experiment) {
+    for s in &exp.skipped_points {
+        eprintln!("warning: {}: {s}", exp.paths.tracks.display());
+    }
+}
+
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut opened = campaign::open(&a.input.inputs(&a.tracks)?).map_err(with_flags)?;
+    warn_skipped(&opened.experiment);
     let inputs = opened.input_paths();
     ensure_not_input(&a.out, &inputs)?;
     if let Some(p) = &a.poses {
@@ -293,7 +319,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let out =
         campaign::ingest_opened(&mut opened, &cfg, &lab, &mut |_, _, _| {}, &mut |_, _| {}).map_err(with_flags)?;
     let exp = &opened.experiment;
-    let pulse_table = pulses::to_table(&out.pulses);
+    let pulse_table = campaign::pulse_table(&out.pulses, &exp.flight_labels);
     write_table(&a.out, &pulse_table)?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {
@@ -310,11 +336,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     println!(
         "ingest {} ({}): craft {}, dlt {}, laser {}",
         exp.paths.tracks.display(),
-        match exp.format {
-            TrackFormat::Tidy => "tidy",
-            TrackFormat::Dltdv => "dltdv",
-            TrackFormat::Mcap => "mcap",
-        },
+        exp.format.name(),
         exp.paths.craft.display(),
         used(&exp.paths.dlt),
         match &exp.paths.laser {

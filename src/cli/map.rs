@@ -16,7 +16,8 @@ use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
 use fitcoupling::sim::studies::map::{
-    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, SweepOptions, butterfly_fraction, sweep_chunks, to_table,
+    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, ShardOf, SweepOptions, butterfly_fraction, sweep_chunks,
+    to_shard_table, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
@@ -40,16 +41,16 @@ pub struct Args {
     /// Coefficient file (fitcoupling-coefficients/1).
     pub coeffs: PathBuf,
     /// Launch offsets r0, m: A:B:N (linear).
-    #[arg(long, default_value = "-0.002:0.002:41", allow_hyphen_values = true)]
+    #[arg(long = "r0-m", alias = "r0", default_value = "-0.002:0.002:41", allow_hyphen_values = true)]
     pub r0: String,
     /// Launch inclinations θ0, rad: A:B:N (linear).
-    #[arg(long, default_value = "-0.02:0.02:41", allow_hyphen_values = true)]
+    #[arg(long = "theta0-rad", alias = "theta0", default_value = "-0.02:0.02:41", allow_hyphen_values = true)]
     pub theta0: String,
     /// Mean laser power, W (Fig. 6: 5 kW).
-    #[arg(long = "power-W", alias = "power-w", default_value_t = 5000.0)]
+    #[arg(long, alias = "power-W", default_value_t = 5000.0)]
     pub power_w: f64,
     /// Pulse energy, J (Fig. 6: 100 J, i.e. 50 Hz at 5 kW).
-    #[arg(long = "energy-J", alias = "energy-j", default_value_t = 100.0)]
+    #[arg(long, alias = "energy-J", default_value_t = 100.0)]
     pub energy_j: f64,
     /// Simulated time per launch, s.
     #[arg(long, default_value_t = 5.0)]
@@ -63,7 +64,7 @@ pub struct Args {
     #[command(flatten)]
     pub inertia: AxialInertia,
     /// Relative 1σ pulse-energy jitter, seeded per cell (pulsed model).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long = "energy-jitter", alias = "jitter", default_value_t = 0.0)]
     pub jitter: f64,
     /// Launch altitude, m (Fig. 6: lift-off from the ground).
     #[arg(long, default_value_t = 0.0)]
@@ -174,15 +175,15 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     }
     anyhow::ensure!(
         a.jitter.is_finite() && a.jitter >= 0.0,
-        "--jitter: expected a finite non-negative number, found {}",
+        "--energy-jitter: expected a finite non-negative number, found {}",
         a.jitter
     );
-    let (r_a, r_b, r_n) = parse_range("r0", &a.r0)?;
-    let (t_a, t_b, t_n) = parse_range("theta0", &a.theta0)?;
+    let (r_a, r_b, r_n) = parse_range("r0-m", &a.r0)?;
+    let (t_a, t_b, t_n) = parse_range("theta0-rad", &a.theta0)?;
     let grid = Grid { r0_m: Axis::new(r_a, r_b, r_n)?, theta0_rad: Axis::new(t_a, t_b, t_n)? };
     for (name, v) in [
-        ("power-W", a.power_w),
-        ("energy-J", a.energy_j),
+        ("power-w", a.power_w),
+        ("energy-j", a.energy_j),
         ("duration-s", a.duration_s),
         ("beam-radius-m", a.radius.beam_radius_m),
         ("theta-max-rad", a.theta_max_rad),
@@ -260,7 +261,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             .collect()),
     })?;
     pb.finish_and_clear();
-    write_table(&a.out, &to_table(&rows))?;
+    let table = match a.shard {
+        Some(_) => to_shard_table(&rows, ShardOf { shard, shape: Shape { n_r0: r_n, n_theta0: t_n } }),
+        None => to_table(&rows),
+    };
+    write_table(&a.out, &table)?;
 
     if shard != Shard::ALL {
         println!(

@@ -4,11 +4,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use fitcoupling::io::table::{read_table, write_table};
-use fitcoupling::sim::studies::map::{from_table, merge, to_table};
+use fitcoupling::sim::studies::map::{from_table, merge_shards, shard_of, to_table};
 
 /// Merge the shards written by `fitcoupling map --shard i/n` (in any order)
 /// into one map, identical to a single run; checks that every cell appears
-/// exactly once.
+/// exactly once, and names the shards that are missing or given twice (each
+/// shard file records its i/n and the map's grid).
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Shard files (Parquet or CSV).
@@ -31,9 +32,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut parts = Vec::with_capacity(a.shards.len());
     for p in &a.shards {
         let t = read_table(p)?;
-        parts.push(from_table(&p.display().to_string(), &t)?);
+        let name = p.display().to_string();
+        parts.push((name.clone(), from_table(&name, &t)?, shard_of(&name, &t)?));
     }
-    let (rows, shape) = merge(parts)?;
+    let (rows, shape) = merge_shards(parts)?;
     write_table(&a.out, &to_table(&rows))?;
     super::map::finish(&rows, shape, a.plot.as_deref(), &a.out, a.json)
 }

@@ -75,6 +75,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     bar.set_message("reading tracks");
     let inputs = a.input.inputs(&tracks)?;
     let opened = campaign::open(&inputs).map_err(super::ingest::with_flags)?;
+    super::ingest::warn_skipped(&opened.experiment);
     if let Some(p) = a.poses.as_ref().filter(|p| !is_replay_path(p) && p.as_os_str() != "poses.parquet") {
         anyhow::bail!("--poses {}: expected no value (poses.parquet) or a .mcap file (Foxglove replay)", p.display());
     }

@@ -14,9 +14,9 @@ use fitcoupling::table::{ColumnData, Table};
 
 /// Simulate flights in the plane of inclination and plot them.
 ///
-/// Several launch conditions go in one run: --r0 and --theta0 take
-/// comma-separated lists, paired element by element (a single value is
-/// repeated). The quasi mode is the exact closed form of Eq. 4 (zero initial
+/// Several launch conditions go in one run: --r0-m and --theta0-rad take
+/// comma-separated lists (or ranges A:B:N), paired element by element (a
+/// single value is repeated). The quasi mode is the exact closed form of Eq. 4 (zero initial
 /// rates); each trajectory stops at drop-off (|r| > --beam-radius-m or
 /// |θ| > --theta-max-rad).
 #[derive(Debug, clap::Args)]
@@ -26,20 +26,20 @@ pub struct Args {
     /// Flight model.
     #[arg(long, value_enum, default_value_t = Mode::Quasi)]
     pub mode: Mode,
-    /// Launch offsets r0, m (comma-separated).
-    #[arg(long, default_value = "0.001", allow_hyphen_values = true)]
+    /// Launch offsets r0, m (comma-separated, or a range A:B:N).
+    #[arg(long = "r0-m", alias = "r0", default_value = "0.001", allow_hyphen_values = true)]
     pub r0: String,
-    /// Launch inclinations θ0, rad (comma-separated).
-    #[arg(long, default_value = "0", allow_hyphen_values = true)]
+    /// Launch inclinations θ0, rad (comma-separated, or a range A:B:N).
+    #[arg(long = "theta0-rad", alias = "theta0", default_value = "0", allow_hyphen_values = true)]
     pub theta0: String,
     /// Simulated time, s.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long = "duration-s", alias = "duration", default_value_t = 3.0)]
     pub duration: f64,
     /// Output sample step, s.
     #[arg(long, default_value_t = 0.002)]
     pub dt_s: f64,
     /// Mean laser power, W (default: the file's E_L·f).
-    #[arg(long = "power-W", alias = "power-w")]
+    #[arg(long, alias = "power-W")]
     pub power_w: Option<f64>,
     #[command(flatten)]
     pub radius: BeamRadius,
@@ -51,6 +51,13 @@ pub struct Args {
     /// Launch altitude, m (pulsed mode; the hover experiment's 6 cm).
     #[arg(long, default_value_t = 0.06)]
     pub z0_m: f64,
+    /// Pulsed mode: drop off as low-thrust when c_m_z·P stays below the weight m·g this
+    /// long, s. Default: off, as in the hover studies: a hover craft's thrust equals its
+    /// weight only on the beam axis, so off axis it is "below the weight" while it still
+    /// climbs; a flight that loses its thrust ends on the ground. (The launch map, Fig. 6,
+    /// uses 0.1 s.)
+    #[arg(long)]
+    pub low_thrust_time_s: Option<f64>,
     /// Drop-off inclination, rad.
     #[arg(long, default_value_t = fitcoupling::sim::studies::DEFAULT_THETA_MAX_RAD)]
     pub theta_max_rad: f64,
@@ -82,7 +89,7 @@ pub(crate) fn hover_study_setup(
     setup: &fitcoupling::sim::studies::StudySetup,
     l: &HoverStudyArgs<'_>,
 ) -> anyhow::Result<(fitcoupling::sim::studies::pulsed::PulsedMapOptions, Vec<(f64, f64)>)> {
-    let launches = pair(&parse_list("r0", l.r0)?, &parse_list("theta0", l.theta0)?)?;
+    let launches = pair(&parse_list("r0-m", l.r0)?, &parse_list("theta0-rad", l.theta0)?)?;
     let (duration_s, beam_radius_m) = (l.flight.duration_s, l.flight.radius.beam_radius_m);
     for (name, v) in [("duration-s", duration_s), ("beam-radius-m", beam_radius_m)] {
         anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
@@ -112,13 +119,13 @@ pub(crate) fn pair(a: &[f64], b: &[f64]) -> anyhow::Result<Vec<(f64, f64)>> {
     let n = a.len().max(b.len());
     anyhow::ensure!(
         a.len() == n || a.len() == 1,
-        "--r0 has {} values and --theta0 {}: give equal counts or one value",
+        "--r0-m has {} values and --theta0-rad {}: give equal counts or one value",
         a.len(),
         b.len()
     );
     anyhow::ensure!(
         b.len() == n || b.len() == 1,
-        "--r0 has {} values and --theta0 {}: give equal counts or one value",
+        "--r0-m has {} values and --theta0-rad {}: give equal counts or one value",
         a.len(),
         b.len()
     );
@@ -136,17 +143,20 @@ pub(crate) struct Track {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let setup = a.inertia.load_setup(&a.coeffs)?;
-    let launches = pair(&parse_list("r0", &a.r0)?, &parse_list("theta0", &a.theta0)?)?;
+    let launches = pair(&parse_list("r0-m", &a.r0)?, &parse_list("theta0-rad", &a.theta0)?)?;
     for (name, v) in [
-        ("duration", a.duration),
+        ("duration-s", a.duration),
         ("dt-s", a.dt_s),
         ("beam-radius-m", a.radius.beam_radius_m),
         ("theta-max-rad", a.theta_max_rad),
     ] {
         anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
     }
+    if let Some(t) = a.low_thrust_time_s {
+        anyhow::ensure!(t.is_finite() && t >= 0.0, "--low-thrust-time-s: expected a finite time ≥ 0 s, found {t}");
+    }
     let power = a.power_w.unwrap_or(setup.drive.power_w);
-    anyhow::ensure!(power.is_finite() && power > 0.0, "--power-W: expected a finite positive number, found {power}");
+    anyhow::ensure!(power.is_finite() && power > 0.0, "--power-w: expected a finite positive number, found {power}");
     fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
     fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
 
@@ -167,6 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 beam_radius_m: a.radius.beam_radius_m,
                 z0_m: a.z0_m,
                 spin_rpm: a.spin_rpm,
+                low_thrust_time_s: a.low_thrust_time_s.unwrap_or(a.duration + 1.0),
                 ..PulsedMapOptions::fig6()
             },
         )?),

@@ -21,11 +21,11 @@ pub struct Args {
     /// Spin rates, rpm: A:B:N.
     #[arg(long, default_value = "0:3000:13")]
     pub spin_rpm: String,
-    /// Launch offsets r0, m (comma-separated; paired with --theta0).
-    #[arg(long, default_value = "0.001,0.0005,0", allow_hyphen_values = true)]
+    /// Launch offsets r0, m (comma-separated or A:B:N; paired with --theta0-rad).
+    #[arg(long = "r0-m", alias = "r0", default_value = "0.001,0.0005,0", allow_hyphen_values = true)]
     pub r0: String,
-    /// Launch inclinations θ0, rad (comma-separated).
-    #[arg(long, default_value = "0,0.005,0.01", allow_hyphen_values = true)]
+    /// Launch inclinations θ0, rad (comma-separated or A:B:N).
+    #[arg(long = "theta0-rad", alias = "theta0", default_value = "0,0.005,0.01", allow_hyphen_values = true)]
     pub theta0: String,
     #[command(flatten)]
     pub flight: StudyFlight,

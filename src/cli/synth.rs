@@ -5,6 +5,11 @@
 //! `dlt.csv` (11 rows × one column per camera, no header), `laser.csv` (one
 //! row per pulse), `craft.json`, `truth.json` (coefficients, scene,
 //! launches and per-pulse truth) and, with `--beam-axis`, `lab.json`. See `docs/synthetic.md`.
+//! `--format dltdv` writes the same experiment as a campaign folder of DLTdv
+//! trials instead (`docs/formats.md`, "Campaign folder"): `flightNN/` with
+//! `flightNNxypts.csv` and `flightNNoffsets.csv` per flight, the points
+//! named pt1…ptN (craft.json's `points` map them to the markers),
+//! `synthDLTcoefs.csv`, and `laser.csv` naming the folders.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -13,10 +18,20 @@ use anyhow::{Context, bail};
 
 use fitcoupling::io::json::{read_coefficients, write_json};
 use fitcoupling::io::table::write_table;
+use fitcoupling::io::trials::write_trial;
 use fitcoupling::io::{ensure_not_input, write_atomic};
 use fitcoupling::sim::synth::{Experiment, SynthConfig, SynthError, generate, lens_profiles, precision_estimate};
 use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, UncertaintyOptions, uncertainty};
 use fitcoupling::table::{ColumnData, Table};
+
+/// The layout `synth` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SynthFormat {
+    /// tracks.csv (tidy 2D tracks), dlt.csv, laser.csv.
+    Tidy,
+    /// A campaign folder of DLTdv trials: flightNN/flightNNxypts.csv, synthDLTcoefs.csv, laser.csv.
+    Dltdv,
+}
 
 /// Generate a synthetic stereo-camera experiment (tracks, DLT, laser log, craft, truth).
 #[derive(Debug, clap::Args)]
@@ -33,6 +48,9 @@ pub struct Args {
     /// Output folder (created if missing).
     #[arg(long)]
     pub out_dir: PathBuf,
+    /// Layout of the tracks: tidy, or dltdv (a campaign folder of DLTdv trials that the main job reads).
+    #[arg(long, value_enum, default_value_t = SynthFormat::Tidy)]
+    pub format: SynthFormat,
     /// Camera frame rate, Hz.
     #[arg(long, default_value_t = 500.0)]
     pub fps: f64,
@@ -235,6 +253,33 @@ fn laser_table(e: &Experiment) -> anyhow::Result<Table> {
     Ok(tab)
 }
 
+/// The folder name of flight `f` of `n`: `flight01`, zero-padded to the digits of `n` (at least two).
+fn trial_label(f: u32, n: u32) -> String {
+    let width = n.to_string().len().max(2);
+    format!("flight{f:0width$}")
+}
+
+/// The experiment as a campaign folder of DLTdv trials.
+fn write_trials(e: &Experiment, dir: &Path, out: &dyn Fn(&str) -> anyhow::Result<PathBuf>) -> anyhow::Result<()> {
+    let mut craft = e.truth.craft.clone();
+    let points: Vec<(String, String)> =
+        craft.markers_m.keys().enumerate().map(|(i, m)| (format!("pt{}", i + 1), m.clone())).collect();
+    craft.points = points.iter().cloned().collect();
+    write_json(&out("craft.json")?, &craft)?;
+    write_atomic(&out("synthDLTcoefs.csv")?, dlt_text(e).as_bytes())?;
+    let n = e.truth.flights.iter().map(|f| f.flight).max().unwrap_or(1);
+    let mut laser = Table::new();
+    laser.push("flight", ColumnData::Str(e.laser.iter().map(|p| trial_label(p.flight, n)).collect()))?;
+    laser.push("t_s", ColumnData::F64(e.laser.iter().map(|p| p.t_s).collect()))?;
+    laser.push("energy_J", ColumnData::F64(e.laser.iter().map(|p| p.energy_j).collect()))?;
+    write_table(&out("laser.csv")?, &laser)?;
+    for f in &e.truth.flights {
+        let obs: Vec<_> = e.tracks.iter().filter(|o| o.flight == f.flight).cloned().collect();
+        write_trial(dir, &trial_label(f.flight, n), &obs, &points, e.dlts.len())?;
+    }
+    Ok(())
+}
+
 /// `dlt.csv`: 11 rows (L1..L11), one comma-separated column per camera.
 fn dlt_text(e: &Experiment) -> String {
     let mut s = String::new();
@@ -260,10 +305,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if exp.tracks.is_empty() {
         bail!("no marker was visible in any frame; check the scene parameters");
     }
-    write_table(&out("tracks.csv")?, &tracks_table(&exp)?)?;
-    write_atomic(&out("dlt.csv")?, dlt_text(&exp).as_bytes())?;
-    write_table(&out("laser.csv")?, &laser_table(&exp)?)?;
-    write_json(&out("craft.json")?, &exp.truth.craft)?;
+    match args.format {
+        SynthFormat::Tidy => {
+            write_table(&out("tracks.csv")?, &tracks_table(&exp)?)?;
+            write_atomic(&out("dlt.csv")?, dlt_text(&exp).as_bytes())?;
+            write_table(&out("laser.csv")?, &laser_table(&exp)?)?;
+            write_json(&out("craft.json")?, &exp.truth.craft)?;
+        }
+        SynthFormat::Dltdv => write_trials(&exp, dir, &out)?,
+    }
     write_json(&out("truth.json")?, &exp.truth)?;
     if let Some(lens) = lens_profiles(&config.scene) {
         write_json(&out("cameras.json")?, &lens)?;

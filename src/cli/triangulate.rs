@@ -13,12 +13,13 @@ use fitcoupling::ingest::camera::Rig;
 use fitcoupling::ingest::distortion::{CameraProfiles, read_cameras};
 use fitcoupling::ingest::tracks::Tracks;
 use fitcoupling::ingest::triangulate::{GridReconstruction, Method as SolveMethod, reconstruct_grid};
-use fitcoupling::io::dltdv::{FrameTable, read_dlt, read_xypts_grid, write_frame_table};
+use fitcoupling::io::dltdv::{FrameTable, Xypts, read_dlt, read_xypts_grid, write_frame_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::mcap::read_mcap;
 use fitcoupling::io::sidecar::{CAMERAS_SIDECAR, DLT_SIDECAR, TrackFormat, beside, detect_format};
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+use fitcoupling::io::trials::{TrialsDir, read_trial_grid, scan};
 use fitcoupling::table::{ColumnData, Table};
 
 /// How each point is solved.
@@ -49,12 +50,14 @@ pub enum OutFormat {
 /// whose residual exceeds --misclick-px on stderr.
 ///
 /// Time base of xypts.csv: row N is frame N at t = --t0-s + (N − 1)/fps.
-/// DLTdv's offsets.csv is not read (the rows are taken as synchronous).
+/// A campaign folder (one subfolder per flight with its xypts.csv, see
+/// docs/formats.md) gives tidy 3D tracks of every trial, flight by folder,
+/// with each trial's offsets.csv applied as DLTdv 8 applies it.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// 2D tracks: xypts.csv, tidy CSV/Parquet (u_px, v_px) or .mcap.
+    /// 2D tracks: xypts.csv, a campaign folder of trials, tidy CSV/Parquet (u_px, v_px) or .mcap.
     pub tracks: PathBuf,
-    /// DLT coefficient file, 11 rows × n_cams (default: dlt.csv beside TRACKS).
+    /// DLT coefficient file, 11 rows × n_cams (default: dlt.csv beside TRACKS, or a campaign folder's *DLTcoefs.csv).
     #[arg(long)]
     pub dlt: Option<PathBuf>,
     /// Output: xyzpts.csv (DLTdv layout) or tidy CSV/Parquet.
@@ -98,6 +101,60 @@ struct Grid {
 fn grid_from_xypts(a: &Args, rig: &Rig, dlt: &Path, lens: Option<&CameraProfiles>) -> anyhow::Result<Grid> {
     let mut x = read_xypts_grid(&a.tracks)?;
     x.check_cameras(&a.tracks, rig, dlt)?;
+    undistort_xypts(&mut x, &a.tracks, lens)?;
+    let t0 = a.t0_s.unwrap_or(0.0);
+    let t = |r: usize| a.fps.map_or(f64::NAN, |f| t0 + r as f64 / f);
+    let rows = (0..x.n_rows()).map(|r| (1, r as i64 + 1, t(r))).collect();
+    Ok(Grid { points: x.points, rows, uv_px: x.uv_px })
+}
+
+/// A campaign folder → one grid: each trial's rows as its flight (offsets
+/// applied, undistorted), the points of every trial in order of appearance.
+fn grid_from_trials(
+    a: &Args,
+    trials: &TrialsDir,
+    rig: &Rig,
+    dlt: &Path,
+    lens: Option<&CameraProfiles>,
+) -> anyhow::Result<Grid> {
+    let t0 = a.t0_s.unwrap_or(0.0);
+    let mut out = Grid { points: Vec::new(), rows: Vec::new(), uv_px: Vec::new() };
+    for trial in &trials.trials {
+        if trial.is_3d {
+            bail!("{}: already 3D (xyzpts.csv); triangulate needs 2D trials (xypts.csv)", trial.tracks.display());
+        }
+        let mut x = read_trial_grid(trial)?;
+        x.check_cameras(&trial.tracks, rig, dlt)?;
+        undistort_xypts(&mut x, &trial.tracks, lens)?;
+        let index: Vec<usize> = x
+            .points
+            .iter()
+            .map(|p| match out.points.iter().position(|q| q == p) {
+                Some(i) => i,
+                None => {
+                    out.points.push(p.clone());
+                    out.points.len() - 1
+                }
+            })
+            .collect();
+        for (r, row) in x.uv_px.into_iter().enumerate() {
+            let mut g = vec![vec![[f64::NAN; 2]; rig.n_cameras()]; out.points.len()];
+            for (p, per_cam) in row.into_iter().enumerate() {
+                g[index[p]] = per_cam;
+            }
+            out.rows.push((trial.flight, r as i64 + 1, a.fps.map_or(f64::NAN, |f| t0 + r as f64 / f)));
+            out.uv_px.push(g);
+        }
+    }
+    let n = out.points.len();
+    for g in &mut out.uv_px {
+        g.resize(n, vec![[f64::NAN; 2]; rig.n_cameras()]);
+    }
+    Ok(out)
+}
+
+/// Undistort an xypts grid in place, cell by cell (errors name the row and column).
+fn undistort_xypts(x: &mut Xypts, path: &Path, lens: Option<&CameraProfiles>) -> anyhow::Result<()> {
     if let Some(lens) = lens {
         for (r, row) in x.uv_px.iter_mut().enumerate() {
             for (p, per_cam) in row.iter_mut().enumerate() {
@@ -105,19 +162,15 @@ fn grid_from_xypts(a: &Args, rig: &Rig, dlt: &Path, lens: Option<&CameraProfiles
                     let cam = c as u32 + 1;
                     if let Some(l) = lens.get(cam) {
                         let col = x.columns.iter().find(|k| k.0 == p && k.1 == cam).map_or("", |k| k.2.as_str());
-                        let (u, v) = l.undistort(uv[0], uv[1], || {
-                            format!("{}: row {}, column {col:?}", a.tracks.display(), r + 1)
-                        })?;
+                        let (u, v) =
+                            l.undistort(uv[0], uv[1], || format!("{}: row {}, column {col:?}", path.display(), r + 1))?;
                         *uv = [u, v];
                     }
                 }
             }
         }
     }
-    let t0 = a.t0_s.unwrap_or(0.0);
-    let t = |r: usize| a.fps.map_or(f64::NAN, |f| t0 + r as f64 / f);
-    let rows = (0..x.n_rows()).map(|r| (1, r as i64 + 1, t(r))).collect();
-    Ok(Grid { points: x.points, rows, uv_px: x.uv_px })
+    Ok(())
 }
 
 /// Tidy or MCAP 2D tracks → grid, one row per (flight, frame) present.
@@ -250,7 +303,9 @@ fn summary(grid: &Grid, rec: &GridReconstruction, misclick_px: f64) {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let dlt = match a.dlt.clone().or_else(|| beside(&a.tracks, DLT_SIDECAR)) {
+    let trials = if a.tracks.is_dir() { Some(scan(&a.tracks)?) } else { None };
+    let found = beside(&a.tracks, DLT_SIDECAR).or_else(|| trials.as_ref().and_then(|t| t.dlt.clone()));
+    let dlt = match a.dlt.clone().or(found) {
         Some(d) => d,
         None => {
             bail!("{}: no DLT coefficients: give --dlt, or put {DLT_SIDECAR} beside the tracks", a.tracks.display())
@@ -271,6 +326,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         bail!("--residuals writes DLTdv's xyzres.csv; the tidy output has a residual_px column already");
     }
     let grid = match detect_format(&a.tracks)? {
+        TrackFormat::Trials => {
+            let t = trials.as_ref().expect("a folder is scanned above");
+            grid_from_trials(&a, t, &rig, &dlt, lens.as_ref())?
+        }
         TrackFormat::Dltdv => grid_from_xypts(&a, &rig, &dlt, lens.as_ref())?,
         f => {
             if a.t0_s.is_some() {

@@ -26,6 +26,14 @@
 //! The profiles are read from `cameras.json` (`fitcoupling-cameras/1`,
 //! see `docs/formats.md`) or from an Argus/DLTdv `profile.txt`; a camera
 //! without a profile is taken as distortion-free.
+//!
+//! **Pixel origin.** f, cx, cy and the coefficients are OpenCV's: origin at
+//! the top-left corner of the image, v down. Tracks digitised with the
+//! origin at the lower-left corner (DLTdv 5–7; DLTdv 8 flips to top-left,
+//! its "Flip vertical" converting by v ↦ H − v) name their camera's
+//! [`PixelOrigin::LowerLeft`] and its image height H: the lens model is then
+//! applied to (u, H − v), and the result given back in the tracks' own
+//! convention, so the DLT (calibrated in that convention) applies as before.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -41,6 +49,23 @@ pub const FORMAT: &str = "fitcoupling-cameras/1";
 pub const UNDISTORT_TOL_PX: f64 = 1e-9;
 /// Newton steps before the undistortion gives up.
 pub const MAX_ITERATIONS: usize = 50;
+
+/// Where the tracks' pixel coordinates of a camera have their origin.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PixelOrigin {
+    /// OpenCV, DLTdv 8: the top-left corner, v down (the profile's own convention).
+    #[default]
+    TopLeft,
+    /// DLTdv 5–7: the lower-left corner, v up; v_top = H − v with H = `height_px`.
+    LowerLeft,
+}
+
+impl PixelOrigin {
+    fn is_top_left(&self) -> bool {
+        *self == PixelOrigin::TopLeft
+    }
+}
 
 /// One camera's pinhole intrinsics and distortion (OpenCV order k1, k2, p1, p2, k3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,6 +88,12 @@ pub struct LensProfile {
     pub p2: f64,
     #[serde(default)]
     pub k3: f64,
+    /// The origin of this camera's pixel coordinates in the tracks (and the DLT).
+    #[serde(default, skip_serializing_if = "PixelOrigin::is_top_left")]
+    pub pixel_origin: PixelOrigin,
+    /// Image height, px: needed with [`PixelOrigin::LowerLeft`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_px: Option<f64>,
 }
 
 /// The camera profiles of a rig (`cameras.json`).
@@ -86,6 +117,11 @@ pub enum DistortionError {
     Format { path: PathBuf, found: String },
     #[error("{path}: $.cameras[{index}].{field}: expected {expected}, found {value}")]
     Field { path: PathBuf, index: usize, field: &'static str, expected: &'static str, value: f64 },
+    #[error(
+        "{path}: $.cameras[{index}].height_px: camera {camera} has pixel_origin lower-left; expected its image height \
+         in px (v from the top = height_px − v)"
+    )]
+    NeedHeight { path: PathBuf, index: usize, camera: u32 },
     #[error("{path}: $.cameras[{index}]: camera {camera} has a profile already")]
     DuplicateCamera { path: PathBuf, index: usize, camera: u32 },
     #[error(
@@ -106,7 +142,27 @@ pub enum DistortionError {
 impl LensProfile {
     /// No distortion: the identity map.
     pub fn ideal(camera: u32, f_px: f64, cx_px: f64, cy_px: f64) -> Self {
-        LensProfile { camera, f_px, cx_px, cy_px, k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 }
+        LensProfile {
+            camera,
+            f_px,
+            cx_px,
+            cy_px,
+            k1: 0.0,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+            pixel_origin: PixelOrigin::TopLeft,
+            height_px: None,
+        }
+    }
+
+    /// A tracks pixel's v in the profile's top-left convention, and back (the map is its own inverse).
+    fn flip(&self, v_px: f64) -> f64 {
+        match (self.pixel_origin, self.height_px) {
+            (PixelOrigin::LowerLeft, Some(h)) => h - v_px,
+            _ => v_px,
+        }
     }
 
     fn is_identity(&self) -> bool {
@@ -130,17 +186,30 @@ impl LensProfile {
     }
 
     /// Where the lens puts an ideal pixel (u, v): the recorded pixel.
+    /// Both in the tracks' pixel convention ([`PixelOrigin`]).
     pub fn distort(&self, u_px: f64, v_px: f64) -> (f64, f64) {
+        let v_px = self.flip(v_px);
         let ([xd, yd], _) = self.distort_normalised((u_px - self.cx_px) / self.f_px, (v_px - self.cy_px) / self.f_px);
-        (self.f_px * xd + self.cx_px, self.f_px * yd + self.cy_px)
+        (self.f_px * xd + self.cx_px, self.flip(self.f_px * yd + self.cy_px))
     }
 
     /// The ideal pixel that the lens recorded at (u, v), by Newton's method.
-    /// `at` names the input (file, row, column) in the error.
+    /// `at` names the input (file, row, column) in the error. Both in the
+    /// tracks' pixel convention ([`PixelOrigin`]).
     pub fn undistort(&self, u_px: f64, v_px: f64, at: impl FnOnce() -> String) -> Result<(f64, f64), DistortionError> {
         if self.is_identity() || !(u_px.is_finite() && v_px.is_finite()) {
             return Ok((u_px, v_px));
         }
+        let (u, v) = self.undistort_top_left(u_px, self.flip(v_px), at)?;
+        Ok((u, self.flip(v)))
+    }
+
+    fn undistort_top_left(
+        &self,
+        u_px: f64,
+        v_px: f64,
+        at: impl FnOnce() -> String,
+    ) -> Result<(f64, f64), DistortionError> {
         let f = self.f_px;
         let target = [(u_px - self.cx_px) / f, (v_px - self.cy_px) / f];
         let tol = UNDISTORT_TOL_PX / f;
@@ -245,6 +314,15 @@ impl CameraProfiles {
                     return Err(bad(field, "a finite number", v));
                 }
             }
+            match (c.pixel_origin, c.height_px) {
+                (_, Some(h)) if !(h.is_finite() && h > 0.0) => {
+                    return Err(bad("height_px", "a finite positive image height in px", h));
+                }
+                (PixelOrigin::LowerLeft, None) => {
+                    return Err(DistortionError::NeedHeight { path: path.into(), index, camera: c.camera });
+                }
+                _ => {}
+            }
             if seen.insert(c.camera, index).is_some() {
                 return Err(DistortionError::DuplicateCamera { path: path.into(), index, camera: c.camera });
             }
@@ -303,6 +381,8 @@ pub fn parse_argus_profile(path: &Path, text: &str) -> Result<CameraProfiles, Di
             p1: v[9],
             p2: v[10],
             k3: v[11],
+            pixel_origin: PixelOrigin::TopLeft,
+            height_px: None,
         });
     }
     let c = CameraProfiles::new(cams);
@@ -333,7 +413,33 @@ mod tests {
             p1: 1e-3,
             p2: -5e-4,
             k3: -0.01,
+            pixel_origin: PixelOrigin::TopLeft,
+            height_px: None,
         }
+    }
+
+    #[test]
+    fn a_lower_left_camera_is_undistorted_in_its_own_convention() {
+        // The same lens, with the tracks digitised from the lower-left corner of a 1024 px high image.
+        let h = 1024.0;
+        let top = lens();
+        let low = LensProfile { pixel_origin: PixelOrigin::LowerLeft, height_px: Some(h), ..top };
+        for (u, v) in [(100.0, 80.0), (640.0, 512.0), (1100.0, 950.0)] {
+            let (ud, vd) = top.distort(u, v);
+            let (lu, lv) = low.distort(u, h - v);
+            assert!((lu - ud).abs() < 1e-12 && (lv - (h - vd)).abs() < 1e-9, "({lu}, {lv}) vs ({ud}, {})", h - vd);
+            let (bu, bv) = low.undistort(lu, lv, String::new).unwrap();
+            assert!((bu - u).abs() < 1e-8 && (bv - (h - v)).abs() < 1e-8, "({bu}, {bv})");
+        }
+        // Read from cameras.json; lower-left needs the height.
+        let j = r#"{"format":"fitcoupling-cameras/1","cameras":[{"camera":1,"f_px":1000,"cx_px":640,"cy_px":512,"k1":-0.2,"pixel_origin":"lower-left","height_px":1024}]}"#;
+        let c = parse_cameras(Path::new("cameras.json"), j).unwrap();
+        assert_eq!((c.cameras[0].pixel_origin, c.cameras[0].height_px), (PixelOrigin::LowerLeft, Some(1024.0)));
+        let e =
+            parse_cameras(Path::new("cameras.json"), &j.replace(r#","height_px":1024"#, "")).unwrap_err().to_string();
+        assert!(e.contains("$.cameras[0].height_px") && e.contains("lower-left"), "{e}");
+        let e = parse_cameras(Path::new("cameras.json"), &j.replace("lower-left", "bottom")).unwrap_err().to_string();
+        assert!(e.contains("pixel_origin") && e.contains("top-left"), "{e}");
     }
 
     #[test]
@@ -388,7 +494,9 @@ mod tests {
                 k2: 0.1,
                 p1: 0.001,
                 p2: -0.002,
-                k3: 0.01
+                k3: 0.01,
+                pixel_origin: PixelOrigin::TopLeft,
+                height_px: None,
             })
         );
         assert_eq!(c.get(2).unwrap().cy_px, 500.0);

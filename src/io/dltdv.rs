@@ -59,6 +59,11 @@ pub enum DltdvError {
          (one column per camera); expected the same cameras in both"
     )]
     CameraCount { path: PathBuf, column: String, found: usize, expected: usize, dlt: PathBuf },
+    #[error(
+        "{path}: none of the points ({points}) is a craft marker ({known}); expected a point→marker map \
+         (craft.json \"points\" or the marker map)"
+    )]
+    NoMappedPoint { path: PathBuf, points: String, known: String },
     #[error(transparent)]
     Tracks(Box<TracksError>),
     #[error(transparent)]
@@ -299,45 +304,240 @@ impl Xypts {
     }
 }
 
-/// Read a DLTdv/Argus `xypts.csv` (one flight, number 1). `opts.fps` is
-/// required; `opts.marker_map` renames points.
-pub fn read_xypts(path: &Path, opts: &TrackOptions) -> Result<ReadTracks, DltdvError> {
+/// A digitised point that maps to no craft marker (a ground reference, a
+/// scale bar): left out of the tracks, and reported once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedPoint {
+    /// The point's name in the file's header.
+    pub point: String,
+    /// The data rows in which it was digitised (a finite coordinate in any camera).
+    pub rows: usize,
+    /// The files it was skipped in.
+    pub files: usize,
+}
+
+impl std::fmt::Display for SkippedPoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let files = if self.files == 1 { String::new() } else { format!(" of {} files", self.files) };
+        write!(f, "point {:?} maps to no craft marker: skipped ({} digitised rows{files})", self.point, self.rows)
+    }
+}
+
+/// Merge `more` into `into`, one entry per point name (rows and files added).
+pub fn merge_skipped(into: &mut Vec<SkippedPoint>, more: Vec<SkippedPoint>) {
+    for s in more {
+        match into.iter_mut().find(|k| k.point == s.point) {
+            Some(k) => {
+                k.rows += s.rows;
+                k.files += s.files;
+            }
+            None => into.push(s),
+        }
+    }
+}
+
+/// Tracks read from a DLTdv/Argus file, with the points that were skipped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DltdvTracks {
+    pub read: ReadTracks,
+    /// Points left out because they map to no craft marker, in header order.
+    pub skipped: Vec<SkippedPoint>,
+}
+
+/// Is `point` left out: no marker-map entry, and not a craft marker?
+/// A point the map names is kept (a mapping to an unknown marker is an error).
+fn is_skipped(point: &str, opts: &TrackOptions) -> bool {
+    match &opts.markers {
+        Some(known) => !opts.marker_map.contains_key(point) && !known.contains(point),
+        None => false,
+    }
+}
+
+/// The frame rate a DLTdv file needs (its rows have no time).
+fn dltdv_fps(path: &Path, opts: &TrackOptions) -> Result<f64, DltdvError> {
+    match opts.fps {
+        None => Err(TracksError::NeedFps { path: path.into(), column: "frame" }.into()),
+        Some(f) if !(f.is_finite() && f > 0.0) => Err(TracksError::BadFps { value: f }.into()),
+        Some(f) => Ok(f),
+    }
+}
+
+/// Read a DLTdv/Argus `xypts.csv` (one flight, number 1), or a DLTdv
+/// `xyzpts.csv` as 3D tracks (told apart by the header, [`looks_like_xyzpts`]).
+/// `opts.fps` is required; `opts.marker_map` renames points, and a point
+/// that maps to no craft marker is skipped and listed.
+pub fn read_xypts(path: &Path, opts: &TrackOptions) -> Result<DltdvTracks, DltdvError> {
     parse_xypts(path, &read_bytes(path).map_err(TracksError::from)?, opts)
 }
 
-/// Parse `xypts.csv` from bytes; `path` only names the source in errors.
+/// Parse `xypts.csv` (or `xyzpts.csv`) from bytes; `path` only names the source in errors.
 ///
 /// Time base: data row N is DLTdv's frame N and is taken at
 /// t_s = (N − 1)/fps, so the first row is at t = 0; shift with
 /// [`shift_times`] when the laser log's clock starts elsewhere (`--t0-s`).
-pub fn parse_xypts(path: &Path, bytes: &[u8], opts: &TrackOptions) -> Result<ReadTracks, DltdvError> {
-    let fps = match opts.fps {
-        None => {
-            // Parse first, so that a malformed file gets its own error.
-            parse_xypts_grid(path, bytes)?;
-            return Err(TracksError::NeedFps { path: path.into(), column: "frame" }.into());
-        }
-        Some(f) if !(f.is_finite() && f > 0.0) => return Err(TracksError::BadFps { value: f }.into()),
-        Some(f) => f,
-    };
+pub fn parse_xypts(path: &Path, bytes: &[u8], opts: &TrackOptions) -> Result<DltdvTracks, DltdvError> {
+    let first = text(path, bytes)?.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+    if !looks_like_xypts(first) && looks_like_xyzpts(first) {
+        let table = parse_frame_table(path, bytes)?;
+        dltdv_fps(path, opts)?;
+        return xyzpts_tracks(path, &table, opts, 1);
+    }
+    // Parse first, so that a malformed file gets its own error before a missing frame rate.
     let grid = parse_xypts_grid(path, bytes)?;
+    xypts_tracks(path, &grid, opts, 1)
+}
+
+/// The observations of an `xypts.csv` grid as flight `flight`: data row N
+/// is frame N at t_s = (N − 1)/fps; the points that map to no craft marker
+/// are left out and listed. Every point skipped is an error
+/// ([`DltdvError::NoMappedPoint`]).
+pub fn xypts_tracks(path: &Path, grid: &Xypts, opts: &TrackOptions, flight: u32) -> Result<DltdvTracks, DltdvError> {
+    let fps = dltdv_fps(path, opts)?;
+    let mut skipped = Vec::new();
+    for (p, name) in grid.points.iter().enumerate() {
+        if is_skipped(name, opts) {
+            let rows = grid.uv_px.iter().filter(|r| r[p].iter().any(|uv| uv[0].is_finite() || uv[1].is_finite()));
+            skipped.push(SkippedPoint { point: name.clone(), rows: rows.count(), files: 1 });
+        }
+    }
+    check_some_mapped(path, &grid.points, &skipped, opts)?;
     let mut raw = Vec::new();
     for (r, points) in grid.uv_px.iter().enumerate() {
         let row = r + 1;
         for (point, cam, _) in &grid.columns {
+            let name = &grid.points[*point];
+            if skipped.iter().any(|s| &s.point == name) {
+                continue;
+            }
             let uv = points[*point][*cam as usize - 1];
             raw.push(RawObs {
                 at: Location::Row(row),
-                flight: 1,
+                flight,
                 frame: Some(row as i64),
                 t_s: Some(r as f64 / fps),
                 camera: Some(*cam),
-                marker: grid.points[*point].clone(),
+                marker: name.clone(),
                 xyz: [uv[0], uv[1], f64::NAN],
             });
         }
     }
-    Ok(assemble(path, TrackKind::Image, raw, opts)?)
+    Ok(DltdvTracks { read: assemble(path, TrackKind::Image, raw, opts)?, skipped })
+}
+
+/// Every point skipped: almost surely a missing marker map, so an error.
+fn check_some_mapped(
+    path: &Path,
+    points: &[String],
+    skipped: &[SkippedPoint],
+    opts: &TrackOptions,
+) -> Result<(), DltdvError> {
+    if points.is_empty() || skipped.len() < points.len() {
+        return Ok(());
+    }
+    let known = opts.markers.as_ref().map(|m| m.iter().cloned().collect::<Vec<_>>().join(", ")).unwrap_or_default();
+    Err(DltdvError::NoMappedPoint { path: path.into(), points: points.join(", "), known })
+}
+
+/// Split `pt1_X` into ("pt1", 0) (axis 0, 1, 2 for X, Y, Z, either case).
+fn parse_xyz_column(name: &str) -> Option<(&str, usize)> {
+    let (point, axis) = name.rsplit_once('_')?;
+    let axis = match axis {
+        "X" | "x" => 0,
+        "Y" | "y" => 1,
+        "Z" | "z" => 2,
+        _ => return None,
+    };
+    (!point.is_empty()).then_some((point, axis))
+}
+
+/// Does this header look like a DLTdv `xyzpts.csv` (`{point}_X,{point}_Y,{point}_Z`
+/// for every point, and not an `xypts.csv`)?
+pub fn looks_like_xyzpts(header_line: &str) -> bool {
+    let cells: Vec<&str> = header_line.split(',').map(|c| c.trim().trim_matches('"')).collect();
+    if cells.is_empty() || looks_like_xypts(header_line) {
+        return false;
+    }
+    let mut axes: BTreeMap<&str, [bool; 3]> = BTreeMap::new();
+    for c in &cells {
+        let Some((point, axis)) = parse_xyz_column(c) else { return false };
+        let e = axes.entry(point).or_default();
+        if e[axis] {
+            return false;
+        }
+        e[axis] = true;
+    }
+    axes.values().all(|a| a.iter().all(|x| *x))
+}
+
+/// The observations of a DLTdv `xyzpts.csv` as 3D tracks of flight
+/// `flight`: data row N is frame N at t_s = (N − 1)/fps, metres in the
+/// DLT's frame; NaN where not reconstructed. Points are mapped and skipped as
+/// in [`xypts_tracks`].
+pub fn xyzpts_tracks(
+    path: &Path,
+    table: &FrameTable,
+    opts: &TrackOptions,
+    flight: u32,
+) -> Result<DltdvTracks, DltdvError> {
+    let fps = dltdv_fps(path, opts)?;
+    // (point, [column of X, Y, Z]) in header order.
+    let mut points: Vec<(String, [usize; 3])> = Vec::new();
+    for (i, name) in table.names.iter().enumerate() {
+        let Some((point, axis)) = parse_xyz_column(name) else {
+            return Err(DltdvError::Header { path: path.into(), column: name.clone() });
+        };
+        match points.iter_mut().find(|p| p.0 == point) {
+            Some(p) => p.1[axis] = i,
+            None => {
+                let mut cols = [usize::MAX; 3];
+                cols[axis] = i;
+                points.push((point.to_string(), cols));
+            }
+        }
+    }
+    if let Some((p, cols)) = points.iter().find(|p| p.1.contains(&usize::MAX)) {
+        let have = table.names[*cols.iter().find(|c| **c != usize::MAX).unwrap_or(&0)].clone();
+        let axis = ["X", "Y", "Z"][cols.iter().position(|c| *c == usize::MAX).unwrap_or(0)];
+        return Err(DltdvError::Unpaired { path: path.into(), have, want: format!("{p}_{axis}") });
+    }
+    let names: Vec<String> = points.iter().map(|p| p.0.clone()).collect();
+    let mut skipped = Vec::new();
+    for (name, cols) in &points {
+        if is_skipped(name, opts) {
+            let rows = table.rows.iter().filter(|r| cols.iter().any(|c| r[*c].is_finite())).count();
+            skipped.push(SkippedPoint { point: name.clone(), rows, files: 1 });
+        }
+    }
+    check_some_mapped(path, &names, &skipped, opts)?;
+    let mut raw = Vec::new();
+    for (r, cells) in table.rows.iter().enumerate() {
+        let row = r + 1;
+        for (name, cols) in &points {
+            if skipped.iter().any(|s| &s.point == name) {
+                continue;
+            }
+            if let Some(&c) = cols.iter().find(|c| cells[**c].is_infinite()) {
+                return Err(TracksError::Cell {
+                    path: path.into(),
+                    at: Location::Row(row),
+                    field: table.names[c].clone(),
+                    expected: "a position in m or NaN",
+                    found: cells[c].to_string(),
+                }
+                .into());
+            }
+            raw.push(RawObs {
+                at: Location::Row(row),
+                flight,
+                frame: Some(row as i64),
+                t_s: Some(r as f64 / fps),
+                camera: None,
+                marker: name.clone(),
+                xyz: cols.map(|c| cells[c]),
+            });
+        }
+    }
+    Ok(DltdvTracks { read: assemble(path, TrackKind::Lab, raw, opts)?, skipped })
 }
 
 /// Add `dt_s` to every observation's time (the DLTdv time base: `--t0-s`,
@@ -445,7 +645,7 @@ mod tests {
         let opts = TrackOptions { fps: Some(500.0), ..Default::default() };
         for (x, y) in [("X", "Y"), ("U", "V")] {
             let text = format!("pt1_cam1_{x},pt1_cam1_{y},pt1_CAM2_{x},pt1_Cam2_{y}\n1,2,3,4\nNaN,NaN,5,6\n");
-            let r = parse_xypts(Path::new("xypts.csv"), text.as_bytes(), &opts).unwrap();
+            let r = parse_xypts(Path::new("xypts.csv"), text.as_bytes(), &opts).unwrap().read;
             assert_eq!((r.n_rows, r.n_missing), (4, 1));
             let Tracks::Image(v) = r.tracks else { panic!() };
             assert_eq!((v[0].frame, v[0].camera, v[0].u_px, v[0].v_px), (1, 1, 1.0, 2.0));

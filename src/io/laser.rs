@@ -28,8 +28,19 @@ pub enum LaserError {
          expected increasing pulse times"
     )]
     TimeBackwards { path: PathBuf, at: Location, flight: u32, t_s: f64, prev_at: Location, prev_t_s: f64 },
+    #[error("{path}: {at}, field \"flight\": {label:?} names no trial of the campaign folder; expected one of {known}")]
+    UnknownFlight { path: PathBuf, at: Location, label: String, known: String },
     #[error("{path}: no pulses")]
     Empty { path: PathBuf },
+}
+
+/// The flights of a campaign folder, named by label: how a laser log's
+/// `flight` cell finds its flight number.
+pub struct FlightLabels<'a> {
+    /// The flight number of a label, if there is such a trial.
+    pub number: &'a dyn Fn(&str) -> Option<u32>,
+    /// The labels, for the error.
+    pub known: String,
 }
 
 impl From<FileError> for LaserError {
@@ -43,8 +54,24 @@ pub fn read_laser(path: &Path) -> Result<Vec<LaserPulse>, LaserError> {
     parse_laser(path, &read_bytes(path)?, TableFormat::from_path(path))
 }
 
+/// Read the laser log of a campaign folder, whose `flight` column holds
+/// the trials' folder names.
+pub fn read_laser_labelled(path: &Path, labels: &FlightLabels<'_>) -> Result<Vec<LaserPulse>, LaserError> {
+    parse_laser_with(path, &read_bytes(path)?, TableFormat::from_path(path), Some(labels))
+}
+
 /// Parse a laser log from bytes; `path` only names the source in errors.
 pub fn parse_laser(path: &Path, bytes: &[u8], format: TableFormat) -> Result<Vec<LaserPulse>, LaserError> {
+    parse_laser_with(path, bytes, format, None)
+}
+
+/// [`parse_laser`], with the `flight` cells read as trial labels when `labels` is given.
+pub fn parse_laser_with(
+    path: &Path,
+    bytes: &[u8],
+    format: TableFormat,
+    labels: Option<&FlightLabels<'_>>,
+) -> Result<Vec<LaserPulse>, LaserError> {
     let t = read_cells(path, bytes, format)?;
     let need = |c: &'static str| t.column(c).ok_or(LaserError::MissingColumn { path: path.into(), column: c });
     let (time, energy) = (need("t_s")?, need("energy_J")?);
@@ -59,9 +86,18 @@ pub fn parse_laser(path: &Path, bytes: &[u8], format: TableFormat) -> Result<Vec
     let mut out = Vec::with_capacity(t.n_rows);
     let mut last: std::collections::BTreeMap<u32, (f64, Location)> = Default::default();
     for i in 0..t.n_rows {
-        let flight = match flight {
-            None => 1,
-            Some(c) => {
+        let flight = match (flight, labels) {
+            (None, _) => 1,
+            (Some(c), Some(l)) => {
+                let label = c.get(i).text();
+                (l.number)(&label).ok_or_else(|| LaserError::UnknownFlight {
+                    path: path.into(),
+                    at: Location::Row(i + 1),
+                    label,
+                    known: l.known.clone(),
+                })?
+            }
+            (Some(c), None) => {
                 let v = c.int(i).map_err(|f| cell(i, "flight", "a non-negative integer flight number", f))?;
                 u32::try_from(v)
                     .map_err(|_| cell(i, "flight", "a non-negative integer flight number", v.to_string()))?
@@ -104,6 +140,19 @@ mod tests {
         assert_eq!(p[2].flight, 2);
         let p = parse("t_s,energy_J\n0.5,1e2\n").unwrap();
         assert_eq!((p[0].flight, p[0].energy_j), (1, 100.0));
+    }
+
+    #[test]
+    fn flight_cells_name_trials() {
+        let number = |l: &str| ["east", "west"].iter().position(|k| *k == l).map(|i| i as u32 + 1);
+        let labels = FlightLabels { number: &number, known: "east, west".into() };
+        let text = "flight,t_s,energy_J\nwest,0.1,110\neast,0.2,110\n";
+        let p = parse_laser_with(Path::new("laser.csv"), text.as_bytes(), TableFormat::Csv, Some(&labels)).unwrap();
+        assert_eq!((p[0].flight, p[0].t_s, p[1].flight), (1, 0.2, 2));
+        let text = "flight,t_s,energy_J\nwest,0.1,110\nnorth,0.2,110\n";
+        let e = parse_laser_with(Path::new("laser.csv"), text.as_bytes(), TableFormat::Csv, Some(&labels)).unwrap_err();
+        let e = e.to_string();
+        assert!(e.contains("row 2") && e.contains("\"north\"") && e.contains("east, west"), "{e}");
     }
 
     #[test]

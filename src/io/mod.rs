@@ -22,6 +22,7 @@ pub mod staged;
 pub mod table;
 pub mod tidy_csv;
 pub mod tracks;
+pub mod trials;
 
 use std::fs;
 use std::io::Write;

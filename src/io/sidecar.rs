@@ -9,6 +9,12 @@
 //! pulses (`/laser/pulses`), used unless a laser log is named.
 //! [`load_experiment`] is the one call that the `ingest` subcommand and the
 //! end-to-end job make.
+//!
+//! A campaign folder ([`crate::io::trials`]) is opened the same way: its
+//! sidecars are in the folder itself, its tracks are the trials'
+//! `*xypts.csv`, and its laser log names the trials by folder name.
+//! The craft's `points` map (point → marker) applies to every format,
+//! under the marker map given explicitly.
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -19,11 +25,12 @@ use crate::craft::Craft;
 use crate::ingest::camera::Rig;
 use crate::ingest::lab::{LabError, LabFile};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
-use crate::io::dltdv::{DltdvError, looks_like_xypts, read_dlt, read_xypts};
+use crate::io::dltdv::{DltdvError, SkippedPoint, looks_like_xypts, looks_like_xyzpts, read_dlt, read_xypts};
 use crate::io::flights::{FlightReader, open_mcap_flights, read_tidy_flights};
 use crate::io::json::{JsonError, read_craft};
-use crate::io::laser::{LaserError, read_laser};
+use crate::io::laser::{FlightLabels, LaserError, read_laser, read_laser_labelled};
 use crate::io::mcap::{McapLogError, is_mcap};
+use crate::io::trials::{TrialsDir, TrialsError, read_trials, scan};
 use crate::tracks::LaserSource;
 
 /// Sidecar file names looked for beside the tracks.
@@ -39,10 +46,29 @@ pub const CAMERAS_SIDECAR: &str = "cameras.json";
 pub enum TrackFormat {
     /// Tidy CSV or Parquet, one observation per row.
     Tidy,
-    /// A DLTdv/Argus `xypts.csv`.
+    /// A DLTdv/Argus `xypts.csv`, or DLTdv's `xyzpts.csv` (3D).
     Dltdv,
     /// An MCAP log with JSON messages.
     Mcap,
+    /// A campaign folder of DLTdv/Argus trials ([`crate::io::trials`]).
+    Trials,
+}
+
+impl TrackFormat {
+    /// Whether the rows carry no time and take the DLTdv time base (row N at (N − 1)/fps + t0).
+    pub fn has_dltdv_time_base(self) -> bool {
+        matches!(self, TrackFormat::Dltdv | TrackFormat::Trials)
+    }
+
+    /// The format's name, as `--format` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackFormat::Tidy => "tidy",
+            TrackFormat::Dltdv => "dltdv",
+            TrackFormat::Mcap => "mcap",
+            TrackFormat::Trials => "trials",
+        }
+    }
 }
 
 impl FromStr for TrackFormat {
@@ -52,7 +78,8 @@ impl FromStr for TrackFormat {
             "tidy" | "csv" | "parquet" => Ok(TrackFormat::Tidy),
             "dltdv" | "argus" | "xypts" => Ok(TrackFormat::Dltdv),
             "mcap" => Ok(TrackFormat::Mcap),
-            _ => Err(format!("unknown tracks format {s:?}; expected tidy, dltdv or mcap")),
+            "trials" | "folder" => Ok(TrackFormat::Trials),
+            _ => Err(format!("unknown tracks format {s:?}; expected tidy, dltdv, mcap or trials")),
         }
     }
 }
@@ -67,8 +94,6 @@ pub enum SidecarError {
     Read { path: PathBuf, source: std::io::Error },
     #[error("{tracks}: no such file: expected a tracks file ({TRACK_FORMATS})")]
     NoTracks { tracks: PathBuf },
-    #[error("{tracks}: is a folder: expected a tracks file ({TRACK_FORMATS})")]
-    TracksIsFolder { tracks: PathBuf },
     #[error("{tracks}: no craft: name a craft file, or put {CRAFT_SIDECAR} beside the tracks")]
     NoCraft { tracks: PathBuf },
     #[error("{tracks}: 2D tracks need a DLT calibration: name a DLT file, or put {DLT_SIDECAR} beside the tracks")]
@@ -93,6 +118,16 @@ pub enum SidecarError {
     Laser(Box<LaserError>),
     #[error(transparent)]
     Mcap(Box<McapLogError>),
+    #[error(transparent)]
+    Trials(Box<TrialsError>),
+    #[error("{path}: a folder is read as a campaign folder of trials, not as {format} tracks")]
+    FolderFormat { path: PathBuf, format: &'static str },
+}
+
+impl From<TrialsError> for SidecarError {
+    fn from(e: TrialsError) -> Self {
+        SidecarError::Trials(Box::new(e))
+    }
 }
 
 impl From<JsonError> for SidecarError {
@@ -169,10 +204,12 @@ pub fn discover_sidecars(tracks: &Path) -> Sidecars {
     }
 }
 
-/// The file `name` in the tracks' folder (`.` for a bare file name), if it
-/// exists and is not the tracks file itself.
+/// The file `name` in the tracks' folder (`.` for a bare file name; a
+/// campaign folder's own files for a folder), if it exists and is not the
+/// tracks file itself.
 pub fn beside(tracks: &Path, name: &str) -> Option<PathBuf> {
     let dir = match tracks.parent() {
+        _ if tracks.is_dir() => tracks,
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
@@ -189,6 +226,9 @@ fn same_file(a: &Path, b: &Path) -> bool {
 
 /// Guess the format from the extension, the magic bytes and the header.
 pub fn detect_format(path: &Path) -> Result<TrackFormat, SidecarError> {
+    if path.is_dir() {
+        return Ok(TrackFormat::Trials);
+    }
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("mcap") => return Ok(TrackFormat::Mcap),
@@ -205,7 +245,7 @@ pub fn detect_format(path: &Path) -> Result<TrackFormat, SidecarError> {
     }
     let text = String::from_utf8_lossy(&head);
     let first = text.lines().next().unwrap_or("");
-    Ok(if looks_like_xypts(first) { TrackFormat::Dltdv } else { TrackFormat::Tidy })
+    Ok(if looks_like_xypts(first) || looks_like_xyzpts(first) { TrackFormat::Dltdv } else { TrackFormat::Tidy })
 }
 
 /// The files an experiment was read from.
@@ -218,6 +258,8 @@ pub struct ExperimentPaths {
     pub laser: Option<PathBuf>,
     /// The lab frame file, if one was read.
     pub lab: Option<PathBuf>,
+    /// A campaign folder's trial files (tracks, offsets), in flight order; empty otherwise.
+    pub trials: Vec<PathBuf>,
 }
 
 impl ExperimentPaths {
@@ -227,6 +269,7 @@ impl ExperimentPaths {
         v.extend(self.dlt.as_deref());
         v.extend(self.laser.as_deref());
         v.extend(self.lab.as_deref());
+        v.extend(self.trials.iter().map(PathBuf::as_path));
         v
     }
 }
@@ -244,6 +287,10 @@ pub struct Experiment {
     /// The lab frame from `lab.json` (empty without one).
     pub lab: LabFile,
     pub paths: ExperimentPaths,
+    /// Flight number → label (a campaign folder's trial names; empty otherwise).
+    pub flight_labels: BTreeMap<u32, String>,
+    /// Digitised points left out because they map to no craft marker.
+    pub skipped_points: Vec<SkippedPoint>,
 }
 
 fn positive(setting: &'static str, value: f64) -> Result<f64, SidecarError> {
@@ -263,6 +310,8 @@ pub fn load_experiment(spec: &ExperimentSpec) -> Result<Experiment, SidecarError
         laser: e.laser,
         lab: e.lab,
         paths: e.paths,
+        flight_labels: e.flight_labels,
+        skipped_points: e.skipped_points,
     })
 }
 
@@ -279,6 +328,10 @@ pub struct ExperimentFlights {
     /// The lab frame from `lab.json` (empty without one).
     pub lab: LabFile,
     pub paths: ExperimentPaths,
+    /// Flight number → label (a campaign folder's trial names; empty otherwise).
+    pub flight_labels: BTreeMap<u32, String>,
+    /// Digitised points left out because they map to no craft marker.
+    pub skipped_points: Vec<SkippedPoint>,
 }
 
 /// [`load_experiment`], with the tracks opened flight by flight instead of
@@ -287,40 +340,61 @@ pub struct ExperimentFlights {
 pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, SidecarError> {
     let tracks_path = spec.tracks.clone();
     check_tracks_file(&tracks_path)?;
+    let format = match spec.format {
+        Some(f) if tracks_path.is_dir() && f != TrackFormat::Trials => {
+            return Err(SidecarError::FolderFormat { path: tracks_path, format: f.name() });
+        }
+        Some(f) => f,
+        None => detect_format(&tracks_path)?,
+    };
+    let trials = if format == TrackFormat::Trials { Some(scan(&tracks_path)?) } else { None };
     let side = discover_sidecars(&tracks_path);
     let craft_path =
         spec.craft.clone().or(side.craft).ok_or_else(|| SidecarError::NoCraft { tracks: tracks_path.clone() })?;
     let craft = read_craft(&craft_path)?;
-    let dlt_path = spec.dlt.clone().or(side.dlt);
+    let dlt_path = spec.dlt.clone().or(side.dlt).or_else(|| trials.as_ref().and_then(|t| t.dlt.clone()));
     let rig = dlt_path.as_deref().map(read_dlt).transpose()?;
-    let format = match spec.format {
-        Some(f) => f,
-        None => detect_format(&tracks_path)?,
-    };
+    let mut marker_map = craft.points.clone();
+    marker_map.extend(spec.marker_map.clone());
     let opts = TrackOptions {
         fps: spec.fps,
         markers: Some(craft.markers_m.keys().cloned().collect()),
         n_cameras: rig.as_ref().map(|r| r.cameras.len()),
         dlt_path: dlt_path.clone(),
-        marker_map: spec.marker_map.clone(),
+        marker_map,
     };
-    let (flights, mcap_pulses) = match format {
-        TrackFormat::Tidy => (read_tidy_flights(&tracks_path, &opts)?, Vec::new()),
-        TrackFormat::Dltdv => (FlightReader::from_read(read_xypts(&tracks_path, &opts)?), Vec::new()),
-        TrackFormat::Mcap => open_mcap_flights(&tracks_path, &opts)?,
+    let mut skipped_points = Vec::new();
+    let (flights, mcap_pulses) = match (format, &trials) {
+        (TrackFormat::Trials, Some(t)) => {
+            let read = read_trials(t, &opts)?;
+            skipped_points = read.skipped;
+            (FlightReader::from_read(read.read), Vec::new())
+        }
+        (TrackFormat::Tidy, _) => (read_tidy_flights(&tracks_path, &opts)?, Vec::new()),
+        (TrackFormat::Dltdv, _) => {
+            let read = read_xypts(&tracks_path, &opts)?;
+            skipped_points = read.skipped;
+            (FlightReader::from_read(read.read), Vec::new())
+        }
+        (TrackFormat::Mcap, _) => open_mcap_flights(&tracks_path, &opts)?,
+        (TrackFormat::Trials, None) => unreachable!("a campaign folder is scanned above"),
     };
     if flights.kind() == TrackKind::Image && rig.is_none() {
         return Err(SidecarError::NoDlt { tracks: tracks_path });
     }
+    let read_log = |p: &Path| match &trials {
+        Some(t) => read_laser_trials(p, t),
+        None => read_laser(p),
+    };
     let (laser, laser_path) = if let Some(p) = &spec.laser {
-        (LaserSource::Log(read_laser(p)?), Some(p.clone()))
+        (LaserSource::Log(read_log(p)?), Some(p.clone()))
     } else if let Some(f) = spec.fixed_laser {
         let rep_rate_hz = positive("laser repetition rate (Hz)", f.rep_rate_hz)?;
         (LaserSource::RepRate { rep_rate_hz, energy_j: positive("pulse energy (J)", f.energy_j)? }, None)
     } else if !mcap_pulses.is_empty() {
         (LaserSource::Log(mcap_pulses), None)
     } else if let Some(p) = side.laser {
-        (LaserSource::Log(read_laser(&p)?), Some(p))
+        (LaserSource::Log(read_log(&p)?), Some(p))
     } else {
         return Err(SidecarError::NoLaser { tracks: tracks_path });
     };
@@ -339,20 +413,33 @@ pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, Sidec
             dlt: dlt_path,
             laser: laser_path,
             lab: lab_path,
+            trials: trials
+                .as_ref()
+                .map(|t| {
+                    t.trials.iter().flat_map(|t| std::iter::once(t.tracks.clone()).chain(t.offsets.clone())).collect()
+                })
+                .unwrap_or_default(),
         },
+        flight_labels: trials.as_ref().map(TrialsDir::labels).unwrap_or_default(),
+        skipped_points,
     })
 }
 
-/// The tracks path names a file: not a missing path, not a folder (the
-/// first thing checked, so that a mistyped tracks path is not reported as a
-/// missing sidecar).
+/// The tracks path exists: a file, or a folder read as a campaign folder of
+/// trials (the first thing checked, so that a mistyped tracks path is not
+/// reported as a missing sidecar).
 fn check_tracks_file(tracks: &Path) -> Result<(), SidecarError> {
     match std::fs::metadata(tracks) {
-        Ok(m) if m.is_dir() => Err(SidecarError::TracksIsFolder { tracks: tracks.into() }),
         Ok(_) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(SidecarError::NoTracks { tracks: tracks.into() }),
         Err(source) => Err(SidecarError::Read { path: tracks.into(), source }),
     }
+}
+
+/// A campaign folder's laser log: its `flight` cells are trial names.
+fn read_laser_trials(path: &Path, trials: &TrialsDir) -> Result<Vec<crate::tracks::LaserPulse>, LaserError> {
+    let number = |label: &str| trials.flight_of(label);
+    read_laser_labelled(path, &FlightLabels { number: &number, known: trials.label_list() })
 }
 
 /// Non-standard JSON number tokens (`NaN`, `Infinity`, `-Infinity`, as

@@ -112,11 +112,12 @@ impl Default for PoseFrame {
     }
 }
 
-/// r(t), θ(t) and z(t) of one flight from its poses (taken into the pulse
+/// r(t), θ(t) and z(t) of one flight (named `label` in the titles) from its poses (taken into the pulse
 /// table's frame), with the kept pulses marked on the curves and the
 /// excluded pulses as red dashed lines.
 pub fn flight_time_series(
     flight: u32,
+    label: &str,
     poses: &[&Pose],
     pulses: &[&MeasuredPulse],
     excluded: &[&ExcludedPulse],
@@ -147,19 +148,19 @@ pub fn flight_time_series(
     };
     let pt =
         |f: &dyn Fn(&MeasuredPulse) -> f64| -> Vec<(f64, f64)> { pulses.iter().map(|p| (p.t_s.value, f(p))).collect() };
-    let mut r = Chart::new(format!("flight {flight}: r(t)"), "t [s]", "r [m]")
+    let mut r = Chart::new(format!("flight {label}: r(t)"), "t [s]", "r [m]")
         .mark(line("r_x", series(&|p| p.0.x), 0))
         .mark(line("r_y", series(&|p| p.0.y), 1))
         .mark(dots("pulses r_x", pt(&|p| p.geometry.r_x_m.value), 0))
         .mark(dots("pulses r_y", pt(&|p| p.geometry.r_y_m.value), 1));
     r.note = "paper's units: ×10³ → mm".into();
-    let mut th = Chart::new(format!("flight {flight}: θ(t)"), "t [s]", "θ [rad]")
+    let mut th = Chart::new(format!("flight {label}: θ(t)"), "t [s]", "θ [rad]")
         .mark(line("θx", series(&|p| p.1.theta_x_rad), 0))
         .mark(line("θy", series(&|p| p.1.theta_y_rad), 1))
         .mark(dots("pulses θx", pt(&|p| p.geometry.theta_x_rad.value), 0))
         .mark(dots("pulses θy", pt(&|p| p.geometry.theta_y_rad.value), 1));
     th.note = "paper's units: ×57.30 → deg".into();
-    let mut z = Chart::new(format!("flight {flight}: z(t)"), "t [s]", "z [m]")
+    let mut z = Chart::new(format!("flight {label}: z(t)"), "t [s]", "z [m]")
         .mark(line("z", series(&|p| p.0.z), 2))
         .mark(dots("pulses z", pt(&|p| p.position_m[2].value), 2));
     z.note = "dots: kept pulses; red dashed: excluded pulses".into();
@@ -175,7 +176,7 @@ pub fn flight_time_series(
     }
     Figure {
         name: format!("flight_{flight:02}_time_series"),
-        caption: format!("Flight {flight}: r(t), θ(t) and z(t) from the poses, pulses marked"),
+        caption: format!("Flight {label}: r(t), θ(t) and z(t) from the poses, pulses marked"),
         charts: vec![r, th, z],
         cols: 3,
     }

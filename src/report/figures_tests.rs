@@ -55,6 +55,7 @@ fn marker_residuals_are_the_reprojection_error_of_the_pose() {
         inertia_axial_kg_m2: 1e-4,
         com_m: [0.0, 0.0, 0.01],
         markers_m: [("A".to_string(), [0.02, 0.0, 0.0]), ("B".to_string(), [0.0, 0.02, 0.03])].into_iter().collect(),
+        points: Default::default(),
     };
     let rot = Rotation3::from_euler_angles(0.05, -0.02, 0.3);
     let com_body = Vector3::new(0.0, 0.0, 0.01);

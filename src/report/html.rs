@@ -299,7 +299,7 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
         let _ = writeln!(
             o,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            f.flight,
+            esc(&inp.flight_name(f.flight)),
             f.frames,
             f.poses,
             dur.map_or_else(|| "—".into(), |d| format!("{d:.3}")),
@@ -320,7 +320,7 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
             let _ = writeln!(
                 o,
                 r#"<tr><td>{}</td><td>{}</td><td>{:.6}</td><td class="l">{}</td></tr>"#,
-                e.flight,
+                esc(&inp.flight_name(e.flight)),
                 e.pulse,
                 e.t_s,
                 esc(&e.reason.to_string())
@@ -374,12 +374,17 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
             let ex: Vec<_> = s.excluded.iter().filter(|e| e.flight == *f).collect();
             let _ = writeln!(
                 o,
-                "<details{}><summary>flight {f}: {} pulses kept, {} excluded</summary>",
+                "<details{}><summary>flight {}: {} pulses kept, {} excluded</summary>",
                 if i == 0 { " open" } else { "" },
+                esc(&inp.flight_name(*f)),
                 ps.len(),
                 ex.len()
             );
-            figure_html(&mut o, &figures::flight_time_series(*f, &poses, &ps, &ex, &inp.pose_frame), &mut figs);
+            figure_html(
+                &mut o,
+                &figures::flight_time_series(*f, &inp.flight_name(*f), &poses, &ps, &ex, &inp.pose_frame),
+                &mut figs,
+            );
             let _ = writeln!(o, "</details>");
             tick();
         }

@@ -1,6 +1,7 @@
 //! What the reports show, borrowed from the main job's results:
 //! [`ReportInput`] (`campaign::Campaign::report_input` makes one).
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use super::figures::PoseFrame;
@@ -51,4 +52,13 @@ pub struct ReportInput<'a> {
     /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
     /// estimated. Fill from the typed result once it lands.
     pub lab_tilt: Optional,
+    /// Flight number → label (a campaign folder's trial names); empty: flights go by number.
+    pub flight_labels: &'a BTreeMap<u32, String>,
+}
+
+impl ReportInput<'_> {
+    /// What the report calls flight `f`: its label, else its number.
+    pub fn flight_name(&self, f: u32) -> String {
+        self.flight_labels.get(&f).cloned().unwrap_or_else(|| f.to_string())
+    }
 }

@@ -375,6 +375,98 @@ pub fn merge(shards: Vec<Vec<MapRow>>) -> Result<(Vec<MapRow>, Shape), StudiesEr
     Ok((rows, Shape { n_r0, n_theta0 }))
 }
 
+/// Where a shard sits in its map, written beside its rows by `map --shard
+/// i/n` (the constant columns [`SHARD_COLUMNS`]) so that [`merge_shards`]
+/// can name the shards it lacks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ShardOf {
+    pub shard: Shard,
+    /// The whole map's grid.
+    pub shape: Shape,
+}
+
+/// The columns of a shard's place: shard index, shard count, grid size.
+pub const SHARD_COLUMNS: [&str; 4] = ["shard", "shards", "n_r0", "n_theta0"];
+
+/// [`to_table`] with the shard's place as constant columns.
+pub fn to_shard_table(rows: &[MapRow], of: ShardOf) -> Table {
+    let mut t = to_table(rows);
+    let values = [of.shard.index, of.shard.count, of.shape.n_r0, of.shape.n_theta0];
+    for (name, v) in SHARD_COLUMNS.iter().zip(values) {
+        // Distinct names, one value per row.
+        let _ = t.push(*name, ColumnData::I64(vec![v as i64; rows.len()]));
+    }
+    t
+}
+
+/// The shard's place from a table of [`to_shard_table`]; `None` for a
+/// table without it (a whole map) or without rows.
+pub fn shard_of(what: &str, t: &Table) -> Result<Option<ShardOf>, StudiesError> {
+    let Some(cols) = SHARD_COLUMNS.iter().map(|c| t.i64(c)).collect::<Option<Vec<Vec<i64>>>>() else {
+        return Ok(None);
+    };
+    let mut v = [0usize; 4];
+    for (k, (name, c)) in SHARD_COLUMNS.iter().zip(&cols).enumerate() {
+        let Some(&first) = c.first() else { return Ok(None) };
+        if let Some(i) = c.iter().position(|x| *x != first) {
+            return Err(invalid(format!("{what}: row {i}, column {name}"), format!("{first}, as in row 0"), c[i]));
+        }
+        v[k] = usize::try_from(first)
+            .map_err(|_| invalid(format!("{what}: column {name}"), "a non-negative integer", first))?;
+    }
+    Ok(Some(ShardOf { shard: Shard::new(v[0], v[1])?, shape: Shape { n_r0: v[2], n_theta0: v[3] } }))
+}
+
+/// [`merge`] of named shards; where they carry their place ([`shard_of`]),
+/// shards of different maps, a shard given twice and the shards that are
+/// missing are errors that name them (with the cells a missing one holds).
+pub fn merge_shards(parts: Vec<(String, Vec<MapRow>, Option<ShardOf>)>) -> Result<(Vec<MapRow>, Shape), StudiesError> {
+    let placed: Vec<(&str, ShardOf)> = parts.iter().filter_map(|(n, _, s)| s.map(|s| (n.as_str(), s))).collect();
+    if let Some(&(first_name, first)) = placed.first() {
+        let (n, shape) = (first.shard.count, first.shape);
+        let fmt =
+            |o: &ShardOf| format!("{}/{} of a {}×{} map", o.shard.index, o.shard.count, o.shape.n_r0, o.shape.n_theta0);
+        for (name, o) in &placed {
+            if o.shard.count != n || o.shape != shape {
+                let message = format!(
+                    "{name}: shard {}, but {first_name} is shard {}; expected shards of one map",
+                    fmt(o),
+                    fmt(&first)
+                );
+                return Err(StudiesError::Merge { message });
+            }
+        }
+        for k in 0..n {
+            let holders: Vec<&str> = placed.iter().filter(|p| p.1.shard.index == k).map(|p| p.0).collect();
+            if holders.len() > 1 {
+                let message = format!("shard {k}/{n} is given {} times: {}", holders.len(), holders.join(", "));
+                return Err(StudiesError::Merge { message });
+            }
+        }
+        let cells = shape.n_r0 * shape.n_theta0;
+        let missing: Vec<String> = (0..n)
+            .filter(|k| !placed.iter().any(|p| p.1.shard.index == *k))
+            .map(|k| {
+                let r = Shard { index: k, count: n }.range(cells);
+                format!("{k}/{n} (cells {}..{})", r.start, r.end)
+            })
+            .collect();
+        if !missing.is_empty() {
+            let given: Vec<String> = placed.iter().map(|(name, o)| format!("{name} ({}/{n})", o.shard.index)).collect();
+            let message = format!(
+                "missing shard{} {} of the {}×{} map; given {}",
+                if missing.len() == 1 { "" } else { "s" },
+                missing.join(", "),
+                shape.n_r0,
+                shape.n_theta0,
+                given.join(", ")
+            );
+            return Err(StudiesError::Merge { message });
+        }
+    }
+    merge(parts.into_iter().map(|p| p.1).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -438,6 +530,32 @@ mod tests {
         assert!(e.contains("missing"), "{e}");
         let e = merge(vec![a.clone(), b.clone(), b, c]).unwrap_err().to_string();
         assert!(e.contains("more than once"), "{e}");
+    }
+
+    #[test]
+    fn merge_names_the_missing_shards() {
+        let g = grid();
+        let shape = Shape { n_r0: 7, n_theta0: 5 };
+        let part = |i: usize| {
+            let shard = Shard::new(i, 4).unwrap();
+            let rows = sweep(&g, &SweepOptions { seed: 1, threads: Some(1), shard }, &|_| {}, f).unwrap();
+            let t = to_shard_table(&rows, ShardOf { shard, shape });
+            let name = format!("s{i}.parquet");
+            let of = shard_of(&name, &t).unwrap();
+            assert_eq!(of, Some(ShardOf { shard, shape }));
+            (name.clone(), from_table(&name, &t).unwrap(), of)
+        };
+        // The last shard missing: the grid looks smaller from the rows alone, the places say which.
+        let e = merge_shards(vec![part(0), part(2), part(1)]).unwrap_err().to_string();
+        assert!(e.contains("missing shard 3/4 (cells 26..35) of the 7×5 map"), "{e}");
+        assert!(e.contains("s0.parquet (0/4)"), "{e}");
+        let e = merge_shards(vec![part(0), part(1), part(1), part(2), part(3)]).unwrap_err().to_string();
+        assert!(e.contains("shard 1/4 is given 2 times: s1.parquet, s1.parquet"), "{e}");
+        let (rows, got) = merge_shards(vec![part(3), part(1), part(0), part(2)]).unwrap();
+        assert_eq!((rows.len(), got), (35, shape));
+        // A whole map has no place.
+        let whole = sweep(&g, &SweepOptions { seed: 1, threads: Some(1), shard: Shard::ALL }, &|_| {}, f).unwrap();
+        assert_eq!(shard_of("m", &to_table(&whole)).unwrap(), None);
     }
 
     #[test]
