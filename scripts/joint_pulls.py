@@ -30,7 +30,10 @@ def truth_table(path):
     out = {}
     if "pulses" in t:
         for p in t["pulses"]:
-            th, ph = p["theta_rad"], p["phi_rad"]
+            # The foreign φ is the azimuth of the lean, ours of s (opposite to
+            # it, docs/conventions.md): ours = theirs + π; r_s, r_k and the
+            # coefficients are in our (s, k).
+            th, ph = p["theta_rad"], p["phi_rad"] + math.pi
             c, s = math.cos(ph), math.sin(ph)
             rot = lambda a, b: (a * c - b * s, a * s + b * c)  # (s, k) components -> (x, y)
             n = (-math.sin(th) * c, -math.sin(th) * s, math.cos(th))

@@ -202,7 +202,7 @@ fn frame_sensitivity_has_the_closed_forms() {
     let want_v = g * p.mass_kg * (vel(&a, p.t_s - a.t_ref_s) - vel(&b, tau)) / p.energy_j;
     assert!((tied[4][0] - free[4][0] - want_v).abs() < 1e-12);
     for (i, row) in tied.iter().enumerate() {
-        if i < 2 || i >= 6 {
+        if !(2..6).contains(&i) {
             assert_eq!(row, &free[i]);
         }
     }

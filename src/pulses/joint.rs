@@ -134,7 +134,8 @@ mod tests {
             }
             for f in 0..N_FRAME {
                 assert!(is_joint_column(&frame_column(a, f)));
-                assert!(!is_joint_column(&format!("{COV_PREFIX}{}__{}", JOINT_COLUMNS[a], FRAME_COLUMNS[f])));
+                let wrong = frame_column(a, f).replacen(FRAME_PREFIX, COV_PREFIX, 1);
+                assert!(!is_joint_column(&wrong));
             }
         }
         assert!(!is_joint_column("cov__theta_rad__r_x_m"));

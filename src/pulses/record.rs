@@ -351,10 +351,10 @@ mod tests {
             }
         }
         let mut r = MeasuredPulse::default();
-        let plain = to_table(&[r.clone(), r.clone()]);
+        let plain = to_table(&[r, r]);
         assert!(!plain.names().iter().any(|n| is_joint_column(n)));
         r.detail.joint = Some(j);
-        let t = to_table(&[r.clone(), r]);
+        let t = to_table(&[r, r]);
         assert_eq!(t.names().iter().filter(|n| is_joint_column(n)).count(), 36 + 64 + 32);
         let pt = PulseTable::from_table("t", &t).unwrap();
         assert_eq!(pt.joint_cov(1), Some(j));
