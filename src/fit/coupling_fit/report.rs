@@ -138,6 +138,10 @@ impl TableFit {
             plane: self.plane.clone(),
             xy: self.xy.clone(),
             axial: self.axial.clone(),
+            joint_covariance: self.joint.as_ref().map(|j| {
+                let (params, matrix) = j.physical_covariance();
+                crate::coeffs::Covariance { params, matrix }
+            }),
             ..CoefficientFile::new()
         }
     }

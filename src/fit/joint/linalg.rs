@@ -62,6 +62,11 @@ impl BlockCholesky {
         self.diag.len()
     }
 
+    /// A chain of no pulses.
+    pub fn is_empty(&self) -> bool {
+        self.diag.is_empty()
+    }
+
     /// y = L⁻¹x in place for every column of `x` (8K rows).
     pub fn whiten(&self, x: &mut DMatrix<f64>) {
         let ncol = x.ncols();

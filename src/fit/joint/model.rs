@@ -116,16 +116,16 @@ pub fn eval(xi: &[f64; N_LATENT], g: &[f64]) -> Eval {
         for j in 0..3 {
             let db = x[j] / d;
             let du = -fv * x[j] * x[j] / l[j];
-            for c in 0..2 {
-                out.d_g[rows[fi] + c][3 * fi + j] = db * dir[c];
-                out.d_g[rows[fi] + c][N_B + 3 * fi + j] = du * dir[c];
+            for (c, d) in dir.iter().enumerate() {
+                out.d_g[rows[fi] + c][3 * fi + j] = db * d;
+                out.d_g[rows[fi] + c][N_B + 3 * fi + j] = du * d;
             }
         }
     }
     // ∂t/∂θx = 1 + tan²θx.
     let sec2 = [1.0 + xi[0].tan().powi(2), 1.0 + xi[1].tan().powi(2)];
-    for q in 0..N_LATENT {
-        out.m[q] = xi[q];
+    for (q, x) in xi.iter().enumerate() {
+        out.m[q] = *x;
         out.d_xi[q][q] = 1.0;
     }
     for (grp, (fs, fk)) in [(0usize, 2usize), (1, 3)].into_iter().enumerate() {

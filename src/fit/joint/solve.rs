@@ -237,7 +237,7 @@ fn prior_chi2(g: &[f64], setup: &Setup) -> f64 {
 fn solve_free(s: &DMatrix<f64>, r: &DVector<f64>, free: &[usize]) -> Option<DVector<f64>> {
     let n = free.len();
     let d: Vec<f64> = free.iter().map(|&i| s[(i, i)]).collect();
-    if d.iter().any(|v| !(*v > 0.0)) {
+    if d.iter().any(|v| v.is_nan() || *v <= 0.0) {
         return None;
     }
     let sc: Vec<f64> = d.iter().map(|v| 1.0 / v.sqrt()).collect();
@@ -296,7 +296,7 @@ fn covariance(red: &Reduced, free: &[usize]) -> Result<(DMatrix<f64>, f64), Stri
     let (imin, &lmin) =
         eig.eigenvalues.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).expect("at least one global is free");
     let lmax = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-    if !(lmin > 1e-12 * lmax) {
+    if lmin.is_nan() || lmin <= 1e-12 * lmax {
         let v = eig.eigenvectors.column(imin);
         let mut parts: Vec<(usize, f64)> = (0..n).map(|a| (free[a], v[a].abs())).collect();
         parts.sort_by(|a, b| b.1.total_cmp(&a.1));

@@ -149,10 +149,10 @@ fn noise_free_returns_the_truth() {
     let data = campaign(&c, &g, 1);
     let opts = JointOptions { scatter: false, frame: loose_frame(), ..Default::default() };
     let fit = fit_joint(&data, &perturbed(&g), &opts).unwrap();
-    for i in 0..N_GLOBAL {
+    for (i, &want) in g.iter().enumerate() {
         // Relative to the size of the field's b's (a zero b is checked against them).
-        let tol = 1e-9 * g[i].abs().max(if i < N_B { 1e-4 } else { 1e-3 });
-        assert!((fit.values[i] - g[i]).abs() <= tol, "{}: {} vs {}", fit.names[i], fit.values[i], g[i]);
+        let tol = 1e-9 * want.abs().max(if i < N_B { 1e-4 } else { 1e-3 });
+        assert!((fit.values[i] - want).abs() <= tol, "{}: {} vs {want}", fit.names[i], fit.values[i]);
     }
     assert!(fit.chi2 < 1e-12, "χ² {}", fit.chi2);
 }
