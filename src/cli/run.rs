@@ -91,7 +91,6 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         fit: a.model.options(),
         uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
         ingest: IngestConfig { allow_unlogged: a.input.allow_unlogged, ..IngestConfig::default() },
-        ..CampaignOptions::default()
     };
     let mut on_progress = |p: Progress<'_>| {
         match p {
