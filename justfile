@@ -56,7 +56,7 @@ figures:
     "$f" simulate "$c" --mode quasi --r0=0.001,0.0005,0,-0.001 --theta0=0,0.0087,0.0175,0.0087 \
         --duration 3 --out "$o/fig2_trajectories.csv" --plot "$o/fig2_trajectories.svg"
     "$f" simulate "$c" --mode pulsed --r0=0.001,0.0005,0 --theta0=0,0.0087,0.0175 \
-        --duration 3 --out "$o/fig2_pulsed.csv" --plot "$o/fig2_pulsed.svg"
+        --duration 3 --low-thrust-time-s 0.1 --out "$o/fig2_pulsed.csv" --plot "$o/fig2_pulsed.svg"
     "$f" alignment "$c" --out "$o/fig3_alignment.csv" --plot "$o/fig3_alignment.svg" | tee "$o/fig3_alignment.txt"
     "$f" payload "$c" --mass-kg 0:0.3:61 --z-m 0.07 --diameter-m 0.02 --assume-rel-stderr 0.1 \
         --out "$o/fig4_payload.csv" --plot "$o/fig4_payload.svg" | tee "$o/fig4_payload.txt"
