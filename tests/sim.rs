@@ -780,3 +780,30 @@ fn without_an_altitude_factor_nothing_changes() {
     let e = read(r#", "z_f": 0.3"#).unwrap_err().to_string();
     assert!(e.contains("z_focus") && e.contains("sigma_z"), "{e}");
 }
+
+/// The design margin of b_θ^(m,s) for Eq. 19 (`stability::design`), flown:
+/// 5% inside its δ = 0 end the pulsed craft stays on the beam for the whole
+/// run, 5% outside it oscillates off the beam.
+#[test]
+fn a_craft_inside_the_design_margin_flies_longer_than_one_just_outside() {
+    use fitcoupling::stability::{UncertaintyOptions, design};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/paper_eq19.json");
+    let file = fitcoupling::io::json::read_coefficients(&path).unwrap();
+    let d = design::from_file(&file, &UncertaintyOptions::default()).unwrap();
+    let edge = d.slopes.b_theta_m.beam_riding[0][0].unwrap();
+    let fly = |b_theta_m: f64| {
+        let mut f = file.clone();
+        let field = f.plane.as_mut().unwrap().c_m_s.as_mut().unwrap();
+        field.params.insert("b_theta".into(), Some(b_theta_m));
+        let mut cfg = PulsedConfig::from_coefficients(&f).unwrap();
+        cfg.duration_s = 30.0;
+        let sim = PulsedSim::new(&f.coupling_model(), &cfg).unwrap();
+        sim.flight_summary(&Launch::at_rest([1e-3, 0.0, 0.1], 0.0, 0.0)).unwrap()
+    };
+    let inside = fly(edge + 0.05 * edge.abs());
+    let outside = fly(edge - 0.05 * edge.abs());
+    eprintln!("edge {edge:e}: inside {inside:?}, outside {outside:?}");
+    assert_eq!(inside.reason, DropReason::Duration, "{inside:?}");
+    assert_eq!(outside.reason, DropReason::OffBeam, "{outside:?}");
+    assert!(inside.duration_s > 2.0 * outside.duration_s, "{inside:?} vs {outside:?}");
+}

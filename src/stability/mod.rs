@@ -24,7 +24,9 @@
 //! `a + d ≤ −√((a−d)² + 4bc)`. [`Criteria::beam_riding_eq16`] uses the
 //! correct form.
 
+pub mod design;
 pub mod headline;
+pub mod roots;
 pub mod solution;
 pub mod uncertainty;
 
@@ -56,6 +58,31 @@ impl PlaneSlopes {
 
     pub fn from_array(x: [f64; 4]) -> Self {
         PlaneSlopes { b_theta_m: x[0], b_s_m: x[1], b_theta_l: x[2], b_s_l: x[3] }
+    }
+
+    /// The slopes about a centre of mass moved by `shift_m` along the
+    /// symmetry axis (towards the apex), the laser–matter interaction
+    /// unchanged; `c0` is the axial coupling c_m_z at the origin, N·s/J
+    /// (derivation in `docs/payload.md`):
+    ///
+    /// ```text
+    ///   b_θ^(m,s)′ = b_θ^(m,s) + d·b_s^(m,s)          b_s^(m,s)′ = b_s^(m,s)
+    ///   b_θ^(L,s)′ = b_θ^(L,s) + d·b_s^(L,s) + d·b_θ^(m,s) + d²·b_s^(m,s) + d·c0
+    ///   b_s^(L,s)′ = b_s^(L,s) + d·b_s^(m,s)
+    /// ```
+    ///
+    /// A shift of exactly 0 returns the slopes unchanged, bit for bit.
+    pub fn with_com_shift(&self, c0: f64, shift_m: f64) -> Self {
+        let (s, d) = (self, shift_m);
+        if d == 0.0 {
+            return *s;
+        }
+        PlaneSlopes {
+            b_theta_m: s.b_theta_m + d * s.b_s_m,
+            b_s_m: s.b_s_m,
+            b_theta_l: s.b_theta_l + d * s.b_s_l + d * s.b_theta_m + d * d * s.b_s_m + d * c0,
+            b_s_l: s.b_s_l + d * s.b_s_m,
+        }
     }
 }
 

@@ -130,17 +130,10 @@ pub fn slope_jacobian(d: f64) -> [[f64; 5]; 4] {
     [[1.0, d, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0], [d, d * d, 1.0, d, d], [0.0, d, 0.0, 1.0, 0.0]]
 }
 
-/// The linearised slopes about a CoM shifted by d (module docs).
+/// The linearised slopes about a CoM shifted by d (module docs):
+/// [`PlaneSlopes::with_com_shift`].
 pub fn transform_slopes(s: &PlaneSlopes, c0: f64, d: f64) -> PlaneSlopes {
-    if d == 0.0 {
-        return *s;
-    }
-    PlaneSlopes {
-        b_theta_m: s.b_theta_m + d * s.b_s_m,
-        b_s_m: s.b_s_m,
-        b_theta_l: s.b_theta_l + d * s.b_s_l + d * s.b_theta_m + d * d * s.b_s_m + d * c0,
-        b_s_l: s.b_s_l + d * s.b_s_m,
-    }
+    s.with_com_shift(c0, d)
 }
 
 /// Σ′ = J·Σ·Jᵀ for the 5 inputs (4 slopes and c0).
