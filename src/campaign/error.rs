@@ -17,6 +17,7 @@ use crate::io::sidecar::SidecarError;
 use crate::io::table::TableReadError;
 use crate::pulses::PulseTableError;
 use crate::report::ReportError;
+use crate::stability::design::DesignError;
 
 /// Why [`super::run`] (or one of its steps) failed.
 #[derive(Debug, thiserror::Error)]
@@ -68,6 +69,9 @@ pub enum CampaignError {
     /// (craft, laser, plane.c_m_s and plane.c_L_s).
     #[error("{tracks}: the fitted coefficients")]
     Stability { tracks: PathBuf, source: CoeffsError },
+    /// The design margins of the fitted slopes could not be computed.
+    #[error("{tracks}: the design margins")]
+    Design { tracks: PathBuf, source: DesignError },
     /// The progress callback asked to stop (after [`super::Progress`] it could not handle).
     #[error("stopped by the caller")]
     Stopped,

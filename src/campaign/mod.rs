@@ -40,6 +40,7 @@ use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
 use crate::pulses::{self, MeasuredPulse, PulseTable};
 use crate::report::figures::{MarkerResiduals, marker_residuals};
+use crate::stability::design::{self, Design};
 use crate::stability::headline::{CameraNoise, Headline, LinearAlternative, headline, probability_of};
 use crate::stability::{
     Analysis, StabilityInput, Uncertainty, UncertaintyOptions, Verdict, input_from_file, uncertainty,
@@ -123,6 +124,8 @@ pub struct Campaign {
     pub uncertainty: Option<Uncertainty>,
     /// The verdict the data support, with its conditions (or `undetermined`).
     pub headline: Headline,
+    /// What it would take for the point estimate to ride the beam.
+    pub design: Design,
 }
 
 impl Campaign {
@@ -246,6 +249,10 @@ fn finish(
     {
         headline = headline.with_linear(alt);
     }
+    let design = design::axial_c0(&coefficients, &stability.drive)
+        .map_err(design::DesignError::from)
+        .and_then(|c0| design::design(&stability, c0, &options.uncertainty))
+        .map_err(|source| CampaignError::Design { tracks: tracks.clone(), source })?;
     Ok(Campaign {
         experiment,
         cameras,
@@ -260,6 +267,7 @@ fn finish(
         analysis,
         uncertainty: unc,
         headline,
+        design,
     })
 }
 

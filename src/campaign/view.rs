@@ -49,6 +49,7 @@ impl Campaign {
             drive: &self.stability.drive,
             uncertainty: self.uncertainty.as_ref(),
             headline: Some(&self.headline),
+            design: Some(&self.design),
             lab_tilt: summary.lab.as_ref().map(LabSummary::rows),
             flight_labels: &self.experiment.flight_labels,
         }

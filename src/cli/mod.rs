@@ -6,6 +6,7 @@
 mod alignment;
 mod args;
 mod beam;
+mod design;
 mod fit;
 mod ingest;
 mod map;
@@ -40,6 +41,8 @@ pub struct Cli {
 pub enum Command {
     /// Flight-dynamics matrix, beam-riding criteria δ, ε, κ, ω, T and a verdict.
     Stability(stability::Args),
+    /// Design margins: the slope, mass, inertia and CoM values that ride the beam; the nearest such point.
+    Design(design::Args),
     /// Fit the Eq. 18 / Eq. 21 / axial coupling models to a pulse table.
     Fit(fit::Args),
     /// Marker tracks → poses → laser pulses → the pulse table (Δp, ΔL, coupling coefficients).
@@ -105,6 +108,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     };
     match command {
         Command::Stability(a) => stability::run(a),
+        Command::Design(a) => design::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Ingest(a) => ingest::run(a),
         Command::Synth(a) => synth::run(a),

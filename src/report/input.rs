@@ -10,6 +10,7 @@ use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
 use crate::ingest::{Pose, Rig, Summary};
 use crate::pulses::MeasuredPulse;
 use crate::pulses::PulseTable;
+use crate::stability::design::Design;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, Drive, PlaneSlopes, Uncertainty};
 
@@ -49,6 +50,8 @@ pub struct ReportInput<'a> {
     pub uncertainty: Option<&'a Uncertainty>,
     /// The verdict the data support, with its conditions (report.json's `headline`).
     pub headline: Option<&'a Headline>,
+    /// The design margins of the point estimate (report.json's `design`).
+    pub design: Option<&'a Design>,
     /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
     /// estimated. Fill from the typed result once it lands.
     pub lab_tilt: Optional,

@@ -12,6 +12,7 @@ use crate::coeffs::{CraftSection, LaserSection};
 use crate::fit::coupling_fit::{FieldReport, Skipped};
 use crate::ingest::checks::InputChecks;
 use crate::ingest::lab::LabSummary;
+use crate::stability::design::Design;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, PlaneSlopes, Uncertainty};
 
@@ -28,6 +29,8 @@ pub struct ReportJson<'a> {
     pub headline: Option<&'a Headline>,
     pub stability: &'a Analysis,
     pub uncertainty: Option<&'a Uncertainty>,
+    /// What it would take to ride the beam (`docs/design.md`).
+    pub design: Option<&'a Design>,
 }
 
 /// report.json's `ingest`: counts of the campaign's data.
@@ -74,6 +77,7 @@ pub fn report<'a>(inp: &ReportInput<'a>) -> ReportJson<'a> {
         headline: inp.headline,
         stability: inp.analysis,
         uncertainty: inp.uncertainty,
+        design: inp.design,
     }
 }
 

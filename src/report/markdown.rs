@@ -1,11 +1,12 @@
 //! report.md: the campaign for a physicist reading a terminal or a
 //! repository — the verdict with its probability, the lab frame, the
-//! criteria table (paper §2), every fit (Eqs. 18, 21 and the axial model)
+//! criteria table (paper §2), the design margins (§4), every fit (Eqs. 18, 21 and the axial model)
 //! and the data quality.
 
 use std::fmt::Write as _;
 
 use super::ReportInput;
+use super::design_text::render_design;
 use super::fit_text::render_report;
 use super::stability_text::render_table;
 
@@ -81,6 +82,12 @@ pub fn render(inp: &ReportInput) -> String {
     let _ = writeln!(o, "```text");
     o.push_str(&render_table(an, inp.slopes, None, unc));
     let _ = writeln!(o, "```\n");
+    if let Some(d) = inp.design {
+        let _ = writeln!(o, "## Design margins (paper §4, `docs/design.md`)\n");
+        let _ = writeln!(o, "```text");
+        o.push_str(&render_design(d));
+        let _ = writeln!(o, "```\n");
+    }
     let _ = writeln!(o, "## Fits (paper Eqs. 18, 21 and the axial model)\n");
     let _ = writeln!(o, "```text");
     for r in inp.fits {

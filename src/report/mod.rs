@@ -19,6 +19,7 @@
 //! `fitcoupling stability` print and the reports quote. Renderers compute
 //! nothing; this module imports no stage above the results it renders.
 
+pub mod design_text;
 pub mod figures;
 pub mod fit_text;
 pub mod html;
