@@ -281,7 +281,8 @@ fn bad_truth_is_named() {
         .unwrap();
     assert!(!out.status.success());
     let e = String::from_utf8_lossy(&out.stderr);
-    assert!(e.contains("pixel_noise_px"), "{e}");
+    // The flag that was given, not the scene key under the truth file's name.
+    assert!(e.contains("--pixel-noise-px") && !e.contains("truth_hover.json"), "{e}");
 }
 
 /// Parity with the paper (§3.A.1): "the lightcraft failed to exhibit a

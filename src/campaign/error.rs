@@ -120,7 +120,7 @@ pub fn no_pulse_reasons(s: &Summary) -> Vec<String> {
             None => counts.push((r, 1)),
         }
     }
-    counts.sort_by(|a, b| b.1.cmp(&a.1));
+    counts.sort_by_key(|c| std::cmp::Reverse(c.1));
     if !counts.is_empty() {
         const SHOWN: usize = 4;
         let mut list: Vec<String> = counts.iter().take(SHOWN).map(|(r, n)| format!("{n} × {r}")).collect();

@@ -197,7 +197,8 @@ impl Args {
     /// another flag, so the message names both.
     fn check_offset(&self) -> anyhow::Result<()> {
         let frame_s = 1.0 / self.fps;
-        if self.fps.is_finite() && self.fps > 0.0 && !(self.time_offset_s.abs() < frame_s) {
+        let below = self.time_offset_s.abs().partial_cmp(&frame_s) == Some(std::cmp::Ordering::Less);
+        if self.fps.is_finite() && self.fps > 0.0 && !below {
             bail!(
                 "--time-offset-s {} s: expected an exposure offset of camera 2 below one frame, \
                  1/fps = {frame_s:e} s at --fps {}: give a smaller --time-offset-s (e.g. 0) or a lower --fps",
