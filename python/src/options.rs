@@ -107,7 +107,7 @@ impl RunOptions {
             marker_map,
             lab: self.lab,
         };
-        let inputs = CampaignInputs { experiment, cameras: self.cameras, t0_s: self.t0_s };
+        let inputs = CampaignInputs { experiment, cameras: self.cameras, t0_s: self.t0_s, laser_offset_s: None };
 
         if self.gravity.is_some() && (self.gravity_magnitude.is_some() || self.fit_gravity_magnitude) {
             return Err(invalid(
