@@ -7,10 +7,13 @@ use std::fmt::Write;
 use crate::stability::design::{C0Source, Design, Margin};
 use crate::units;
 
+/// A conversion from SI to a paper unit, and the paper unit's name.
+type PaperUnit = (fn(f64) -> f64, &'static str);
+
 /// A value in SI and, where the paper has a unit for it, in that unit.
 struct Unit {
     si: &'static str,
-    paper: Option<(fn(f64) -> f64, &'static str)>,
+    paper: Option<PaperUnit>,
 }
 
 fn num(x: f64, u: &Unit) -> String {
