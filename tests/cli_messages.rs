@@ -73,7 +73,8 @@ fn a_folder_as_the_tracks_is_named_as_such() {
     let out = bin().current_dir(dir.path()).arg("campaign").output().unwrap();
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("campaign: is a folder: expected a tracks file"), "{err}");
+    // A folder is read as a campaign folder of trials; an empty one says what it lacks.
+    assert!(err.contains("campaign: no trial: expected one subfolder per flight"), "{err}");
     assert!(!err.contains("craft"), "blames the craft file: {err}");
     assert_eq!(entries(dir.path()), ["campaign"]);
 }
@@ -89,8 +90,8 @@ fn tracks_from_one_camera_give_the_reasons_and_leave_nothing() {
     let out = bin().arg(&tracks).args(["--out-dir"]).arg(dir.path().join("f1")).output().unwrap();
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("tracks.csv: no pulse could be measured"), "{err}");
-    assert!(err.contains("seen by one camera only"), "{err}");
+    assert!(err.contains("tracks.csv: ingest: flight 1: no marker is seen by two cameras"), "{err}");
+    assert!(err.contains("camera 1 only; the DLT has 2 cameras"), "{err}");
     assert!(!err.contains("pulses.parquet") && !err.contains("no rows"), "{err}");
     assert_eq!(entries(dir.path()), ["craft.json", "dlt.csv", "laser.csv", "tracks.csv"]);
 }
@@ -105,8 +106,9 @@ fn a_wrong_frame_rate_gives_the_exclusions_and_leaves_nothing() {
     let out = bin().arg(&tracks).args(["--fps", "50", "--out-dir"]).arg(dir.path().join("f1")).output().unwrap();
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("tracks.csv: no pulse could be measured"), "{err}");
-    assert!(err.contains("pulses excluded:") && err.contains("frames before (need 5)"), "{err}");
+    // The log-against-motion check finds it before any segment is fitted.
+    assert!(err.contains("laser.csv: laser log: it does not cover the tracked flights"), "{err}");
+    assert!(err.contains("a wrong frame rate or time base"), "{err}");
     assert!(!err.contains("pulses.parquet"), "{err}");
     assert_eq!(entries(dir.path()), ["craft.json", "dlt.csv", "laser.csv", "tracks.csv"]);
 }
@@ -126,7 +128,10 @@ fn a_run_writes_its_folder_whole() {
         .output()
         .unwrap();
     assert!(ok.status.success(), "{}", stderr(&ok));
-    assert_eq!(entries(&out_dir), ["coefficients.json", "pulses.parquet", "report.html", "report.json", "report.md"]);
+    assert_eq!(
+        entries(&out_dir),
+        ["coefficients.json", "pulses.parquet", "report.html", "report.json", "report.md", "segments.parquet"]
+    );
     // No staging folder is left beside it.
     assert_eq!(entries(dir.path()), ["craft.json", "dlt.csv", "f1", "laser.csv", "tracks.csv"]);
 

@@ -91,6 +91,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         fit: a.model.options(),
         uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
         ingest: IngestConfig { allow_unlogged: a.input.allow_unlogged, ..IngestConfig::default() },
+        // Fit errors name the tracks ("TRACKS (pulse table)"), never an output file.
+        pulse_table_name: None,
     };
     let mut on_progress = |p: Progress<'_>| {
         match p {

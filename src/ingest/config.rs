@@ -179,7 +179,7 @@ fn unlogged_text(without_log: &[u32], without_tracks: &[u32], without_motion: &[
     }
     if !without_motion.is_empty() {
         parts.push(format!(
-            "{} logged pulses but a motion of free fall (one parabola fits it)",
+            "{} logged pulses but a motion of free fall (one parabola fits it: a wrong frame rate or time base, or a log of another flight)",
             flights_verb(without_motion, ["has", "have"])
         ));
     }
