@@ -53,7 +53,10 @@ fn parquet_and_mcap_flights_equal_the_whole_file() {
     // The main job: flight by flight (run) and whole (load, run_loaded).
     for tracks in [&pq, &mcap] {
         let inputs = CampaignInputs::beside(tracks);
-        let options = CampaignOptions::default();
+        // The laser log beside the tracks is the whole fixture's (30 flights): the
+        // coverage check would stop the run on the 26 flights it has no tracks for.
+        let mut options = CampaignOptions::default();
+        options.ingest.allow_unlogged = true;
         let streamed = campaign::run(&inputs, &options).unwrap();
         let loaded = campaign::load(&inputs).unwrap();
         let whole = campaign::run_loaded(loaded, &options, &mut |_| std::ops::ControlFlow::Continue(())).unwrap();
