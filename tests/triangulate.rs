@@ -427,7 +427,7 @@ fn tidy_input_matches_xypts_input() {
 /// The DLTdv time base: a tidy campaign (frame 0 at t = 0) converted to
 /// xypts.csv (row 1 = frame 0) gives the same pulse table with the default
 /// --t0-s 0; a --t0-s of one frame shifts every pulse's timing against the
-/// laser log and changes the table.
+/// laser log, which the input checks refuse.
 #[test]
 fn xypts_time_base_gives_the_tidy_pulse_table() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/hover_a_flight1");
@@ -509,16 +509,24 @@ fn xypts_time_base_gives_the_tidy_pulse_table() {
     };
     let same = worst(&a, &b);
     assert!(same < 1e-9, "tidy vs xypts: worst relative difference {same:e}");
-    // The old reading (row N at N/fps) is --t0-s 0.002 here: the pulse table changes.
-    let c = ingest(&xy, &dir.path().join("c.csv"), &["--fps", "500", "--t0-s", "0.002"]);
-    let theta = |t: &fitcoupling::table::Table| t.f64("theta_rad").unwrap()[0];
-    eprintln!(
-        "first pulse θ: tidy {:.4e}, xypts {:.4e}, xypts one frame late {:.4e} rad",
-        theta(&a),
-        theta(&b),
-        theta(&c)
+    // The old reading (row N at N/fps) is --t0-s 0.002 here: the tracks then lie one
+    // frame off the laser log, which the log-against-motion check refuses, naming
+    // the log and the measured shift (about −1 frame).
+    let o = bin()
+        .arg("ingest")
+        .arg(&xy)
+        .args(["--craft", s(&src.join("craft.json")), "--dlt", s(&src.join("dlt.csv"))])
+        .args(["--laser", s(&src.join("laser.csv")), "--out", s(&dir.path().join("c.csv"))])
+        .args(["--fps", "500", "--t0-s", "0.002"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("laser.csv") && err.contains("frames of 2.000 ms") && err.contains("--laser-offset-s"),
+        "{err}"
     );
-    assert!(worst(&a, &c) > 1e-3);
+    assert!(!dir.path().join("c.csv").exists());
     // --t0-s on tidy tracks is refused.
     let o = bin()
         .arg("ingest")
