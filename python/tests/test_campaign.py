@@ -88,8 +88,9 @@ def test_pulses_have_the_cli_rows_and_units_from_the_metadata(both: Both):
     for name, unit in file_units.items():
         base = name.removesuffix("_err")
         for suffix, expect in [("_rad", "rad"), ("_m", "m"), ("_s", "s"), ("_J", "J"), ("_Ns", "N s"), ("_Nms", "N m s")]:
-            # (c_m_s, c_L_s: coefficients along s, not seconds; cov__: products)
-            if base.endswith(suffix) and not name.startswith(("cov", "c_m_", "c_L_")):
+            # (c_m_s, c_L_s: coefficients along s, not seconds; cov__: products;
+            # dframe__: derivatives, the unit of m[a] per unit of a frame unknown)
+            if base.endswith(suffix) and not name.startswith(("cov", "dframe", "c_m_", "c_L_")):
                 assert unit == expect, f"{name}: {unit}"
 
 
