@@ -96,14 +96,8 @@ pub fn render_design(d: &Design) -> String {
                     let what =
                         if n.inside { "nearest point where it stops riding" } else { "nearest beam-riding point" };
                     let _ = writeln!(o, "  {what}: Mahalanobis distance {dm:.3} ({src})");
-                    let _ = writeln!(
-                        o,
-                        "    at b_θ^(m,s) = {:.4} N/(MW·deg), b_s^(m,s) = {:.4} N/(MW·mm), b_θ^(L,s) = {:.4} mN·m/(MW·deg), b_s^(L,s) = {:.4} mN·m/(MW·mm)",
-                        units::si_to_n_per_mw_deg(p.b_theta_m),
-                        units::si_to_n_per_mw_mm(p.b_s_m),
-                        units::si_to_mnm_per_mw_deg(p.b_theta_l),
-                        units::si_to_mnm_per_mw_mm(p.b_s_l)
-                    );
+                    let at = super::stability_text::slopes_in_paper_units([p.b_theta_m, p.b_s_m, p.b_theta_l, p.b_s_l]);
+                    let _ = writeln!(o, "    at {at}");
                 }
                 _ => {
                     let _ = writeln!(o, "  no boundary point within the span of the slope covariance ({src})");

@@ -6,6 +6,18 @@ use crate::stability::uncertainty::Estimate;
 use crate::stability::{self, Analysis, PlaneSlopes, Uncertainty};
 use crate::units;
 
+/// The four s-plane slopes b_θ^(m,s), b_s^(m,s), b_θ^(L,s), b_s^(L,s)
+/// (SI, in that order) written in the paper's units (Eqs. 19, 20).
+pub(super) fn slopes_in_paper_units([b_theta_m, b_s_m, b_theta_l, b_s_l]: [f64; 4]) -> String {
+    format!(
+        "b_θ^(m,s) = {:.4} N/(MW·deg), b_s^(m,s) = {:.4} N/(MW·mm), b_θ^(L,s) = {:.4} mN·m/(MW·deg), b_s^(L,s) = {:.4} mN·m/(MW·mm)",
+        units::si_to_n_per_mw_deg(b_theta_m),
+        units::si_to_n_per_mw_mm(b_s_m),
+        units::si_to_mnm_per_mw_deg(b_theta_l),
+        units::si_to_mnm_per_mw_mm(b_s_l)
+    )
+}
+
 fn pm(value: f64, e: Option<&Estimate>) -> String {
     match e {
         Some(e) => format!("{value:>12.4e} ± {:.2e}", e.stderr),
@@ -19,14 +31,7 @@ pub fn render_table(an: &Analysis, s: &PlaneSlopes, phase: Option<f64>, u: Optio
     let mut o = String::new();
     let _ = writeln!(o, "Flight-dynamics matrix, plane of inclination (paper Eqs. 3-4)");
     let _ = writeln!(o, "  m = {:.6} kg, J = {:.4e} kg·m², P = {:.1} W", an.mass_kg, an.inertia_kg_m2, an.power_w);
-    let _ = writeln!(
-        o,
-        "  slopes: b_θ^(m,s) = {:.4} N/(MW·deg), b_s^(m,s) = {:.4} N/(MW·mm), b_θ^(L,s) = {:.4} mN·m/(MW·deg), b_s^(L,s) = {:.4} mN·m/(MW·mm)",
-        units::si_to_n_per_mw_deg(s.b_theta_m),
-        units::si_to_n_per_mw_mm(s.b_s_m),
-        units::si_to_mnm_per_mw_deg(s.b_theta_l),
-        units::si_to_mnm_per_mw_mm(s.b_s_l)
-    );
+    let _ = writeln!(o, "  slopes: {}", slopes_in_paper_units([s.b_theta_m, s.b_s_m, s.b_theta_l, s.b_s_l]));
     let _ = writeln!(o, "  a = {:.6e}  b = {:.6e}  c = {:.6e}  d = {:.6e}   [J⁻¹s⁻¹]", an.a, an.b, an.c, an.d);
     let _ = writeln!(o);
     let _ = writeln!(o, "{:<34} {:>28}  unit", "figure of merit", "value");
