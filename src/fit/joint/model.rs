@@ -2,21 +2,38 @@
 //! Cartesian latent regressors and analytic Jacobians.
 //!
 //! The latent state of a pulse is ξ = (θx, θy, r_x, r_y) in the beam frame
-//! (`docs/conventions.md`). With t = (tan θx, tan θy) and ρ = |t|:
+//! (`docs/conventions.md`). With t = (tan θx, tan θy), ρ = |t|, θ = atan ρ and
+//! the plane of inclination s = t/ρ, k = ẑ × s, each field F ∈ (c_m_s, c_L_s,
+//! c_m_k, c_L_k) is Eq. (18),
+//! f_F = (b_θ·θ + b_s·r_s + b_k·r_k)/((1+u_θθ²)(1+u_s r_s²)(1+u_k r_k²)),
+//! u = 1/σ² ≥ 0, r_s = r·s, r_k = r·k, and the lab-frame lateral vectors are
+//! (c_m_x, c_m_y) = f_ms·s + f_mk·k and (c_L_x, c_L_y) = f_Ls·s + f_Lk·k
+//! (c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E, c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E of
+//! [`crate::geometry`]).
 //!
-//! * θ = atan ρ, s = t/ρ, k = ẑ × s = (−s_y, s_x) (the plane of inclination
-//!   of the *latent* tilt; s = x̂ at ρ = 0), r_s = r·s, r_k = r·k;
-//! * each field F ∈ (c_m_s, c_L_s, c_m_k, c_L_k) is Eq. (18),
-//!   f_F = (b_θ·θ + b_s·r_s + b_k·r_k)/((1+u_θθ²)(1+u_s r_s²)(1+u_k r_k²)),
-//!   u = 1/σ² ≥ 0;
-//! * the lab-frame lateral vectors are (c_m_x, c_m_y) = f_ms·s + f_mk·k and
-//!   (c_L_x, c_L_y) = f_Ls·s + f_Lk·k (c_L_x = −ΔL_y/E, c_L_y = ΔL_x/E,
-//!   c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E of [`crate::geometry`]).
+//! **Written without φ.** θ·s = w·t and θ·k = w·Jt with w = atan(ρ)/ρ and
+//! Jt = (−t_y, t_x); the products of the plane basis are
+//! s sᵀ = ½(I + M), k kᵀ = ½(I − M), s kᵀ = ½(J′ + N), k sᵀ = ½(−J′ + N), with
+//! J′ = [[0, 1], [−1, 0]], M = [[c₂, s₂], [s₂, −c₂]], N = [[−s₂, c₂], [c₂, s₂]]
+//! and (c₂, s₂) = (cos 2φ, sin 2φ) = (t_x² − t_y², 2t_x t_y)/ρ². So
+//! f_F·s = (b_θ w t + b_s s sᵀ r + b_k s kᵀ r)/D and f_F·k = (b_θ w Jt + b_s k sᵀ r
+//! + b_k k kᵀ r)/D, r_s² = rᵀ s sᵀ r, r_k² = rᵀ k kᵀ r.
 //!
-//! The predicted measurement of a pulse is m = (ξ, c_m_x, c_m_y, c_L_x,
-//! c_L_y) + G·(a, d), G the pulse's frame sensitivity. The derivatives use
-//! ∂θ/∂t = s/(1+ρ²), ∂s/∂t = k kᵀ/ρ, ∂k/∂t = −s kᵀ/ρ, ∂r_s/∂t = (r_k/ρ) kᵀ
-//! and ∂r_k/∂t = −(r_s/ρ) kᵀ.
+//! **The plane of inclination at θ → 0.** Where b_s ≠ b_k (or σ_s ≠ σ_k)
+//! Eq. (18) depends on φ, which is undefined at θ = 0: the model is
+//! discontinuous there, and a latent tilt near 0 could pick its direction
+//! for free, so that no optimiser converges. The direction-dependent part
+//! M, N fades out below a tilt of ε ([`PLANE_FADE_RAD`]):
+//! (c₂, s₂) = (t_x² − t_y², 2t_x t_y)/(ρ² + ε²). At θ ≫ ε the model is Eq. (18)
+//! but for its φ-dependent part, which is scaled by θ²/(θ² + ε²) (0.99 at θ =
+//! 10 mrad); at θ = 0 the basis products are their means over φ (s sᵀ and
+//! k kᵀ → I/2, s kᵀ → J′/2), so that the response to an offset is
+//! axisymmetric, and with undamped r-widths it is Eq. (18)'s mean over φ. An isotropic field (b_s = b_k, σ_s = σ_k, no cross
+//! terms) is unchanged. ε is about the tilt's measurement error at 0.15–0.3
+//! px (0.8–1.5 mrad on the foreign cameras): below it the data cannot tell the
+//! plane of inclination, and a smaller ε leaves the latent tilts' optimum
+//! so non-linear there that the per-chain iterations stall (measured on the
+//! foreign beam-rider: 0.1 mrad stalls, 1 mrad converges).
 
 use crate::pulses::N_JOINT;
 
@@ -32,6 +49,9 @@ pub const N_FRAME: usize = 4;
 pub const N_GLOBAL: usize = 2 * N_B + N_FRAME;
 /// Index of the first frame unknown.
 pub const FRAME0: usize = 2 * N_B;
+/// The tilt ε below which the plane of inclination's direction-dependent
+/// part fades out (module docs), rad.
+pub const PLANE_FADE_RAD: f64 = 1e-3;
 
 /// Name of global parameter `i` (`c_m_s.b_theta`, `c_L_k.u_s`, `frame.a_x`).
 pub fn global_name(i: usize) -> String {
@@ -45,27 +65,21 @@ pub fn global_name(i: usize) -> String {
     }
 }
 
-/// The plane of inclination of a latent tilt.
-#[derive(Debug, Clone, Copy)]
-struct Plane {
-    theta: f64,
-    rho: f64,
-    s: [f64; 2],
-    k: [f64; 2],
-    rs: f64,
-    rk: f64,
+type M2 = [[f64; 2]; 2];
+type V2 = [f64; 2];
+
+fn mv(m: &M2, v: &V2) -> V2 {
+    [m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1]]
 }
 
-const RHO_MIN: f64 = 1e-14;
+fn quad(m: &M2, v: &V2) -> f64 {
+    let w = mv(m, v);
+    v[0] * w[0] + v[1] * w[1]
+}
 
-fn plane(xi: &[f64; N_LATENT]) -> Plane {
-    let t = [xi[0].tan(), xi[1].tan()];
-    let rho = t[0].hypot(t[1]);
-    let s = if rho > RHO_MIN { [t[0] / rho, t[1] / rho] } else { [1.0, 0.0] };
-    let k = [-s[1], s[0]];
-    let rs = xi[2] * s[0] + xi[3] * s[1];
-    let rk = xi[2] * k[0] + xi[3] * k[1];
-    Plane { theta: rho.atan(), rho: rho.max(RHO_MIN), s, k, rs, rk }
+/// ½(σ₁·I + σ₂·A) for the basis products (module docs).
+fn half(id: f64, j: f64, a: &M2) -> M2 {
+    [[0.5 * (id + a[0][0]), 0.5 * (j + a[0][1])], [0.5 * (-j + a[1][0]), 0.5 * (id + a[1][1])]]
 }
 
 /// A pulse's prediction and its derivatives.
@@ -82,62 +96,101 @@ pub struct Eval {
 /// The prediction of the plane fields at latent state `xi` for globals `g`
 /// (b's then u's, [`global_name`] order), with its derivatives.
 pub fn eval(xi: &[f64; N_LATENT], g: &[f64]) -> Eval {
-    let p = plane(xi);
-    let x = [p.theta, p.rs, p.rk];
-    // ∂x/∂t (rows θ, r_s, r_k; columns t_x, t_y) and ∂x/∂r.
-    let inv1 = 1.0 / (1.0 + p.rho * p.rho);
-    let dx_dt = [
-        [p.s[0] * inv1, p.s[1] * inv1],
-        [p.rk / p.rho * p.k[0], p.rk / p.rho * p.k[1]],
-        [-p.rs / p.rho * p.k[0], -p.rs / p.rho * p.k[1]],
+    eval_faded(xi, g, PLANE_FADE_RAD)
+}
+
+/// [`eval`] with the fade tilt ε given (0: Eq. 18 exactly, away from θ = 0).
+pub fn eval_faded(xi: &[f64; N_LATENT], g: &[f64], eps: f64) -> Eval {
+    let t = [xi[0].tan(), xi[1].tan()];
+    let r = [xi[2], xi[3]];
+    let rho2 = t[0] * t[0] + t[1] * t[1];
+    let rho = rho2.sqrt();
+    let theta = rho.atan();
+    // w = atan(ρ)/ρ and w′(ρ)/ρ, by their series at small ρ.
+    let (w, dw) = if rho < 1e-4 {
+        (1.0 - rho2 / 3.0, -2.0 / 3.0 + 0.8 * rho2)
+    } else {
+        (theta / rho, (1.0 / (1.0 + rho2) - theta / rho) / rho2)
+    };
+    let q = (rho2 + eps * eps).max(f64::MIN_POSITIVE);
+    let (c2, s2) = ((t[0] * t[0] - t[1] * t[1]) / q, 2.0 * t[0] * t[1] / q);
+    let dc2 = [2.0 * t[0] / q - c2 * 2.0 * t[0] / q, -2.0 * t[1] / q - c2 * 2.0 * t[1] / q];
+    let ds2 = [2.0 * t[1] / q - s2 * 2.0 * t[0] / q, 2.0 * t[0] / q - s2 * 2.0 * t[1] / q];
+    let mm = |c: f64, s: f64| -> M2 { [[c, s], [s, -c]] };
+    let nn = |c: f64, s: f64| -> M2 { [[-s, c], [c, s]] };
+    // The basis products P = s sᵀ, Q = k kᵀ, X = s kᵀ, Y = k sᵀ and their t-derivatives.
+    let pp = half(1.0, 0.0, &mm(c2, s2));
+    let qq = half(1.0, 0.0, &mm(-c2, -s2));
+    let xx = half(0.0, 1.0, &nn(c2, s2));
+    let yy = half(0.0, -1.0, &nn(c2, s2));
+    let dpp: [M2; 2] = std::array::from_fn(|c| half(0.0, 0.0, &mm(dc2[c], ds2[c])));
+    let dqq: [M2; 2] = std::array::from_fn(|c| half(0.0, 0.0, &mm(-dc2[c], -ds2[c])));
+    let dxx: [M2; 2] = std::array::from_fn(|c| half(0.0, 0.0, &nn(dc2[c], ds2[c])));
+    let dyy = dxx;
+    // θ·s = w t, θ·k = w Jt and their t-derivatives (columns).
+    let jt = [-t[1], t[0]];
+    let ts = [w * t[0], w * t[1]];
+    let tk = [w * jt[0], w * jt[1]];
+    let dts: [V2; 2] = std::array::from_fn(|c| {
+        let e = if c == 0 { [1.0, 0.0] } else { [0.0, 1.0] };
+        [w * e[0] + t[0] * dw * t[c], w * e[1] + t[1] * dw * t[c]]
+    });
+    let dtk: [V2; 2] = std::array::from_fn(|c| {
+        let je = if c == 0 { [0.0, 1.0] } else { [-1.0, 0.0] };
+        [w * je[0] + jt[0] * dw * t[c], w * je[1] + jt[1] * dw * t[c]]
+    });
+    // θ², r_s² = rᵀPr, r_k² = rᵀQr and their derivatives.
+    let x2 = [theta * theta, quad(&pp, &r), quad(&qq, &r)];
+    let dx2_dt: [V2; 3] = [
+        [2.0 * w / (1.0 + rho2) * t[0], 2.0 * w / (1.0 + rho2) * t[1]],
+        [quad(&dpp[0], &r), quad(&dpp[1], &r)],
+        [quad(&dqq[0], &r), quad(&dqq[1], &r)],
     ];
-    let dx_dr = [[0.0, 0.0], p.s, p.k];
-    let mut f = [0.0; 4];
-    let mut df_dt = [[0.0; 2]; 4];
-    let mut df_dr = [[0.0; 2]; 4];
+    let pr = mv(&pp, &r);
+    let qr = mv(&qq, &r);
+    let dx2_dr: [V2; 3] = [[0.0, 0.0], [2.0 * pr[0], 2.0 * pr[1]], [2.0 * qr[0], 2.0 * qr[1]]];
+
     let mut out = Eval { m: [0.0; N_JOINT], d_xi: [[0.0; N_LATENT]; N_JOINT], d_g: [[0.0; 2 * N_B]; N_JOINT] };
-    // The row of each field in m and its direction: c_m = f_ms s + f_mk k at rows 4, 5; c_L at 6, 7.
-    let rows = [4usize, 6, 4, 6];
-    for fi in 0..4 {
-        let b = &g[3 * fi..3 * fi + 3];
-        let u = &g[N_B + 3 * fi..N_B + 3 * fi + 3];
-        let l: [f64; 3] = std::array::from_fn(|j| 1.0 + u[j] * x[j] * x[j]);
-        let d = l[0] * l[1] * l[2];
-        let num = b[0] * x[0] + b[1] * x[1] + b[2] * x[2];
-        let fv = num / d;
-        f[fi] = fv;
-        let dir = if fi < 2 { p.s } else { p.k };
-        // ∂f/∂x_j = b_j/D − f·2u_j x_j/L_j.
-        let df_dx: [f64; 3] = std::array::from_fn(|j| b[j] / d - fv * 2.0 * u[j] * x[j] / l[j]);
-        for c in 0..2 {
-            df_dt[fi][c] = (0..3).map(|j| df_dx[j] * dx_dt[j][c]).sum();
-            df_dr[fi][c] = (0..3).map(|j| df_dx[j] * dx_dr[j][c]).sum();
-        }
-        for j in 0..3 {
-            let db = x[j] / d;
-            let du = -fv * x[j] * x[j] / l[j];
-            for (c, d) in dir.iter().enumerate() {
-                out.d_g[rows[fi] + c][3 * fi + j] = db * d;
-                out.d_g[rows[fi] + c][N_B + 3 * fi + j] = du * d;
-            }
-        }
-    }
-    // ∂t/∂θx = 1 + tan²θx.
-    let sec2 = [1.0 + xi[0].tan().powi(2), 1.0 + xi[1].tan().powi(2)];
     for (q, x) in xi.iter().enumerate() {
         out.m[q] = *x;
         out.d_xi[q][q] = 1.0;
     }
-    for (grp, (fs, fk)) in [(0usize, 2usize), (1, 3)].into_iter().enumerate() {
-        let row = 4 + 2 * grp;
-        // v = f_s s + f_k k; ∂v/∂t = s ∇f_sᵀ + k ∇f_kᵀ + (f_s k − f_k s) kᵀ/ρ; ∂v/∂r = s ∇_r f_sᵀ + k ∇_r f_kᵀ.
+    // ∂t/∂θx = 1 + tan²θx.
+    let sec2 = [1.0 + t[0] * t[0], 1.0 + t[1] * t[1]];
+    // The row of each field in m: c_m at rows 4, 5; c_L at 6, 7; s-fields use (w t, P, X), k-fields (w Jt, Y, Q).
+    let rows = [4usize, 6, 4, 6];
+    for fi in 0..4 {
+        let b = &g[3 * fi..3 * fi + 3];
+        let u = &g[N_B + 3 * fi..N_B + 3 * fi + 3];
+        let (a0, da0, a1, da1, a2, da2) =
+            if fi < 2 { (ts, dts, pp, dpp, xx, dxx) } else { (tk, dtk, yy, dyy, qq, dqq) };
+        let a1r = mv(&a1, &r);
+        let a2r = mv(&a2, &r);
+        let num: V2 = std::array::from_fn(|i| b[0] * a0[i] + b[1] * a1r[i] + b[2] * a2r[i]);
+        let l: [f64; 3] = std::array::from_fn(|j| 1.0 + u[j] * x2[j]);
+        let d = l[0] * l[1] * l[2];
+        let v: V2 = [num[0] / d, num[1] / d];
+        let row = rows[fi];
+        for i in 0..2 {
+            out.m[row + i] += v[i];
+            for (j, basis) in [a0, a1r, a2r].iter().enumerate() {
+                out.d_g[row + i][3 * fi + j] = basis[i] / d;
+                out.d_g[row + i][N_B + 3 * fi + j] = -v[i] * x2[j] / l[j];
+            }
+        }
+        // ∂v = ∂num/D − v·Σ_j u_j ∂x_j²/L_j.
         for c in 0..2 {
-            out.m[row + c] = f[fs] * p.s[c] + f[fk] * p.k[c];
-            for q in 0..2 {
-                let turn = (f[fs] * p.k[c] - f[fk] * p.s[c]) * p.k[q] / p.rho;
-                let dt = p.s[c] * df_dt[fs][q] + p.k[c] * df_dt[fk][q] + turn;
-                out.d_xi[row + c][q] = dt * sec2[q];
-                out.d_xi[row + c][2 + q] = p.s[c] * df_dr[fs][q] + p.k[c] * df_dr[fk][q];
+            let dnum_t: V2 = {
+                let d1 = mv(&da1[c], &r);
+                let d2 = mv(&da2[c], &r);
+                std::array::from_fn(|i| b[0] * da0[c][i] + b[1] * d1[i] + b[2] * d2[i])
+            };
+            let dnum_r: V2 = std::array::from_fn(|i| b[1] * a1[i][c] + b[2] * a2[i][c]);
+            let dlog_t: f64 = (0..3).map(|j| u[j] * dx2_dt[j][c] / l[j]).sum();
+            let dlog_r: f64 = (0..3).map(|j| u[j] * dx2_dr[j][c] / l[j]).sum();
+            for i in 0..2 {
+                out.d_xi[row + i][c] += (dnum_t[i] / d - v[i] * dlog_t) * sec2[c];
+                out.d_xi[row + i][2 + c] += dnum_r[i] / d - v[i] * dlog_r;
             }
         }
     }
@@ -174,7 +227,7 @@ mod tests {
     fn prediction_is_eq18_in_the_plane_of_the_latent_tilt() {
         let g = globals();
         let xi = [0.03, -0.05, 0.004, 0.002];
-        let e = eval(&xi, &g);
+        let e = eval_faded(&xi, &g, 0.0);
         let n = Attitude::axis_from_theta_xy(xi[0], xi[1]);
         let a = Attitude::from_axis(&n);
         let (s, k) = crate::geometry::plane_basis(a.phi_rad);
@@ -234,6 +287,50 @@ mod tests {
                     let err = (fd - e.d_g[r][j]).abs();
                     assert!(err < 1e-5 * scale + rounding, "g {j} row {r}: {fd} vs {}", e.d_g[r][j]);
                 }
+            }
+        }
+    }
+
+    /// At θ = 0 the faded model with undamped r-widths is Eq. (18)'s mean
+    /// over the plane's direction φ (by quadrature), and it is continuous
+    /// there; an isotropic field is not changed by the fade at any tilt.
+    #[test]
+    fn the_fade_gives_the_mean_over_phi_at_zero_tilt() {
+        let mut g = globals();
+        for f in 0..4 {
+            g[N_B + 3 * f + 1] = 0.0;
+            g[N_B + 3 * f + 2] = 0.0;
+        }
+        let r = [0.004, -0.002];
+        let at0 = eval(&[0.0, 0.0, r[0], r[1]], &g);
+        let n = 720;
+        let mut mean = [0.0; N_JOINT];
+        for i in 0..n {
+            // A tilt of 1e-9 rad along φ: the unfaded Eq. (18) in that plane.
+            let phi = 2.0 * std::f64::consts::PI * (i as f64 + 0.5) / n as f64;
+            let e = eval_faded(&[1e-9 * phi.cos(), 1e-9 * phi.sin(), r[0], r[1]], &g, 0.0);
+            for (m, v) in mean.iter_mut().zip(e.m) {
+                *m += v / n as f64;
+            }
+        }
+        for row in 4..N_JOINT {
+            let scale = at0.m[row].abs().max(1e-9);
+            assert!((at0.m[row] - mean[row]).abs() < 1e-8 * scale, "row {row}: {} vs {}", at0.m[row], mean[row]);
+            let near = eval(&[1e-7, -2e-7, r[0], r[1]], &g);
+            // Within the b_θ·θ term's change (|b_θ| ≤ 7e-3, θ = 2.2e-7).
+            assert!((near.m[row] - at0.m[row]).abs() < 1e-6 * scale + 2e-9, "row {row} is not continuous at θ = 0");
+        }
+        // Isotropic: b_s = b_k of the s- and k-fields, σ_s = σ_k, no cross terms.
+        let mut iso = vec![0.0; 2 * N_B];
+        for (f, (bt, b)) in [(-2e-4, -4e-3), (-7e-3, 2e-2), (5e-5, -4e-3), (1e-3, 2e-2)].iter().enumerate() {
+            iso[3 * f] = *bt;
+            iso[3 * f + 1 + usize::from(f >= 2)] = *b;
+            iso[N_B + 3 * f] = 30.0;
+        }
+        for xi in [[0.0, 0.0, 0.004, 0.002], [2e-4, -1e-4, -0.003, 0.001], [0.03, -0.05, 0.004, 0.002]] {
+            let (a, b) = (eval(&xi, &iso), eval_faded(&xi, &iso, 0.0));
+            for row in 4..N_JOINT {
+                assert!((a.m[row] - b.m[row]).abs() < 1e-12 * a.m[row].abs().max(1e-12), "ξ {xi:?} row {row}");
             }
         }
     }

@@ -192,6 +192,72 @@ fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &
     ChainNormal { s, r, c_diag: c.diagonal(), ainv_b, ainv_gx, log_det_a }
 }
 
+/// Inner iterations per chain and outer iteration, at most.
+const INNER_MAX: usize = 50;
+
+/// One chain's latent regressors at their optimum for the globals `g`
+/// (Levenberg–Marquardt on ξ alone, with the chain's own damping); returns
+/// the chain's χ².
+fn inner(chain: &Chain, fac: &BlockCholesky, xi: &mut [[f64; N_LATENT]], g: &[f64]) -> f64 {
+    let k = chain.pulses.len();
+    let nx = N_LATENT * k;
+    let mut cost = chain_chi2(chain, fac, xi, g);
+    let mut lambda = 1e-4;
+    for _ in 0..INNER_MAX {
+        let mut m = DMatrix::zeros(N_JOINT * k, nx + 1);
+        for (j, p) in chain.pulses.iter().enumerate() {
+            let ev = eval(&xi[j], g);
+            for r in 0..N_JOINT {
+                let row = N_JOINT * j + r;
+                let fr: f64 = (0..N_FRAME).map(|q| p.frame[r][q] * g[FRAME0 + q]).sum();
+                for q in 0..N_LATENT {
+                    m[(row, N_LATENT * j + q)] = ev.d_xi[r][q];
+                }
+                m[(row, nx)] = p.m[r] - ev.m[r] - fr;
+            }
+        }
+        fac.whiten(&mut m);
+        let n = m.tr_mul(&m);
+        let a = n.view((0, 0), (nx, nx)).clone_owned();
+        let gx = n.view((0, nx), (nx, 1)).column(0).clone_owned();
+        loop {
+            let mut ad = a.clone();
+            for i in 0..nx {
+                ad[(i, i)] *= 1.0 + lambda;
+            }
+            let Some(ch) = ad.cholesky() else { return cost };
+            let dx = ch.solve(&gx);
+            // The Gauss–Newton model's reduction of χ² along dx.
+            let pred = 2.0 * dx.dot(&gx) - (&a * &dx).dot(&dx);
+            if pred <= 1e-12 * cost + 1e-12 {
+                return cost;
+            }
+            let mut trial = xi.to_vec();
+            for (j, x) in trial.iter_mut().enumerate() {
+                for q in 0..N_LATENT {
+                    x[q] += dx[N_LATENT * j + q];
+                }
+            }
+            let c = chain_chi2(chain, fac, &trial, g);
+            if c.is_finite() && c <= cost {
+                let gain = cost - c;
+                xi.copy_from_slice(&trial);
+                cost = c;
+                lambda = (lambda / 3.0).max(1e-12);
+                if gain <= 1e-12 * cost + 1e-12 {
+                    return cost;
+                }
+                break;
+            }
+            lambda *= 4.0;
+            if lambda > 1e10 {
+                return cost;
+            }
+        }
+    }
+    cost
+}
+
 struct Reduced {
     s: DMatrix<f64>,
     r: DVector<f64>,
@@ -333,11 +399,23 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
             .sum();
         c + prior_chi2(&st.g, setup)
     };
+    // The profile χ²: every chain's ξ at its optimum for the globals (in place).
+    let optimise = |st: &mut State| -> f64 {
+        let g = &st.g;
+        let c: f64 = data
+            .chains
+            .par_iter()
+            .zip(fac.par_iter())
+            .zip(st.xi.par_iter_mut())
+            .map(|((c, f), xi)| inner(c, f, xi, g))
+            .sum();
+        c + prior_chi2(g, setup)
+    };
     let mut st = start;
-    let mut cost = cost_of(&st);
-    if !cost.is_finite() {
+    if !cost_of(&st).is_finite() {
         return Err(singular("the start values give a non-finite χ²".into()));
     }
+    let mut cost = optimise(&mut st);
     let n_res = (N_JOINT * data.n_pulses()) as f64;
     let mut lambda = 1e-3;
     let mut iterations = 0;
@@ -346,7 +424,7 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
         let mut converged = false;
         while iterations < setup.max_iterations {
             iterations += 1;
-            let red = reduce(data, fac, &st, setup, lambda);
+            let red = reduce(data, fac, &st, setup, 0.0);
             let mut trial = st.clone();
             let Some(dg) = global_step(&red, &mut trial, setup, lambda) else {
                 lambda *= 10.0;
@@ -355,6 +433,8 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
                 }
                 continue;
             };
+            // The reduced Gauss–Newton model's reduction of the profile χ².
+            let pred = 2.0 * dg.dot(&red.r) - (&red.s * &dg).dot(&dg);
             for i in 0..N_GLOBAL {
                 trial.g[i] += dg[i];
                 if is_width(i) && trial.at_bound[i] {
@@ -369,19 +449,19 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
                     }
                 }
             }
-            let new_cost = cost_of(&trial);
+            let new_cost = optimise(&mut trial);
             if new_cost.is_finite() && new_cost <= cost {
                 let gain = cost - new_cost;
                 st = trial;
                 cost = new_cost;
                 lambda = (lambda / 4.0).max(1e-12);
-                if gain <= 1e-10 * cost + 1e-6 * cost.min(1.0) || cost < 1e-24 * n_res {
+                if (gain <= 1e-9 * cost + 1e-8 && pred <= 1e-6 * cost.max(1.0)) || cost < 1e-24 * n_res {
                     converged = true;
                     break;
                 }
             } else {
                 lambda *= 5.0;
-                if lambda > 1e12 {
+                if lambda > 1e12 || pred <= 1e-12 * cost.max(1.0) {
                     converged = true;
                     break;
                 }
