@@ -7,7 +7,10 @@
 //! whole-file read (`io::tracks::read_tidy`, then `ingest::ingest`).
 //! Record the results in docs/performance.md ("Ingest").
 
-#[path = "../tests/support/ingest_flight.rs"]
+// The tests' simulated flight (tests/it/support); the truth it returns
+// beside the observations is read by the tests only.
+#[allow(dead_code)]
+#[path = "../tests/it/support/ingest_flight.rs"]
 mod flight;
 
 use std::io::Write;

@@ -2,8 +2,6 @@
 //! comparison of its numbers. Shared by tests/campaign.rs and
 //! tests/closed_loop.rs.
 
-#![allow(dead_code)]
-
 use std::path::Path;
 
 use serde_json::Value;

@@ -8,8 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-#[path = "support/campaign.rs"]
-mod campaign_support;
+use crate::support::campaign as campaign_support;
 
 use assert_cmd::Command;
 use fitcoupling::io::table::read_table;

@@ -7,8 +7,7 @@
 //! and a campaign with the beam tilted by 5 mrad and offset by 2 mm; the small
 //! versions below run in CI. Measured numbers: `docs/ingest.md`, "Lab frame".
 
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::chain;
 
 use std::path::Path;
 

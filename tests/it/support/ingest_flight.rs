@@ -4,8 +4,6 @@
 //! cameras rendered at `fps` with Gaussian pixel noise. Shared by
 //! tests/ingest_core.rs and benches/ingest.rs.
 
-#![allow(dead_code)]
-
 use fitcoupling::craft::Craft;
 use fitcoupling::ingest::{Dlt, LaserPulse, Observation2d, Rig};
 use nalgebra::{Rotation3, Vector3};

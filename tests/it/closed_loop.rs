@@ -9,10 +9,8 @@
 //! `docs/synthetic.md`: with it σ_δ ≈ 3.3e-5 J⁻²s⁻² against the truth's
 //! δ = −1.27e-4, so P(beam-riding) stays below 10%.
 
-#[path = "support/campaign.rs"]
-mod campaign_support;
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::campaign as campaign_support;
+use crate::support::chain;
 
 use assert_cmd::Command;
 

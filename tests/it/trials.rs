@@ -5,10 +5,8 @@
 //! the laser log naming the folders) gives the same coefficients as the
 //! tidy tracks it was written from.
 
-#[path = "support/campaign.rs"]
-mod campaign_support;
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::campaign as campaign_support;
+use crate::support::chain;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

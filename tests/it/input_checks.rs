@@ -4,8 +4,7 @@
 //! fault and the file, before any fit. Every fixture, and a small matrix of
 //! synthetic campaigns, passes every check with no warning.
 
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::chain;
 
 use std::path::{Path, PathBuf};
 

@@ -3,10 +3,8 @@
 //! structured errors that name the file, the progress callback, and one run
 //! of the binary that must write exactly what the library returns.
 
-#[path = "support/campaign.rs"]
-mod campaign_support;
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::campaign as campaign_support;
+use crate::support::chain;
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};

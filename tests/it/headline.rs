@@ -4,10 +4,8 @@
 //! against the range where the error bars were verified, and the stock
 //! sentence about δ's two terms only where they nearly cancel.
 
-#[path = "support/campaign.rs"]
-mod campaign_support;
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::campaign as campaign_support;
+use crate::support::chain;
 
 use std::path::Path;
 

@@ -4,8 +4,7 @@
 //! craft is not sold as beam-riding; a flight of few pulses gets
 //! `undetermined`, not a number with ± 0.
 
-#[path = "support/chain.rs"]
-mod chain;
+use crate::support::chain;
 
 use serde_json::Value;
 

@@ -10,7 +10,7 @@ use fitcoupling::io::flights::{open_mcap_flights, read_tidy_flights};
 use fitcoupling::io::mcap::read_mcap;
 use fitcoupling::io::tracks::{TrackOptions, read_tidy};
 
-#[path = "../examples/tracks_to.rs"]
+#[path = "../../examples/tracks_to.rs"]
 #[allow(dead_code)]
 mod tracks_to;
 

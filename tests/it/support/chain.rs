@@ -3,8 +3,6 @@
 //! tests/closed_loop.rs (calibration of the error bars) and
 //! tests/lab_frame.rs (the lab tilt and the beam axis, issue 11).
 
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;

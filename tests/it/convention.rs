@@ -9,8 +9,7 @@
 //! then write θ > 0, θx > 0, r_s > 0, r_x > 0, c_m_s < 0 (towards the axis),
 //! and c_L_s > 0 (the angular impulse raises θ, Eq. (3): J·θ̈ = c_L·P).
 
-#[path = "support/ingest_flight.rs"]
-mod flight;
+use crate::support::ingest_flight as flight;
 
 use fitcoupling::craft::Craft;
 use fitcoupling::ingest::{IngestConfig, LaserPulse, LaserSource, Observation2d, Tracks, ingest};

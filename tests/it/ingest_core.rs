@@ -2,8 +2,7 @@
 //! segmentation, Δp/ΔL recovery with calibrated error bars, and bad input.
 //! Constructed cameras: two, ≈ 1 m away, 90° apart, 500 fps.
 
-#[path = "support/ingest_flight.rs"]
-mod flight;
+use crate::support::ingest_flight as flight;
 
 use fitcoupling::craft::Craft;
 use fitcoupling::ingest::pose::{kabsch, rotation_angle_between};
