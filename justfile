@@ -77,13 +77,13 @@ report-check:
     bash scripts/report_check.sh
 # Calibration of the whole chain over 50 synthetic experiments (about a minute; not in CI).
 calibrate-chain:
-    cargo test --locked --test closed_loop -- --ignored --nocapture whole_chain_error_bars_are_calibrated
+    cargo test --locked --test it closed_loop::whole_chain_error_bars_are_calibrated -- --ignored --nocapture
 # Issue 11 acceptance: lab tilts 0/1/3/10 mrad at 0.15 and 0.3 px, 50 seeds each, and the 5 mrad / 2 mm beam via lab.json (several minutes; not in CI).
 # FITCOUPLING_BIN=path runs a private copy of the binary.
 lab-frame:
-    cargo test --locked --test lab_frame -- --ignored --nocapture lab_frame_acceptance
+    cargo test --locked --test it lab_frame::lab_frame_acceptance -- --ignored --nocapture
 # Issue 14's calibration matrix: noise 0.15/0.3/0.6/1.0 px x scatter 0/2% x hover/paper regimes,
 # FITCOUPLING_SEEDS (default 100) seeds each; a markdown table (about 15 min on 2 cores; not in CI).
 # FITCOUPLING_BIN=path runs a private copy of the binary.
 calibrate-matrix:
-    cargo test --locked --test error_model -- --ignored --nocapture calibration_matrix
+    cargo test --locked --test it error_model::calibration_matrix -- --ignored --nocapture

@@ -16,7 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     convert(Path::new(&dir))
 }
 
-/// The conversion, shared with tests/flights_stream.rs.
+/// The conversion, shared with tests/it/flights_stream.rs.
 pub fn convert(dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
     let csv = dir.join("tracks.csv");
     for sub in ["parquet", "mcap"] {

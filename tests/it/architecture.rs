@@ -496,7 +496,7 @@ fn no_source_file_over_800_lines() {
 }
 
 /// Prints the top-level module map of `docs/architecture.md`:
-/// `cargo test --test architecture -- --ignored --nocapture module_map`.
+/// `cargo test --test it architecture::module_map -- --ignored --nocapture`.
 #[test]
 #[ignore = "prints the table for docs/architecture.md"]
 fn module_map() {

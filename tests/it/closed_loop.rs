@@ -3,7 +3,7 @@
 //! (`fixtures/truth_*.json`); the main job (`fitcoupling::campaign::run`, in
 //! process) must recover them within its own error bars and give the
 //! paper's verdict with its probability. The golden `coefficients.json` is
-//! checked in tests/campaign.rs; the last test runs the binary.
+//! checked in tests/it/campaign.rs; the last test runs the binary.
 //!
 //! Sizing of `fixtures/hover_a` (30 flights, 0.15 px noise, seed 2) is in
 //! `docs/synthetic.md`: with it σ_δ ≈ 3.3e-5 J⁻²s⁻² against the truth's
@@ -73,7 +73,8 @@ fn mcap_and_csv_give_the_same_coefficients() {
 }
 
 /// Regenerate `fixtures/hover_a_flight1/` (CSV and MCAP copies of flight 1 of
-/// hover_a, with its sidecars): `cargo test --test closed_loop -- --ignored`.
+/// hover_a, with its sidecars):
+/// `cargo test --test it closed_loop::regenerate_flight1_fixture -- --ignored`.
 #[test]
 #[ignore]
 fn regenerate_flight1_fixture() {

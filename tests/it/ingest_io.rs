@@ -572,7 +572,7 @@ mod cli {
     }
 
     /// Rewrites `fixtures/ingest/`:
-    /// `cargo test --test ingest_io -- --ignored regenerate_ingest_fixture`.
+    /// `cargo test --test it ingest_io::cli::regenerate_ingest_fixture -- --ignored`.
     #[test]
     #[ignore]
     fn regenerate_ingest_fixture() {

@@ -357,7 +357,7 @@ impl Extremes {
 /// (3 seeds × 0.15/0.3/0.6/1 px × scatter 0/2% × level/3 mrad tilt × the
 /// hover and beam-riding truths, 30 flights each) and, when
 /// `FITCOUPLING_FOREIGN` names the folder of the foreign campaigns, those.
-/// Ignored (minutes): `cargo test --test input_checks margins -- --ignored --nocapture`.
+/// Ignored (minutes): `cargo test --test it input_checks::margins -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn margins_over_the_calibration_matrix() {

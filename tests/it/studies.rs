@@ -369,7 +369,7 @@ fn beam_riding_configuration_is_bounded_over_100_periods() {
 }
 
 /// Every study command also runs on the coefficients fitted from the hover_a
-/// fixture by the main job (the golden file of tests/closed_loop.rs: widths,
+/// fixture by the main job (the golden file of tests/it/closed_loop.rs: widths,
 /// axial field, covariances), and writes its data and its figure; the
 /// alignment gain is checked against ln(10)/κ of the fitted matrix.
 #[test]

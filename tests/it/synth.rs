@@ -290,7 +290,7 @@ fn bad_truth_is_named() {
 /// than 8 pulses, i.e. 0.32 seconds". From near-perfect alignment the
 /// simulated hover flights of the hover_a craft (the fixture's truth and
 /// flight settings, without jitter, a 10 s limit) must leave the beam. The
-/// table it prints (`cargo test --test synth parity -- --nocapture`) is the
+/// table it prints (`cargo test --test it synth::parity -- --nocapture`) is the
 /// one in docs/synthetic.md: flight duration to drop-off, and the number of
 /// pulses before the offset first exceeds 1 mm or the inclination 1°.
 #[test]
@@ -442,7 +442,7 @@ fn precision_estimate_scales_with_noise_and_data() {
 /// weighted linear fit of c_m_s and c_L_s with the truth's widths held fixed
 /// (the fitter proper is another module): per-pulse errors, slope errors,
 /// δ ± σ and P(beam-riding) for the two fixtures' settings. Ignored by
-/// default (≈ 30 s in debug); `cargo test --test synth sizing -- --ignored --nocapture`
+/// default (≈ 30 s in debug); `cargo test --test it synth::sizing -- --ignored --nocapture`
 /// prints the numbers quoted in docs/synthetic.md.
 #[test]
 #[ignore]

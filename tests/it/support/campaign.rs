@@ -1,6 +1,6 @@
 //! The main job in process ([`fitcoupling::campaign::run`]) and the golden
-//! comparison of its numbers. Shared by tests/campaign.rs and
-//! tests/closed_loop.rs.
+//! comparison of its numbers. Shared by tests/it/campaign.rs and
+//! tests/it/closed_loop.rs.
 
 use std::path::Path;
 
@@ -36,7 +36,8 @@ pub fn main_job(tracks: &Path) -> (Value, Value) {
 /// Every number of the golden file, compared with a relative tolerance.
 /// `TOL_REL` = 1e-9: the chain is deterministic, so only a change of code or
 /// platform arithmetic moves the numbers; any such change must be looked at
-/// and the golden regenerated (`FITCOUPLING_BLESS=1 cargo test --test campaign`).
+/// and the golden regenerated
+/// (`FITCOUPLING_BLESS=1 cargo test --test it campaign::hover_a_matches`).
 pub const TOL_REL: f64 = 1e-9;
 
 pub fn compare(path: &str, a: &Value, b: &Value, tol: f64) {

@@ -1,7 +1,7 @@
 //! The whole chain over seeds: `fitcoupling synth` → `fitcoupling TRACKS`,
 //! and the statistics of the estimates against the truth. Shared by
-//! tests/closed_loop.rs (calibration of the error bars) and
-//! tests/lab_frame.rs (the lab tilt and the beam axis, issue 11).
+//! tests/it/closed_loop.rs (calibration of the error bars) and
+//! tests/it/lab_frame.rs (the lab tilt and the beam axis, issue 11).
 
 use std::path::{Path, PathBuf};
 

@@ -2,7 +2,7 @@
 //! ballistic centre of mass and constant angular velocity ω ⊥ n between
 //! pulses, known impulses Δp and transverse ΔL at the pulse times, both
 //! cameras rendered at `fps` with Gaussian pixel noise. Shared by
-//! tests/ingest_core.rs and benches/ingest.rs.
+//! tests/it/ingest_core.rs and benches/ingest.rs.
 
 use fitcoupling::craft::Craft;
 use fitcoupling::ingest::{Dlt, LaserPulse, Observation2d, Rig};
