@@ -4,6 +4,7 @@
 //! craft is not sold as beam-riding; a flight of few pulses gets
 //! `undetermined`, not a number with ± 0.
 
+use crate::support::campaign as campaign_support;
 use crate::support::chain;
 
 use serde_json::Value;
@@ -42,7 +43,7 @@ fn scatter_is_recovered_and_consistent_with_zero_without_it() {
     for seed in [3, 4] {
         let exp = dir.path().join(format!("scatter{seed}"));
         synth("truth_hover.json", &exp, 30, seed, 0.3, &["--impulse-scatter", "0.02"]);
-        let (_, rep) = chain::main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        let (_, rep) = campaign_support::main_job(&exp.join("tracks.csv"));
         for (field, t) in truth {
             let (tau, lo, hi) = interval95(scatter_of(&rep, field));
             eprintln!("seed {seed} {field}: τ̂ = {tau:.3e}, 95% [{lo:.3e}, {hi:.3e}], truth {t:.3e}");
@@ -51,7 +52,7 @@ fn scatter_is_recovered_and_consistent_with_zero_without_it() {
         }
         let exp = dir.path().join(format!("clean{seed}"));
         synth("truth_hover.json", &exp, 30, seed, 0.3, &[]);
-        let (_, rep) = chain::main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        let (_, rep) = campaign_support::main_job(&exp.join("tracks.csv"));
         for (field, _) in truth {
             let (tau, lo, hi) = interval95(scatter_of(&rep, field));
             eprintln!("seed {seed} {field} without scatter: τ̂ = {tau:.3e}, 95% [{lo:.3e}, {hi:.3e}]");
@@ -71,7 +72,7 @@ fn scattered_unstable_campaign_is_not_sold_as_beam_riding() {
     for seed in [1, 2, 3] {
         let exp = dir.path().join(format!("s{seed}"));
         synth("truth_hover.json", &exp, 30, seed, 0.3, &["--impulse-scatter", "0.02"]);
-        let (_, rep) = chain::main_job(&exp.join("tracks.csv"), &exp.join("out"));
+        let (_, rep) = campaign_support::main_job(&exp.join("tracks.csv"));
         let h = &rep["headline"];
         let p_osc = rep["uncertainty"]["p_unstable_oscillatory"].as_f64().unwrap();
         eprintln!("seed {seed}: headline {h}, P(unstable-oscillatory) = {p_osc:.3}");

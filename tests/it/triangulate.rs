@@ -6,10 +6,12 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
+use fitcoupling::campaign::{self, CampaignInputs, CampaignOptions};
 use fitcoupling::ingest::camera::{Dlt, Rig};
 use fitcoupling::ingest::distortion::{CameraProfiles, LensProfile};
 use fitcoupling::io::dltdv::{FrameTable, format_dlt, read_dlt, read_frame_table};
 use fitcoupling::io::table::read_table;
+use fitcoupling::stability::UncertaintyOptions;
 use nalgebra::Vector3;
 
 fn data(p: &str) -> PathBuf {
@@ -573,14 +575,14 @@ fn distorted_campaign_is_biased_without_the_profile_and_calibrated_with_it() {
         }
     }
     // Mean and spread of the pulls of x_m, z_m and c_m_z.
-    let pulls = |out: &str| {
-        let o = bin()
-            .arg(d.join("tracks.csv"))
-            .args(["--out-dir", s(&dir.path().join(out)), "--mc-samples", "200", "--quiet"])
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let t = read_table(&dir.path().join(out).join("pulses.parquet")).unwrap();
+    let pulls = || {
+        let options = CampaignOptions {
+            uncertainty: UncertaintyOptions { samples: 200, ..UncertaintyOptions::default() },
+            ..CampaignOptions::default()
+        };
+        let c = campaign::run(&CampaignInputs::beside(d.join("tracks.csv")), &options)
+            .unwrap_or_else(|e| panic!("{}: {e:#}", d.display()));
+        let t = c.pulse_table;
         let (fl, pu) = (t.i64("flight").unwrap(), t.i64("pulse").unwrap());
         ["x_m", "z_m", "c_m_z"]
             .iter()
@@ -596,9 +598,9 @@ fn distorted_campaign_is_biased_without_the_profile_and_calibrated_with_it() {
             })
             .collect::<Vec<_>>()
     };
-    let with = pulls("with");
+    let with = pulls();
     fs::rename(d.join("cameras.json"), d.join("cameras.json.off")).unwrap();
-    let without = pulls("without");
+    let without = pulls();
     eprintln!("pulls (mean, sd) of x_m, z_m, c_m_z: with the profile {with:.2?}, without {without:.2?}");
     // The mean of ~110 unit pulls has a standard error ≈ 0.1.
     for (mean, sd) in &with {
