@@ -21,7 +21,7 @@
 //!   J·θ̈ = c_L·P. So c_L_s = −ΔL·k/E, c_L_k = ΔL·s/E, c_L_x = −ΔL_y/E,
 //!   c_L_y = ΔL_x/E.
 
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Unit, Vector3};
 
 /// Angles of the symmetry axis in the lab frame, all in radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,6 +90,17 @@ pub fn angular_from_plane(c_l_s: f64, c_l_k: f64, phi_rad: f64) -> Vector3<f64> 
 /// (c_L_y, −c_L_x, 0).
 pub fn angular_from_xy(c_l_x: f64, c_l_y: f64) -> Vector3<f64> {
     tilt_axis(&Vector3::x()) * c_l_x + tilt_axis(&Vector3::y()) * c_l_y
+}
+
+/// The minimal rotation taking the unit vector `d` (with d_z > −1) to ẑ.
+pub fn rotation_to_z(d: &Vector3<f64>) -> Rotation3<f64> {
+    // About d × ẑ by atan2(|d × ẑ|, d·ẑ): accurate at small angles.
+    let axis = d.cross(&Vector3::z());
+    let s = axis.norm();
+    if s.is_nan() || s <= 0.0 {
+        return Rotation3::identity();
+    }
+    Rotation3::from_axis_angle(&Unit::new_unchecked(axis / s), s.atan2(d.z))
 }
 
 #[cfg(test)]

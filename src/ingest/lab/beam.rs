@@ -4,6 +4,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::checks::{LabError, finite_point, fmt_vec, invalid, unit_direction};
+pub use crate::geometry::rotation_to_z;
 
 /// The laser beam as a line in the calibration frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,15 +59,4 @@ impl BeamFrame {
         let r = self.rotation.matrix();
         r * c * r.transpose()
     }
-}
-
-/// The minimal rotation taking the unit vector `d` (with d_z > −1) to ẑ.
-pub fn rotation_to_z(d: &Vector3<f64>) -> Rotation3<f64> {
-    // About d × ẑ by atan2(|d × ẑ|, d·ẑ): accurate at small angles.
-    let axis = d.cross(&Vector3::z());
-    let s = axis.norm();
-    if s.is_nan() || s <= 0.0 {
-        return Rotation3::identity();
-    }
-    Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis / s), s.atan2(d.z))
 }
