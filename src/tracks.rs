@@ -68,3 +68,24 @@ pub enum LaserSource {
     /// from the kinematics, per flight.
     RepRate { rep_rate_hz: f64, energy_j: f64 },
 }
+
+/// One marker of one frame as the ingest solved it: triangulated from 2D
+/// tracks, or read from 3D tracks. These are the positions the frame's pose
+/// was fitted to (kept when `IngestConfig::keep_markers` is set, for the
+/// Foxglove replay of [`crate::io::foxglove`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriangulatedMarker {
+    pub flight: u32,
+    pub frame: i64,
+    pub t_s: f64,
+    /// The marker's index in the craft's template: its markers in name order
+    /// (the keys of `Craft::markers_m`).
+    pub marker: u32,
+    /// Position in the calibration (lab) frame, m.
+    pub position_m: [f64; 3],
+    /// RMS reprojection distance over the cameras that saw it,
+    /// √(Σ(δu²+δv²)/n_cameras), px; NaN for 3D tracks.
+    pub residual_px: f64,
+    /// The cameras that saw it (0 for 3D tracks).
+    pub n_cameras: u32,
+}

@@ -36,6 +36,11 @@ pub struct IngestConfig {
     /// Leave out the flights that the laser log and the tracks do not both
     /// cover (instead of an error; [`super::checks::LogCoverage`]).
     pub allow_unlogged: bool,
+    /// Keep every triangulated (or, for 3D tracks, given) marker position
+    /// with its reprojection residual in [`super::IngestOutput::markers`],
+    /// for the Foxglove replay. Off by default: it holds one record per
+    /// marker per frame of the whole campaign.
+    pub keep_markers: bool,
 }
 
 impl Default for IngestConfig {
@@ -54,6 +59,7 @@ impl Default for IngestConfig {
             beam: None,
             pool_variance: true,
             allow_unlogged: false,
+            keep_markers: false,
         }
     }
 }

@@ -45,7 +45,7 @@ use super::summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summ
 use super::triangulate::{self, ImageGrid, Sight};
 use crate::craft::Craft;
 use crate::pulses::{FramePrior, Measured, MeasuredPulse};
-use crate::tracks::{LaserPulse, LaserSource, Tracks};
+use crate::tracks::{LaserPulse, LaserSource, Tracks, TriangulatedMarker};
 
 /// The two per-flight passes of [`ingest_with_progress`] and [`Ingest`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,6 +109,8 @@ struct Staged {
     poses: Vec<Pose>,
     pulses: PulseTimes,
     summary: FlightSummary,
+    /// With `keep_markers`: the markers the poses were fitted to.
+    markers: Vec<TriangulatedMarker>,
 }
 
 /// The chain, fed flight by flight: [`Ingest::add_flight`] checks, groups,
@@ -201,7 +203,9 @@ impl<'a> Ingest<'a> {
             }
             let mut fs = FlightSummary { flight: fl.flight, frames: fl.frames.len(), ..Default::default() };
             self.summary.frames += fl.frames.len();
-            // 2. Triangulation, and the checks of the cameras and the template.
+            // 2. Triangulation, and the checks of the cameras and the template;
+            // with `keep_markers`, each slot's (residual, cameras) too.
+            let mut solved = cfg.keep_markers.then(Vec::new);
             let lab = match (&fl.grid2d, rig) {
                 (Some(grid), Some(rig)) => {
                     let (r0, s0) = (self.reproj.len(), self.summary.single_camera_markers);
@@ -222,13 +226,18 @@ impl<'a> Ingest<'a> {
                     } else {
                         grid
                     };
-                    let lab = triangulate_grid(grid, rig, cfg, &mut self.summary, &mut self.reproj);
+                    let lab = triangulate_grid(grid, rig, cfg, &mut self.summary, &mut self.reproj, solved.as_mut());
                     let single = self.summary.single_camera_markers - s0;
                     let cams = checks::camera_check(fl.flight, grid, rig.cameras.len(), single, &self.reproj[r0..])?;
                     self.summary.checks.cameras.push(cams);
                     lab
                 }
                 _ => fl.lab,
+            };
+            let markers = if cfg.keep_markers {
+                kept_markers(fl.flight, &fl.frames, &fl.times, &lab, self.template.len(), solved.as_deref())
+            } else {
+                Vec::new()
             };
             if let Some(s) = checks::template_scale(fl.flight, &lab, &self.template)? {
                 self.summary.checks.template_scale.push(s);
@@ -249,7 +258,7 @@ impl<'a> Ingest<'a> {
             fs.poses = poses.len();
             let pulses =
                 flight_pulse_times(fl.flight, &poses, (self.laser, &self.log_index), cfg, &self.nominal_g, &mut fs)?;
-            self.staged.push(Staged { flight: fl.flight, poses, pulses, summary: fs });
+            self.staged.push(Staged { flight: fl.flight, poses, pulses, summary: fs, markers });
         }
         Ok(match self.staged.get(first..) {
             Some([one]) => &one.poses,
@@ -283,6 +292,7 @@ impl<'a> Ingest<'a> {
         let mut out_poses = Vec::with_capacity(staged.iter().map(|st| st.poses.len()).sum());
         let mut out_pulses: Vec<MeasuredPulse> = Vec::new();
         let mut out_segments = Vec::new();
+        let mut out_markers = Vec::new();
         let mut seg_rms = (Vec::new(), Vec::new());
         // The gravity vector: given, or estimated over every segment of every
         // flight ([`super::lab::estimate_gravity`]); then, without a log, the
@@ -326,7 +336,8 @@ impl<'a> Ingest<'a> {
             if done > 0 {
                 progress(IngestPass::Segments, done, n_flights);
             }
-            let Staged { flight, poses, pulses: (times, energies, t_var), summary: mut fs } = st;
+            let Staged { flight, poses, pulses: (times, energies, t_var), summary: mut fs, markers } = st;
+            out_markers.extend(markers);
             let (segs, guarded) = segment::split(&poses, &times, cfg.guard_s);
             summary.frames_in_guard += guarded;
             let fits: Vec<Option<SegmentFit>> = segs
@@ -450,7 +461,7 @@ impl<'a> Ingest<'a> {
         summary.median_pose_rms_m = median(&mut pose_rms);
         summary.median_segment_rms_m = median(&mut seg_rms.0);
         summary.median_segment_rms_rad = median(&mut seg_rms.1);
-        Ok(IngestOutput { poses: out_poses, pulses: out_pulses, segments: out_segments, summary })
+        Ok(IngestOutput { poses: out_poses, pulses: out_pulses, segments: out_segments, markers: out_markers, summary })
     }
 }
 
@@ -606,16 +617,22 @@ fn flight_pulses(flight: u32, log: &[LaserPulse], index: &LogIndex) -> Result<(V
     Ok((t, e))
 }
 
-/// Triangulate every marker of every frame seen by ≥ 2 cameras.
+/// Triangulate every marker of every frame seen by ≥ 2 cameras; `solved`,
+/// when given, gets each slot's (RMS reprojection residual px, cameras),
+/// (NaN, 0) where no position was kept.
 fn triangulate_grid(
     grid: &ImageGrid,
     rig: &Rig,
     cfg: &IngestConfig,
     summary: &mut Summary,
     reproj: &mut Vec<f64>,
+    mut solved: Option<&mut Vec<(f64, u32)>>,
 ) -> Vec<Vector3<f64>> {
     let (nf, nm) = (grid.n_frames(), grid.n_markers);
     let mut lab = vec![Vector3::from_element(f64::NAN); nf * nm];
+    if let Some(s) = solved.as_deref_mut() {
+        *s = vec![(f64::NAN, 0); nf * nm];
+    }
     let mut sights: Vec<Sight> = Vec::with_capacity(grid.n_cameras);
     // Each marker's last triangulated position seeds the next frame's weights.
     let mut seed = vec![Vector3::from_element(f64::NAN); nm];
@@ -639,6 +656,9 @@ fn triangulate_grid(
                             reproj.push(t.residual_px);
                             lab[i * nm + m] = t.position_m;
                             seed[m] = t.position_m;
+                            if let Some(s) = solved.as_deref_mut() {
+                                s[i * nm + m] = (t.residual_px, t.n_cameras as u32);
+                            }
                         }
                     }
                     Err(_) => summary.triangulation_failures += 1,
@@ -647,6 +667,39 @@ fn triangulate_grid(
         }
     }
     lab
+}
+
+/// The finite marker positions of a flight's frames (`lab[i·n_markers + m]`),
+/// with their (residual, cameras) from [`triangulate_grid`] for 2D tracks
+/// (NaN and 0 for 3D tracks, `solved` = `None`).
+fn kept_markers(
+    flight: u32,
+    frames: &[i64],
+    times: &[f64],
+    lab: &[Vector3<f64>],
+    nm: usize,
+    solved: Option<&[(f64, u32)]>,
+) -> Vec<TriangulatedMarker> {
+    let mut out = Vec::new();
+    for (i, (&frame, &t_s)) in frames.iter().zip(times).enumerate() {
+        for m in 0..nm {
+            let p = lab[i * nm + m];
+            if !p.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let (residual_px, n_cameras) = solved.map_or((f64::NAN, 0), |s| s[i * nm + m]);
+            out.push(TriangulatedMarker {
+                flight,
+                frame,
+                t_s,
+                marker: m as u32,
+                position_m: p.into(),
+                residual_px,
+                n_cameras,
+            });
+        }
+    }
+    out
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -689,4 +742,33 @@ fn fit_poses(
         }
     }
     poses
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The finite slots only, in (frame, marker) order, with the
+    /// triangulation's residual and cameras (2D) or NaN and 0 (3D).
+    #[test]
+    fn kept_markers_are_the_finite_slots() {
+        let nan = Vector3::from_element(f64::NAN);
+        let lab = vec![Vector3::new(0.1, 0.2, 0.3), nan, Vector3::new(0.4, 0.5, 0.6), Vector3::new(0.7, 0.8, 0.9)];
+        let solved = vec![(0.25, 2), (f64::NAN, 0), (0.5, 3), (0.75, 2)];
+        let got = kept_markers(4, &[10, 11], &[1.0, 1.002], &lab, 2, Some(&solved));
+        let key: Vec<(i64, f64, u32, [f64; 3], f64, u32)> =
+            got.iter().map(|m| (m.frame, m.t_s, m.marker, m.position_m, m.residual_px, m.n_cameras)).collect();
+        assert_eq!(
+            key,
+            [
+                (10, 1.0, 0, [0.1, 0.2, 0.3], 0.25, 2),
+                (11, 1.002, 0, [0.4, 0.5, 0.6], 0.5, 3),
+                (11, 1.002, 1, [0.7, 0.8, 0.9], 0.75, 2)
+            ]
+        );
+        assert!(got.iter().all(|m| m.flight == 4));
+        let got = kept_markers(4, &[10, 11], &[1.0, 1.002], &lab, 2, None);
+        assert_eq!(got.len(), 3);
+        assert!(got.iter().all(|m| m.residual_px.is_nan() && m.n_cameras == 0));
+    }
 }

@@ -11,6 +11,7 @@ use super::segment::PhaseEstimate;
 use super::triangulate::TimeOffsets;
 use crate::pulses::MeasuredPulse;
 use crate::table::{ColumnData, Table};
+use crate::tracks::TriangulatedMarker;
 
 /// Why a pulse was excluded.
 #[derive(Debug, Clone, PartialEq)]
@@ -186,6 +187,9 @@ pub struct IngestOutput {
     pub pulses: Vec<MeasuredPulse>,
     /// Every fitted segment's summary, in (flight, segment) order.
     pub segments: Vec<super::segments::SegmentSummary>,
+    /// With `IngestConfig::keep_markers`: the markers the poses were fitted
+    /// to, in (flight, frame, marker) order; else empty.
+    pub markers: Vec<TriangulatedMarker>,
     pub summary: Summary,
 }
 
