@@ -13,8 +13,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use super::{Campaign, CampaignError};
+use crate::coeffs::CoefficientFile;
 use crate::ingest::{IngestOutput, pose_table, segment_table};
-use crate::io::foxglove::{BeamLine, is_replay_path, write_replay};
+use crate::io::foxglove::{BeamLine, Replay, is_replay_path, write_replay};
 use crate::io::json::write_json;
 use crate::io::sidecar::Experiment;
 use crate::io::staged::StagedDir;
@@ -54,7 +55,9 @@ impl Default for WriteOptions {
     }
 }
 
-/// pulses.parquet and, with `poses`, poses.parquet; with `replay`, the Foxglove replay there.
+/// pulses.parquet and, with `poses`, poses.parquet; with `replay`, the
+/// Foxglove replay there (the markers `ing` kept, and with `coefficients`
+/// the fitted model's prediction at each pulse).
 pub fn write_pulse_outputs(
     out_dir: &Path,
     poses: bool,
@@ -62,6 +65,7 @@ pub fn write_pulse_outputs(
     exp: &Experiment,
     ing: &IngestOutput,
     pulse_table: &Table,
+    coefficients: Option<&CoefficientFile>,
 ) -> Result<(), CampaignError> {
     write_table(&out_dir.join("pulses.parquet"), pulse_table)?;
     write_table(&out_dir.join(SEGMENTS_FILE), &segment_table(&ing.segments))?;
@@ -72,8 +76,15 @@ pub fn write_pulse_outputs(
         if !is_replay_path(p) {
             return Err(CampaignError::NotReplayPath { path: p.to_path_buf() });
         }
-        let beam = BeamLine::from_lab(ing.summary.lab.as_ref());
-        write_replay(p, &ing.poses, pulse_table, &exp.craft, &beam)?;
+        let r = Replay {
+            poses: &ing.poses,
+            pulses: pulse_table,
+            craft: &exp.craft,
+            beam: BeamLine::from_lab(ing.summary.lab.as_ref()),
+            markers: &ing.markers,
+            coefficients,
+        };
+        write_replay(p, &r)?;
     }
     Ok(())
 }
@@ -151,6 +162,7 @@ impl Campaign {
             &self.experiment,
             &self.ingest,
             &self.pulse_table,
+            Some(&self.coefficients),
         )?;
         write_json(&staged.path("coefficients.json"), &self.coefficients)?;
         write_reports(self, staged.stage(), out_dir, options.command_line.clone(), options.figures, tick)?;

@@ -15,7 +15,7 @@ use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
 use fitcoupling::ingest::{IngestConfig, IngestError, pose_table, segment_table};
 use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
-use fitcoupling::io::foxglove::{BeamLine, is_replay_path, write_replay};
+use fitcoupling::io::foxglove::{BeamLine, Replay, is_replay_path, write_replay};
 use fitcoupling::io::mcap::McapLogError;
 use fitcoupling::io::sidecar::SidecarError;
 use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser, TrackFormat};
@@ -305,6 +305,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut cfg = IngestConfig {
         estimate_time_offsets: a.time_offsets,
         allow_unlogged: a.input.allow_unlogged,
+        keep_markers: a.poses.as_deref().is_some_and(is_replay_path),
         ..IngestConfig::default()
     };
     if let Some(g) = a.guard_s {
@@ -323,8 +324,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     write_table(&a.out, &pulse_table)?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {
-            let beam = BeamLine::from_lab(out.summary.lab.as_ref());
-            write_replay(p, &out.poses, &pulse_table, &exp.craft, &beam)?;
+            // No fit here: the replay has no prediction (docs/formats.md).
+            let r = Replay {
+                poses: &out.poses,
+                pulses: &pulse_table,
+                craft: &exp.craft,
+                beam: BeamLine::from_lab(out.summary.lab.as_ref()),
+                markers: &out.markers,
+                coefficients: None,
+            };
+            write_replay(p, &r)?;
         } else {
             write_table(p, &pose_table(&out.poses))?;
         }

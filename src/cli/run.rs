@@ -90,7 +90,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         lab,
         fit: a.model.options(),
         uncertainty: UncertaintyOptions { samples: a.mc_samples, seed: a.seed },
-        ingest: IngestConfig { allow_unlogged: a.input.allow_unlogged, ..IngestConfig::default() },
+        ingest: IngestConfig {
+            allow_unlogged: a.input.allow_unlogged,
+            keep_markers: replay.is_some(),
+            ..IngestConfig::default()
+        },
         // Fit errors name the tracks ("TRACKS (pulse table)"), never an output file.
         pulse_table_name: None,
     };

@@ -1,7 +1,11 @@
-//! Foxglove replay (`--poses FILE.mcap`, issue 15): read back with the
-//! `mcap` crate, every schema name is Foxglove's (or ours for `/pulses`),
-//! every message is JSON valid against its stored JSON Schema, and the
-//! poses equal `poses.parquet`.
+//! Foxglove replay (`--poses FILE.mcap`, issues 15 and 23): read back with
+//! the `mcap` crate, every schema name is Foxglove's (or ours for
+//! `/pulses`, `/pose_state`, `/markers`), every message is JSON valid
+//! against its stored JSON Schema, the poses equal `poses.parquet`, the
+//! markers are those the ingest triangulated (its count and median
+//! reprojection residual in report.json), and the prediction at each pulse
+//! is coefficients.json's model; `fitcoupling ingest` has no prediction.
+//! (The per-topic values are checked in `src/io/foxglove/tests.rs`.)
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -85,6 +89,8 @@ fn replay_opens_as_foxglove_json_and_matches_the_pose_table() {
     let mut tf = Vec::new();
     let mut pulse_msgs = Vec::new();
     let mut beams = Vec::new();
+    let mut states = Vec::new();
+    let mut marker_frames = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().expect("every channel has a schema");
@@ -103,17 +109,25 @@ fn replay_opens_as_foxglove_json_and_matches_the_pose_table() {
                 tf.push((t, v));
             }
             "/pulses" => pulse_msgs.push(v),
+            "/pose_state" => states.push(v),
+            "/markers" => marker_frames.push(v),
             _ => {}
         }
     }
     let n_poses = poses.n_rows();
     let n_pulses = pulses.n_rows();
+    let n_marker_frames = marker_frames.len();
+    assert!(n_marker_frames >= n_poses, "{n_marker_frames} frames with markers, {n_poses} poses");
     let want: BTreeMap<(String, String), usize> = [
         ("/tf", "foxglove.FrameTransform", n_poses + 1),
         ("/scene/craft", "foxglove.SceneUpdate", 1),
         ("/scene/beam", "foxglove.SceneUpdate", 1),
         ("/scene/pulses", "foxglove.SceneUpdate", n_pulses),
+        ("/scene/pulses_predicted", "foxglove.SceneUpdate", n_pulses),
+        ("/scene/markers", "foxglove.PointCloud", n_marker_frames),
         ("/pulses", "fitcoupling.Pulse", n_pulses),
+        ("/pose_state", "fitcoupling.PoseState", n_poses),
+        ("/markers", "fitcoupling.Markers", n_marker_frames),
     ]
     .into_iter()
     .map(|(a, b, n)| ((a.to_string(), b.to_string()), n))
@@ -171,15 +185,49 @@ fn replay_opens_as_foxglove_json_and_matches_the_pose_table() {
         let a = Attitude::from_axis(&(q * Vector3::z()));
         assert!((a.theta_x_rad - tx[i]).abs() < 1e-12 && (a.theta_y_rad - ty[i]).abs() < 1e-12, "pose {i}");
     }
-    // Pulses: every column of the pulse table, same values.
+    // Pulses: every column of the pulse table, same values; the prediction
+    // is coefficients.json's plane and axial model at the row's state.
+    let coeffs = fitcoupling::io::json::read_coefficients(&dir.path().join("coefficients.json")).unwrap();
+    let model = coeffs.coupling_model();
+    let (plane, axial) = (model.plane.unwrap(), model.axial.unwrap());
     let cs = pulses.f64("c_m_s").unwrap();
+    let col = |n: &str| pulses.f64(n).unwrap();
+    let (th, rs, rk, pz, e) = (col("theta_rad"), col("r_s_m"), col("r_k_m"), col("z_m"), col("energy_J"));
     for (i, p) in pulse_msgs.iter().enumerate() {
         assert_eq!(p["pulse"].as_i64().unwrap(), pulses.i64("pulse").unwrap()[i]);
         assert_eq!(p["c_m_s"].as_f64(), Some(cs[i]).filter(|v| v.is_finite()));
         for name in pulses.names() {
             assert!(p.get(name).is_some(), "/pulses lacks {name}");
         }
+        assert_eq!(p["prediction_model"], "plane");
+        let want_s = plane.c_m_s.eval(th[i], rs[i], rk[i]);
+        assert_eq!(p["c_m_s_pred"].as_f64(), Some(want_s));
+        let want_z = e[i] * axial.eval_at(th[i], rs[i].hypot(rk[i]), pz[i]);
+        assert!((p["dp_z_Ns_pred"].as_f64().unwrap() - want_z).abs() <= 1e-12 * want_z.abs(), "pulse {i}");
+        // The fit describes the data: predicted and measured Δp_z agree to 10 %.
+        let dpz = col("dp_z_Ns")[i];
+        assert!((want_z - dpz).abs() < 0.1 * dpz.abs(), "pulse {i}: {want_z} vs {dpz}");
     }
+    // Per-frame state: one per pose, the centre of mass of poses.parquet.
+    for (i, v) in states.iter().enumerate() {
+        let xyz = [&v["x_m"], &v["y_m"], &v["z_m"]].map(|c| c.as_f64().unwrap());
+        assert_eq!(xyz, [x[i], y[i], z[i]], "frame {i}");
+        assert!(v["theta_rad"].as_f64().unwrap() >= 0.0 && v["r_m"].as_f64().unwrap() >= 0.0);
+    }
+    // Markers: those the ingest triangulated (report.json's count and median
+    // reprojection residual), each with a residual and a pose deviation.
+    let cams = &report["ingest"]["checks"]["cameras"][0];
+    let mut res: Vec<f64> = marker_frames
+        .iter()
+        .flat_map(|f| f["markers"].as_array().unwrap().iter().map(|m| m["residual_px"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(res.len() as u64, cams["triangulated"].as_u64().unwrap());
+    res.sort_by(f64::total_cmp);
+    let n = res.len();
+    let median = if n % 2 == 1 { res[n / 2] } else { 0.5 * (res[n / 2 - 1] + res[n / 2]) };
+    assert_eq!(median, cams["median_reprojection_px"].as_f64().unwrap());
+    let with_pose = marker_frames.iter().filter(|f| f["max_deviation_m"].is_number()).count();
+    assert_eq!(with_pose, n_poses);
 }
 
 #[test]
@@ -195,6 +243,18 @@ fn ingest_writes_the_replay_for_a_mcap_poses_path() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(&replay).unwrap();
-    let n = mcap::MessageStream::new(&bytes).unwrap().filter(|m| m.as_ref().unwrap().channel.topic == "/tf").count();
-    assert!(n > 100, "{n}");
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        if m.channel.topic == "/pulses" {
+            // No fit, no prediction (docs/formats.md).
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            assert!(v.as_object().unwrap().keys().all(|k| !k.ends_with("_pred")), "{v}");
+        }
+    }
+    assert!(counts["/tf"] > 100, "{counts:?}");
+    assert_eq!(counts["/pose_state"], counts["/tf"] - 1);
+    assert!(counts["/markers"] >= counts["/pose_state"] && counts["/scene/markers"] == counts["/markers"]);
+    assert!(!counts.contains_key("/scene/pulses_predicted"), "{counts:?}");
 }

@@ -1,6 +1,7 @@
 //! Foxglove replay of an ingested flight campaign: an MCAP file that
 //! Foxglove opens with no configuration (JSON messages, Foxglove's schema
-//! names, `jsonschema` schema encoding).
+//! names, `jsonschema` schema encoding), with a layout in
+//! `docs/foxglove-layout.json`.
 //!
 //! Topics (documented in `docs/formats.md`, "Foxglove replay"):
 //!
@@ -9,16 +10,33 @@
 //! | `/tf` | `foxglove.FrameTransform` | per frame: lab → craft (centre of mass, body → lab rotation); per flight: lab → beam |
 //! | `/scene/craft` | `foxglove.SceneUpdate` | per flight: the craft in its own frame (markers as spheres, the symmetry axis as a cylinder), frame-locked |
 //! | `/scene/beam` | `foxglove.SceneUpdate` | per flight: the beam axis, the z axis of frame `beam` |
-//! | `/scene/pulses` | `foxglove.SceneUpdate` | per pulse: an arrow along Δp at the centre of mass (paper Eq. 1), in frame `beam` |
-//! | `/pulses` | `fitcoupling.Pulse` | per pulse: the pulse-table row (coefficients, Eqs. 1–2, 17) as JSON |
+//! | `/scene/pulses` | `foxglove.SceneUpdate` | per pulse: an arrow along the measured Δp at the centre of mass (paper Eq. 1), in frame `beam` |
+//! | `/scene/pulses_predicted` | `foxglove.SceneUpdate` | per pulse, with a fit: an arrow along the predicted Δp, same place and scale |
+//! | `/scene/markers` | `foxglove.PointCloud` | per frame: the markers the pose was fitted to, frame `lab`, with their residuals |
+//! | `/pulses` | `fitcoupling.Pulse` | per pulse: the pulse-table row (coefficients, Eqs. 1–2, 17) as JSON, with a fit the predicted `*_pred` |
+//! | `/pose_state` | `fitcoupling.PoseState` | per frame: θ, φ, θx, θy, r, r_x, r_y, r_s, r_k in the beam frame, x, y, z |
+//! | `/markers` | `fitcoupling.Markers` | per frame: each marker's position, reprojection residual (px) and distance from the posed template (m) |
 //!
 //! Frames: `lab` is the calibration frame of the DLT (and of the poses);
 //! `beam` has its origin on the beam axis and z along the beam, the frame in
-//! which the pulse table's positions and impulses are measured.
+//! which the pulse table's geometry and impulses are measured (its positions
+//! `x_m, y_m, z_m` stay in the calibration frame).
 //!
 //! Times: flight 1 starts at log time t_s; each later flight starts 1 s after
-//! the end of the one before (`flight_offset_s` in every `/pulses` message),
-//! so that flights replay one after another.
+//! the end of the one before (`flight_offset_s` in every `/pulses`,
+//! `/pose_state` and `/markers` message), so that flights replay one after
+//! another.
+//!
+//! What the writer needs comes as plain data ([`Replay`]): the poses, the
+//! pulse table, the craft, the beam line, the markers
+//! ([`crate::tracks::TriangulatedMarker`]) and, from a fit, the coefficient
+//! file.
+
+mod predict;
+mod schema;
+mod state;
+#[cfg(test)]
+mod tests;
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -27,12 +45,20 @@ use std::path::Path;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 
+pub use predict::{LateralModel, Prediction, PulseState, predict};
+pub use schema::{MARKER_FIELDS, POSE_STATE_FIELDS, schema_json, schema_of};
+pub use state::{CLOUD_FIELDS, base64};
+
+use crate::coeffs::CoefficientFile;
 use crate::craft::Craft;
-use crate::ingest::lab::{LabSummary, rotation_to_z};
+use crate::geometry::rotation_to_z;
+use crate::ingest::lab::LabSummary;
 use crate::ingest::pose::Pose;
 use crate::io::mcap::write_messages;
 use crate::io::{IoError, write_atomic};
+use crate::pulses::{GEOMETRY_COLUMNS, IMPULSE_COLUMNS};
 use crate::table::{ColumnData, Table};
+use crate::tracks::TriangulatedMarker;
 
 /// Topic of the craft poses.
 pub const TOPIC_TF: &str = "/tf";
@@ -40,16 +66,38 @@ pub const TOPIC_TF: &str = "/tf";
 pub const TOPIC_CRAFT: &str = "/scene/craft";
 /// Topic of the beam axis.
 pub const TOPIC_BEAM: &str = "/scene/beam";
-/// Topic of the Δp arrows.
+/// Topic of the measured Δp arrows.
 pub const TOPIC_ARROWS: &str = "/scene/pulses";
+/// Topic of the predicted Δp arrows.
+pub const TOPIC_PREDICTED: &str = "/scene/pulses_predicted";
+/// Topic of the markers as a point cloud.
+pub const TOPIC_MARKER_CLOUD: &str = "/scene/markers";
 /// Topic of the per-pulse coefficients.
 pub const TOPIC_PULSES: &str = "/pulses";
+/// Topic of the per-frame state (θ, r, z, …).
+pub const TOPIC_POSE_STATE: &str = "/pose_state";
+/// Topic of the per-frame markers and residuals.
+pub const TOPIC_MARKERS: &str = "/markers";
+/// Every topic, in the order of its channel; a topic without messages has none.
+pub const TOPICS: [&str; 9] = [
+    TOPIC_TF,
+    TOPIC_CRAFT,
+    TOPIC_BEAM,
+    TOPIC_ARROWS,
+    TOPIC_PREDICTED,
+    TOPIC_MARKER_CLOUD,
+    TOPIC_PULSES,
+    TOPIC_POSE_STATE,
+    TOPIC_MARKERS,
+];
 /// Lab and craft frame ids.
 pub const LAB_FRAME: &str = "lab";
 pub const CRAFT_FRAME: &str = "craft";
 pub const BEAM_FRAME: &str = "beam";
 /// Gap between replayed flights, s.
 pub const FLIGHT_GAP_S: f64 = 1.0;
+/// Suffix of a predicted field in `/pulses` (e.g. `c_m_s_pred`, `dp_z_Ns_pred`).
+pub const PRED_SUFFIX: &str = "_pred";
 
 /// Why the replay could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -58,13 +106,19 @@ pub enum FoxgloveError {
     Encode { message: String },
     #[error("Foxglove replay: flight {flight}, frame {frame}: {what} is not finite")]
     NotFinite { flight: u32, frame: i64, what: &'static str },
+    #[error("Foxglove replay: the pulse table lacks the column {column:?} ({why})")]
+    MissingColumn { column: &'static str, why: &'static str },
+    #[error(
+        "Foxglove replay: flight {flight}, frame {frame}: marker index {index} is not one of the craft's {markers}"
+    )]
+    UnknownMarker { flight: u32, frame: i64, index: u32, markers: usize },
     #[error(transparent)]
     Write(#[from] IoError),
 }
 
 /// The beam axis of the ingest (its `LabSummary`): a point on it and its
 /// upward unit direction, calibration (`lab`) frame, m. The pulse table's
-/// positions and Δp are in the beam frame it defines
+/// geometry and Δp are in the beam frame it defines
 /// ([`crate::ingest::lab::BeamFrame`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamLine {
@@ -90,8 +144,25 @@ impl Default for BeamLine {
     }
 }
 
+/// What the replay shows, as plain data.
+#[derive(Clone, Copy)]
+pub struct Replay<'a> {
+    /// The accepted poses (`IngestOutput::poses`).
+    pub poses: &'a [Pose],
+    /// The pulse table (pulses.parquet).
+    pub pulses: &'a Table,
+    pub craft: &'a Craft,
+    pub beam: BeamLine,
+    /// The markers the poses were fitted to (`IngestOutput::markers`, kept
+    /// with `IngestConfig::keep_markers`); empty: no marker messages.
+    pub markers: &'a [TriangulatedMarker],
+    /// The fitted coefficients (the main job's coefficients.json); `None`
+    /// (e.g. `fitcoupling ingest`, which fits nothing): no prediction.
+    pub coefficients: Option<&'a CoefficientFile>,
+}
+
 fn time(t_s: f64) -> Value {
-    let ns = (t_s.max(0.0) * 1e9).round() as u64;
+    let ns = ns(t_s);
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
@@ -149,37 +220,48 @@ fn cell(c: &ColumnData, i: usize) -> Value {
 }
 
 /// A message: log time (ns), topic, JSON body.
-type Msg = (u64, &'static str, Value);
+pub type Msg = (u64, &'static str, Value);
 
-/// The messages of the replay, in log-time order.
-pub fn replay_messages(
-    poses: &[Pose],
-    pulses: &Table,
-    craft: &Craft,
-    beam: &BeamLine,
-) -> Result<Vec<(u64, &'static str, Value)>, FoxgloveError> {
-    // Per flight: the time range, and the offset that replays it after the previous one.
+fn ns(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
+/// Per flight, its first time and the offset that replays it after the
+/// previous one: flight k + 1 starts [`FLIGHT_GAP_S`] after the end of
+/// flight k (its poses and markers); the first starts at its own time
+/// (shifted to 0 if negative).
+fn flight_offsets(r: &Replay) -> BTreeMap<u32, (f64, f64)> {
     let mut range: BTreeMap<u32, (f64, f64)> = BTreeMap::new();
-    for p in poses {
-        let e = range.entry(p.flight).or_insert((p.t_s, p.t_s));
-        e.0 = e.0.min(p.t_s);
-        e.1 = e.1.max(p.t_s);
+    let times = r.poses.iter().map(|p| (p.flight, p.t_s)).chain(r.markers.iter().map(|m| (m.flight, m.t_s)));
+    for (f, t) in times {
+        let e = range.entry(f).or_insert((t, t));
+        e.0 = e.0.min(t);
+        e.1 = e.1.max(t);
     }
-    let mut offset: BTreeMap<u32, f64> = BTreeMap::new();
+    let mut offset = BTreeMap::new();
     let mut end = f64::NEG_INFINITY;
     for (f, (t0, t1)) in &range {
         let o = if end.is_finite() { end + FLIGHT_GAP_S - t0 } else { -t0.min(0.0) };
-        offset.insert(*f, o);
+        offset.insert(*f, (*t0, o));
         end = t1 + o;
     }
-    let ns = |t: f64| (t.max(0.0) * 1e9).round() as u64;
+    offset
+}
+
+/// The messages of the replay, in log-time order.
+pub fn replay_messages(r: &Replay) -> Result<Vec<Msg>, FoxgloveError> {
+    let offset = flight_offsets(r);
+    let off = |f: u32| offset.get(&f).map_or(0.0, |x| x.1);
     let mut out: Vec<Msg> = Vec::new();
+    let craft = r.craft;
     let com = Vector3::from(craft.com_m);
     let height = craft.markers_m.values().map(|m| (m[2] - com.z).abs()).fold(0.02, f64::max);
     let radius = craft.markers_m.values().map(|m| m[0].hypot(m[1])).fold(0.005, f64::max);
-    let d = beam.direction.normalize();
-    for (f, (t0, _)) in &range {
-        let t = t0 + offset[f];
+    let d = r.beam.direction.normalize();
+    // Calibration → beam frame (the ingest's `BeamFrame`).
+    let to_beam = rotation_to_z(&d);
+    for (t0, o) in offset.values() {
+        let t = t0 + o;
         let spheres: Vec<Value> = craft
             .markers_m
             .values()
@@ -196,9 +278,9 @@ pub fn replay_messages(
             entity(t, CRAFT_FRAME, "craft", true, &[("spheres", json!(spheres)), ("cylinders", json!([cyl]))]);
         out.push((ns(t), TOPIC_CRAFT, scene(vec![craft_e])));
         // lab → beam: the beam frame's origin and axes seen from the lab.
-        let q = UnitQuaternion::from_rotation_matrix(&rotation_to_z(&d).inverse());
+        let q = UnitQuaternion::from_rotation_matrix(&to_beam.inverse());
         let m = json!({"timestamp": time(t), "parent_frame_id": LAB_FRAME, "child_frame_id": BEAM_FRAME,
-                       "translation": vec3(&beam.point_m), "rotation": quat(&q)});
+                       "translation": vec3(&r.beam.point_m), "rotation": quat(&q)});
         out.push((ns(t), TOPIC_TF, m));
         let (a, b) = (Vector3::new(0.0, 0.0, -0.1), Vector3::new(0.0, 0.0, 1.0));
         let line = json!({"type": 0, "pose": {"position": vec3(&Vector3::zeros()), "orientation": quat(&UnitQuaternion::identity())},
@@ -206,7 +288,7 @@ pub fn replay_messages(
                           "color": color(0.2, 0.9, 0.2), "colors": [], "indices": []});
         out.push((ns(t), TOPIC_BEAM, scene(vec![entity(t, BEAM_FRAME, "beam", false, &[("lines", json!([line]))])])));
     }
-    for p in poses {
+    for p in r.poses {
         let bad = |what| FoxgloveError::NotFinite { flight: p.flight, frame: p.frame, what };
         if !p.com_m.iter().all(|v| v.is_finite()) {
             return Err(bad("the centre of mass"));
@@ -215,118 +297,143 @@ pub fn replay_messages(
         if ![q.i, q.j, q.k, q.w].iter().all(|v| v.is_finite()) {
             return Err(bad("the rotation"));
         }
-        let t = p.t_s + offset[&p.flight];
+        let o = off(p.flight);
+        let t = p.t_s + o;
         let m = json!({"timestamp": time(t), "parent_frame_id": LAB_FRAME, "child_frame_id": CRAFT_FRAME,
                        "translation": vec3(&p.com_m), "rotation": quat(&q)});
         out.push((ns(t), TOPIC_TF, m));
+        out.push((ns(t), TOPIC_POSE_STATE, state::pose_state(p, &to_beam, &r.beam.point_m, o)));
     }
-    // Pulses: the table's rows; arrows along Δp, length ∝ |Δp| (median 5 cm).
-    let get = |name: &str| pulses.f64(name);
-    let (Some(fl), Some(ts), Some(x), Some(y), Some(z), Some(px), Some(py), Some(pz)) = (
-        pulses.i64("flight"),
-        get("t_s"),
-        get("x_m"),
-        get("y_m"),
-        get("z_m"),
-        get("dp_x_Ns"),
-        get("dp_y_Ns"),
-        get("dp_z_Ns"),
-    ) else {
-        return Err(FoxgloveError::Encode {
-            message: "the pulse table lacks flight, t_s, x_m, y_m, z_m or dp_*_Ns".into(),
-        });
+    for fm in state::frame_markers(r.markers, r.poses, craft, off)? {
+        out.push((ns(fm.t_s), TOPIC_MARKERS, fm.json));
+        out.push((ns(fm.t_s), TOPIC_MARKER_CLOUD, fm.cloud));
+    }
+    pulse_messages(r, &to_beam, &off, &mut out)?;
+    out.sort_by_key(|m| m.0);
+    Ok(out)
+}
+
+/// The pulse table's column `name` as f64, or an error saying why it is needed.
+fn column(pulses: &Table, name: &'static str, why: &'static str) -> Result<Vec<f64>, FoxgloveError> {
+    pulses.f64(name).ok_or(FoxgloveError::MissingColumn { column: name, why })
+}
+
+/// An arrow along `v` at `at` (beam frame), length |v|·scale.
+fn arrow(at: &Vector3<f64>, v: &Vector3<f64>, scale: f64, rgb: (f64, f64, f64)) -> Value {
+    let len = v.norm() * scale;
+    json!({"pose": {"position": vec3(at), "orientation": quat(&x_to(v))},
+           "shaft_length": 0.8 * len, "shaft_diameter": 0.003, "head_length": 0.2 * len,
+           "head_diameter": 0.008, "color": color(rgb.0, rgb.1, rgb.2)})
+}
+
+/// `/pulses` (every column of the pulse table, with a coefficient file the
+/// predicted `*_pred`) and the Δp arrows: measured on `/scene/pulses`,
+/// predicted on `/scene/pulses_predicted`, both at the centre of mass in the
+/// beam frame, length ∝ |Δp| (the median measured one 5 cm).
+fn pulse_messages(
+    r: &Replay,
+    to_beam: &nalgebra::Rotation3<f64>,
+    off: &dyn Fn(u32) -> f64,
+    out: &mut Vec<Msg>,
+) -> Result<(), FoxgloveError> {
+    let pulses = r.pulses;
+    let why = "the Δp arrows";
+    let fl = pulses.i64("flight").ok_or(FoxgloveError::MissingColumn { column: "flight", why })?;
+    let ts = column(pulses, "t_s", why)?;
+    let pos = [column(pulses, "x_m", why)?, column(pulses, "y_m", why)?, column(pulses, "z_m", why)?];
+    let dp = [
+        column(pulses, IMPULSE_COLUMNS[0], why)?,
+        column(pulses, IMPULSE_COLUMNS[1], why)?,
+        column(pulses, IMPULSE_COLUMNS[2], why)?,
+    ];
+    let n = fl.len();
+    // The models' inputs, only with a coefficient file.
+    let states: Option<Vec<PulseState>> = match r.coefficients {
+        None => None,
+        Some(_) => {
+            let why = "the model prediction";
+            let g = GEOMETRY_COLUMNS.map(|c| column(pulses, c, why));
+            let [th, ph, rs, rk, tx, ty, rx, ry] = g;
+            let (th, ph, rs, rk, tx, ty, rx, ry) = (th?, ph?, rs?, rk?, tx?, ty?, rx?, ry?);
+            let e = column(pulses, "energy_J", why)?;
+            Some(
+                (0..n)
+                    .map(|i| PulseState {
+                        theta_rad: th[i],
+                        phi_rad: ph[i],
+                        r_s_m: rs[i],
+                        r_k_m: rk[i],
+                        theta_x_rad: tx[i],
+                        theta_y_rad: ty[i],
+                        r_x_m: rx[i],
+                        r_y_m: ry[i],
+                        z_m: pos[2][i],
+                        energy_j: e[i],
+                    })
+                    .collect(),
+            )
+        }
     };
-    let mut mags: Vec<f64> =
-        (0..fl.len()).map(|i| Vector3::new(px[i], py[i], pz[i]).norm()).filter(|m| m.is_finite() && *m > 0.0).collect();
+    let dp_at = |i: usize| Vector3::new(dp[0][i], dp[1][i], dp[2][i]);
+    let mut mags: Vec<f64> = (0..n).map(|i| dp_at(i).norm()).filter(|m| m.is_finite() && *m > 0.0).collect();
     mags.sort_by(f64::total_cmp);
     let scale = mags.get(mags.len() / 2).map_or(1.0, |m| 0.05 / m);
-    for i in 0..fl.len() {
+    let shown = |v: &Vector3<f64>, c: &Vector3<f64>| v.iter().chain(c.iter()).all(|x| x.is_finite()) && v.norm() > 0.0;
+    for i in 0..n {
         let flight = fl[i] as u32;
-        let o = offset.get(&flight).copied().unwrap_or(0.0);
+        let o = off(flight);
         let t = ts[i] + o;
         let mut row = serde_json::Map::new();
         for (name, c) in pulses.columns() {
             row.insert(name.to_string(), cell(c, i));
         }
         row.insert("flight_offset_s".into(), json!(o));
+        let prediction = match (r.coefficients, &states) {
+            (Some(c), Some(s)) => Some(predict(c, &s[i])),
+            _ => None,
+        };
+        if let Some(p) = &prediction {
+            for (f, v) in &p.coefficients {
+                row.insert(format!("{}{PRED_SUFFIX}", f.column()), json!(v));
+            }
+            for (k, v) in p.dp_n_s.iter().enumerate() {
+                row.insert(format!("{}{PRED_SUFFIX}", IMPULSE_COLUMNS[k]), json!(v));
+            }
+            for (k, v) in p.dl_n_m_s.iter().enumerate() {
+                row.insert(format!("{}{PRED_SUFFIX}", IMPULSE_COLUMNS[3 + k]), json!(v));
+            }
+            if let Some(m) = p.lateral {
+                row.insert("prediction_model".into(), json!(m.name()));
+            }
+        }
         out.push((ns(t), TOPIC_PULSES, Value::Object(row)));
-        let dp = Vector3::new(px[i], py[i], pz[i]);
-        let c = Vector3::new(x[i], y[i], z[i]);
-        if dp.iter().chain(c.iter()).all(|v| v.is_finite()) && dp.norm() > 0.0 {
-            let len = dp.norm() * scale;
-            let arrow = json!({"pose": {"position": vec3(&c), "orientation": quat(&x_to(&dp))},
-                               "shaft_length": 0.8 * len, "shaft_diameter": 0.003, "head_length": 0.2 * len,
-                               "head_diameter": 0.008, "color": color(1.0, 0.2, 0.2)});
+        // The centre of mass in the beam frame, where Δp is measured.
+        let c = to_beam * (Vector3::new(pos[0][i], pos[1][i], pos[2][i]) - r.beam.point_m);
+        let id = format!("pulse {flight}.{}", i + 1);
+        let v = dp_at(i);
+        if shown(&v, &c) {
             let mut e =
-                entity(t, BEAM_FRAME, &format!("pulse {flight}.{}", i + 1), false, &[("arrows", json!([arrow]))]);
+                entity(t, BEAM_FRAME, &id, false, &[("arrows", json!([arrow(&c, &v, scale, (1.0, 0.2, 0.2))]))]);
             e["lifetime"] = json!({"sec": 0, "nsec": 200_000_000});
             out.push((ns(t), TOPIC_ARROWS, scene(vec![e])));
         }
-    }
-    out.sort_by_key(|m| m.0);
-    Ok(out)
-}
-
-const TIME: &str = r#"{"type":"object","required":["sec","nsec"],"properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}}"#;
-const VEC3: &str = r#"{"type":"object","required":["x","y","z"],"properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
-const QUAT: &str = r#"{"type":"object","required":["x","y","z","w"],"properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
-const COLOR: &str = r#"{"type":"object","required":["r","g","b","a"],"properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}"#;
-
-/// The JSON Schema stored for each schema name (Foxglove's field names and
-/// types, the fields this writer uses).
-pub fn schema_json(name: &str) -> String {
-    let pose = format!(
-        r#"{{"type":"object","required":["position","orientation"],"properties":{{"position":{VEC3},"orientation":{QUAT}}}}}"#
-    );
-    let prim = |extra: &str, req: &str| {
-        format!(
-            r#"{{"type":"object","required":["pose",{req}],"properties":{{"pose":{pose},"color":{COLOR}{extra}}}}}"#
-        )
-    };
-    match name {
-        "foxglove.FrameTransform" => format!(
-            r#"{{"title":"foxglove.FrameTransform","type":"object","required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"],"properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{VEC3},"rotation":{QUAT}}}}}"#
-        ),
-        "foxglove.SceneUpdate" => {
-            let arrow = prim(
-                r#","shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"}"#,
-                r#""shaft_length","shaft_diameter","head_length","head_diameter","color""#,
-            );
-            let sphere = prim(&format!(r#","size":{VEC3}"#), r#""size","color""#);
-            let cylinder = prim(
-                &format!(r#","size":{VEC3},"bottom_scale":{{"type":"number"}},"top_scale":{{"type":"number"}}"#),
-                r#""size","bottom_scale","top_scale","color""#,
-            );
-            let line = prim(
-                &format!(
-                    r#","type":{{"type":"integer"}},"thickness":{{"type":"number"}},"scale_invariant":{{"type":"boolean"}},"points":{{"type":"array","items":{VEC3}}},"colors":{{"type":"array","items":{COLOR}}},"indices":{{"type":"array","items":{{"type":"integer"}}}}"#
-                ),
-                r#""type","thickness","scale_invariant","points","color","colors","indices""#,
-            );
-            let any = r#"{"type":"array"}"#;
-            let entity = format!(
-                r#"{{"type":"object","required":["timestamp","frame_id","id","lifetime","frame_locked","metadata","arrows","cubes","spheres","cylinders","lines","triangles","texts","models"],"properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"id":{{"type":"string"}},"lifetime":{TIME},"frame_locked":{{"type":"boolean"}},"metadata":{any},"arrows":{{"type":"array","items":{arrow}}},"cubes":{any},"spheres":{{"type":"array","items":{sphere}}},"cylinders":{{"type":"array","items":{cylinder}}},"lines":{{"type":"array","items":{line}}},"triangles":{any},"texts":{any},"models":{any}}}}}"#
-            );
-            format!(
-                r#"{{"title":"foxglove.SceneUpdate","type":"object","required":["deletions","entities"],"properties":{{"deletions":{{"type":"array"}},"entities":{{"type":"array","items":{entity}}}}}}}"#
-            )
+        if let Some(p) = &prediction {
+            let v = Vector3::from(p.dp_n_s);
+            if shown(&v, &c) {
+                let a = arrow(&c, &v, scale, (0.2, 0.5, 1.0));
+                let mut e = entity(t, BEAM_FRAME, &format!("{id} predicted"), false, &[("arrows", json!([a]))]);
+                e["lifetime"] = json!({"sec": 0, "nsec": 200_000_000});
+                out.push((ns(t), TOPIC_PREDICTED, scene(vec![e])));
+            }
         }
-        _ => r#"{"title":"fitcoupling.Pulse","type":"object","required":["flight","pulse","t_s","energy_J","flight_offset_s"],"properties":{"flight":{"type":"integer"},"pulse":{"type":"integer"},"t_s":{"type":"number"},"energy_J":{"type":"number"},"flight_offset_s":{"type":"number"}},"additionalProperties":{"type":["number","integer","string","null"]}}"#.into(),
     }
+    Ok(())
 }
 
-/// The schema name of each topic.
-pub fn schema_of(topic: &str) -> &'static str {
-    match topic {
-        TOPIC_TF => "foxglove.FrameTransform",
-        TOPIC_PULSES => "fitcoupling.Pulse",
-        _ => "foxglove.SceneUpdate",
-    }
-}
-
-/// The replay as MCAP bytes (zstd chunks, JSON messages).
-pub fn replay_bytes(poses: &[Pose], pulses: &Table, craft: &Craft, beam: &BeamLine) -> Result<Vec<u8>, FoxgloveError> {
-    let msgs = replay_messages(poses, pulses, craft, beam)?;
+/// The replay as MCAP bytes (zstd chunks, JSON messages); a channel for
+/// each topic with messages.
+pub fn replay_bytes(r: &Replay) -> Result<Vec<u8>, FoxgloveError> {
+    let msgs = replay_messages(r)?;
     let werr = |e: ::mcap::McapError| FoxgloveError::Encode { message: e.to_string() };
     let mut w = ::mcap::WriteOptions::new()
         .compression(Some(::mcap::Compression::Zstd))
@@ -336,7 +443,7 @@ pub fn replay_bytes(poses: &[Pose], pulses: &Table, craft: &Craft, beam: &BeamLi
         .map_err(werr)?;
     let mut schemas = BTreeMap::new();
     let mut channels = BTreeMap::new();
-    for topic in [TOPIC_TF, TOPIC_CRAFT, TOPIC_BEAM, TOPIC_ARROWS, TOPIC_PULSES] {
+    for topic in TOPICS.into_iter().filter(|t| msgs.iter().any(|m| m.1 == *t)) {
         let name = schema_of(topic);
         let s = match schemas.get(name) {
             Some(s) => *s,
@@ -359,14 +466,8 @@ pub fn replay_bytes(poses: &[Pose], pulses: &Table, craft: &Craft, beam: &BeamLi
 }
 
 /// Write the replay atomically.
-pub fn write_replay(
-    path: &Path,
-    poses: &[Pose],
-    pulses: &Table,
-    craft: &Craft,
-    beam: &BeamLine,
-) -> Result<(), FoxgloveError> {
-    write_atomic(path, &replay_bytes(poses, pulses, craft, beam)?)?;
+pub fn write_replay(path: &Path, r: &Replay) -> Result<(), FoxgloveError> {
+    write_atomic(path, &replay_bytes(r)?)?;
     Ok(())
 }
 
