@@ -13,9 +13,12 @@
 //! measures −0.6 there, so the fallback leaves that part of the
 //! errors-in-variables bias in place).
 //!
-//! **Frame sensitivity** (when the caller gives none): the frame tilt a turns
+//! **Frame sensitivity**: the caller's, else the pulse table's `dframe__`
+//! columns ([`crate::pulses::joint`]) with its joint covariance, else an
+//! approximation: the frame tilt a turns
 //! the measured tilt by −a and moves the offset by z·a; the beam offset d
-//! moves it by d; and the lateral impulse picks up a·(Δp_z − m·g·T)/E: the
+//! (where the true beam axis crosses the measured frame's z = 0 plane)
+//! moves it by −d; and the lateral impulse picks up a·(Δp_z − m·g·T)/E: the
 //! frame rotation adds a·Δp_z, and the segment fits with the tilted gravity
 //! shift Δv by −g·a·T, T the time between the centres of the two segments,
 //! approximated by the mean spacing of the neighbouring pulses. Without the
@@ -167,9 +170,10 @@ pub fn joint_data(t: &PulseTable, frame: Option<&[FrameBlock]>, inputs: FrameInp
         if !linked {
             cov_prev = [[0.0; N_JOINT]; N_JOINT];
         }
-        let g = match frame {
-            Some(f) => f[r],
-            None => {
+        let g = match (frame, &joint) {
+            (Some(f), _) => f[r],
+            (None, Some(j)) => j[r].frame,
+            (None, None) => {
                 let mut g = [[0.0; N_FRAME]; N_JOINT];
                 let zr = z.map_or(0.0, |z| z[r]);
                 // The spacing of the neighbouring pulses of the same flight.
@@ -189,7 +193,7 @@ pub fn joint_data(t: &PulseTable, frame: Option<&[FrameBlock]>, inputs: FrameInp
                 for ax in 0..2 {
                     g[ax][ax] = -1.0;
                     g[2 + ax][ax] = zr;
-                    g[2 + ax][2 + ax] = 1.0;
+                    g[2 + ax][2 + ax] = -1.0;
                     g[4 + ax][ax] = if cm.is_finite() { cm } else { 0.0 };
                 }
                 g

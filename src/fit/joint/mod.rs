@@ -88,7 +88,8 @@ pub struct FrameFit {
     /// a: the measured frame's tilt against the fitted one (θ_meas = θ − a), rad.
     pub tilt_rad: [f64; 2],
     pub tilt_cov_rad2: [[f64; 2]; 2],
-    /// d: the beam offset in the measured frame (r_meas = r + z·a + d), m.
+    /// d: where the true beam axis crosses the measured frame's z = 0 plane
+    /// (r_meas = r + z·a − d), m.
     pub offset_m: [f64; 2],
     pub offset_cov_m2: [[f64; 2]; 2],
     pub prior: FramePrior,

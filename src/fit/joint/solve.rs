@@ -154,26 +154,24 @@ struct ChainNormal {
 fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &[f64], lambda: f64) -> ChainNormal {
     let k = chain.pulses.len();
     let nx = N_LATENT * k;
-    let mut m = DMatrix::zeros(N_JOINT * k, nx + N_GLOBAL + 1);
     let e = residual(chain, xi, g);
+    let mut jb = Vec::with_capacity(k);
+    let mut rest = DMatrix::zeros(N_JOINT * k, N_GLOBAL + 1);
     for (j, p) in chain.pulses.iter().enumerate() {
         let ev = eval(&xi[j], g);
+        jb.push(ev.d_xi);
         for r in 0..N_JOINT {
             let row = N_JOINT * j + r;
-            for q in 0..N_LATENT {
-                m[(row, N_LATENT * j + q)] = ev.d_xi[r][q];
-            }
             for c in 0..2 * N_B {
-                m[(row, nx + c)] = ev.d_g[r][c];
+                rest[(row, c)] = ev.d_g[r][c];
             }
             for q in 0..N_FRAME {
-                m[(row, nx + FRAME0 + q)] = p.frame[r][q];
+                rest[(row, FRAME0 + q)] = p.frame[r][q];
             }
-            m[(row, nx + N_GLOBAL)] = e[row];
+            rest[(row, N_GLOBAL)] = e[row];
         }
     }
-    fac.whiten(&mut m);
-    let n = m.tr_mul(&m);
+    let n = fac.normal(&jb, &rest);
     let mut a = n.view((0, 0), (nx, nx)).clone_owned();
     for i in 0..nx {
         a[(i, i)] *= 1.0 + lambda;
@@ -193,7 +191,7 @@ fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &
 }
 
 /// Inner iterations per chain and outer iteration, at most.
-const INNER_MAX: usize = 50;
+const INNER_MAX: usize = 8;
 
 /// One chain's latent regressors at their optimum for the globals `g`
 /// (Levenberg–Marquardt on ξ alone, with the chain's own damping); returns
@@ -204,20 +202,17 @@ fn inner(chain: &Chain, fac: &BlockCholesky, xi: &mut [[f64; N_LATENT]], g: &[f6
     let mut cost = chain_chi2(chain, fac, xi, g);
     let mut lambda = 1e-4;
     for _ in 0..INNER_MAX {
-        let mut m = DMatrix::zeros(N_JOINT * k, nx + 1);
+        let mut jb = Vec::with_capacity(k);
+        let mut e = DMatrix::zeros(N_JOINT * k, 1);
         for (j, p) in chain.pulses.iter().enumerate() {
             let ev = eval(&xi[j], g);
+            jb.push(ev.d_xi);
             for r in 0..N_JOINT {
-                let row = N_JOINT * j + r;
                 let fr: f64 = (0..N_FRAME).map(|q| p.frame[r][q] * g[FRAME0 + q]).sum();
-                for q in 0..N_LATENT {
-                    m[(row, N_LATENT * j + q)] = ev.d_xi[r][q];
-                }
-                m[(row, nx)] = p.m[r] - ev.m[r] - fr;
+                e[(N_JOINT * j + r, 0)] = p.m[r] - ev.m[r] - fr;
             }
         }
-        fac.whiten(&mut m);
-        let n = m.tr_mul(&m);
+        let n = fac.normal(&jb, &e);
         let a = n.view((0, 0), (nx, nx)).clone_owned();
         let gx = n.view((0, nx), (nx, 1)).column(0).clone_owned();
         loop {

@@ -162,7 +162,6 @@ fn noise_free_returns_the_truth() {
 /// geometry errors are 5% of the regressors' spread and correlate with the
 /// impulse errors.
 #[test]
-#[ignore = "the LM does not converge in 200 iterations on seed 136 (docs/fitting.md); run with --ignored"]
 fn error_bars_are_calibrated_over_seeds() {
     let g = truth();
     let c = Campaign { flights: 8, pulses: 15, noise: 1.0, tau: [0.0; 2] };
