@@ -15,7 +15,14 @@
 //! **Bounds.** u ≥ 0: a step that would take a u below zero puts it on the
 //! bound (u = 0, undamped) and the step is re-solved without it; at
 //! convergence a u on the bound is released when the χ² gradient points
-//! into u > 0.
+//! into u > 0. A width in a direction the data do not determine (a field
+//! made to vanish by u → ∞) is held undamped and the fit restarted from the
+//! start values (at most four such widths).
+//!
+//! **Latent regressors.** At each step of the globals every chain's ξ is
+//! brought to its optimum for the new globals by its own LM (the profile χ²
+//! is what the outer LM compares), so that a chain with pulses near θ = 0,
+//! where the model is strongly non-linear in ξ, damps only itself.
 //!
 //! **Result.** The covariance of the free globals is S⁻¹ at the optimum
 //! (undamped), with the ξ integrated out; the log-determinants of V, of the
@@ -151,7 +158,15 @@ struct ChainNormal {
     log_det_a: f64,
 }
 
-fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &[f64], lambda: f64) -> ChainNormal {
+/// `None` where the latent block is not positive definite (non-finite model
+/// values).
+fn chain_normal(
+    chain: &Chain,
+    fac: &BlockCholesky,
+    xi: &[[f64; N_LATENT]],
+    g: &[f64],
+    lambda: f64,
+) -> Option<ChainNormal> {
     let k = chain.pulses.len();
     let nx = N_LATENT * k;
     let e = residual(chain, xi, g);
@@ -180,14 +195,14 @@ fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &
     let gx = n.view((0, nx + N_GLOBAL), (nx, 1)).column(0).clone_owned();
     let c = n.view((nx, nx), (N_GLOBAL, N_GLOBAL)).clone_owned();
     let gg = n.view((nx, nx + N_GLOBAL), (N_GLOBAL, 1)).column(0).clone_owned();
-    // A is positive definite: its geometry rows carry the identity.
-    let chol = a.cholesky().expect("the latent block is positive definite");
+    // A is positive definite where finite: its geometry rows carry the identity.
+    let chol = a.cholesky()?;
     let log_det_a = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
     let ainv_b = chol.solve(&b);
     let ainv_gx = chol.solve(&gx);
     let s = &c - b.tr_mul(&ainv_b);
     let r = &gg - b.tr_mul(&ainv_gx);
-    ChainNormal { s, r, c_diag: c.diagonal(), ainv_b, ainv_gx, log_det_a }
+    Some(ChainNormal { s, r, c_diag: c.diagonal(), ainv_b, ainv_gx, log_det_a })
 }
 
 /// Inner iterations per chain and outer iteration, at most.
@@ -260,14 +275,20 @@ struct Reduced {
     chains: Vec<ChainNormal>,
 }
 
-fn reduce(data: &JointData, fac: &[BlockCholesky], st: &State, setup: &Setup, lambda: f64) -> Reduced {
+/// The reduced system; `Err` names the flight whose latent block is not
+/// positive definite.
+fn reduce(data: &JointData, fac: &[BlockCholesky], st: &State, setup: &Setup, lambda: f64) -> Result<Reduced, String> {
     let chains: Vec<ChainNormal> = data
         .chains
         .par_iter()
         .zip(fac.par_iter())
         .zip(st.xi.par_iter())
-        .map(|((c, f), xi)| chain_normal(c, f, xi, &st.g, lambda))
-        .collect();
+        .map(|((c, f), xi)| {
+            chain_normal(c, f, xi, &st.g, lambda).ok_or_else(|| {
+                format!("the latent regressors of flight {} have a singular or non-finite Hessian", c.flight)
+            })
+        })
+        .collect::<Result<_, _>>()?;
     let mut s = DMatrix::zeros(N_GLOBAL, N_GLOBAL);
     let mut r = DVector::zeros(N_GLOBAL);
     let mut c_diag = DVector::zeros(N_GLOBAL);
@@ -285,7 +306,7 @@ fn reduce(data: &JointData, fac: &[BlockCholesky], st: &State, setup: &Setup, la
         }
         c_diag[FRAME0 + i] += setup.frame_precision[i][i];
     }
-    Reduced { s, r, c_diag, chains }
+    Ok(Reduced { s, r, c_diag, chains })
 }
 
 fn prior_chi2(g: &[f64], setup: &Setup) -> f64 {
@@ -348,8 +369,8 @@ fn global_step(red: &Reduced, st: &mut State, setup: &Setup, lambda: f64) -> Opt
 }
 
 /// The free globals' covariance at the undamped optimum, or why it is
-/// undetermined.
-fn covariance(red: &Reduced, free: &[usize]) -> Result<(DMatrix<f64>, f64), String> {
+/// undetermined, with the free widths in the undetermined direction.
+fn covariance(red: &Reduced, free: &[usize]) -> Result<(DMatrix<f64>, f64), (String, Vec<usize>)> {
     let n = free.len();
     let sc: Vec<f64> = free.iter().map(|&i| 1.0 / red.s[(i, i)].max(f64::MIN_POSITIVE).sqrt()).collect();
     let m = DMatrix::from_fn(n, n, |a, b| red.s[(free[a], free[b])] * sc[a] * sc[b]);
@@ -362,13 +383,17 @@ fn covariance(red: &Reduced, free: &[usize]) -> Result<(DMatrix<f64>, f64), Stri
         let mut parts: Vec<(usize, f64)> = (0..n).map(|a| (free[a], v[a].abs())).collect();
         parts.sort_by(|a, b| b.1.total_cmp(&a.1));
         let names: Vec<String> = parts.iter().take(3).filter(|p| p.1 > 0.1).map(|p| global_name(p.0)).collect();
-        return Err(format!(
-            "the data do not determine {} (reduced Hessian condition {:.1e})",
-            names.join(", "),
-            lmax / lmin.max(f64::MIN_POSITIVE)
+        let widths = parts.iter().filter(|p| p.1 > 0.1 && is_width(p.0)).map(|p| p.0).collect();
+        return Err((
+            format!(
+                "the data do not determine {} (reduced Hessian condition {:.1e})",
+                names.join(", "),
+                lmax / lmin.max(f64::MIN_POSITIVE)
+            ),
+            widths,
         ));
     }
-    let chol = m.cholesky().ok_or("the reduced Hessian is not positive definite")?;
+    let chol = m.cholesky().ok_or_else(|| ("the reduced Hessian is not positive definite".to_string(), Vec::new()))?;
     let log_det =
         2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>() - 2.0 * sc.iter().map(|v| v.ln()).sum::<f64>();
     let inv = chol.inverse();
@@ -406,6 +431,7 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
             .sum();
         c + prior_chi2(g, setup)
     };
+    let first = start.clone();
     let mut st = start;
     if !cost_of(&st).is_finite() {
         return Err(singular("the start values give a non-finite χ²".into()));
@@ -415,11 +441,13 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let mut releases = 0;
+    // Widths held undamped because the data do not determine them.
+    let mut held = vec![false; N_GLOBAL];
     loop {
         let mut converged = false;
         while iterations < setup.max_iterations {
             iterations += 1;
-            let red = reduce(data, fac, &st, setup, 0.0);
+            let red = reduce(data, fac, &st, setup, 0.0).map_err(singular)?;
             let mut trial = st.clone();
             let Some(dg) = global_step(&red, &mut trial, setup, lambda) else {
                 lambda *= 10.0;
@@ -463,9 +491,9 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
             }
         }
         // Release a width from the bound where χ² falls into u > 0.
-        let red = reduce(data, fac, &st, setup, 0.0);
+        let red = reduce(data, fac, &st, setup, 0.0).map_err(singular)?;
         let release: Vec<usize> =
-            (0..N_GLOBAL).filter(|&i| st.at_bound[i] && !setup.fixed[i] && red.r[i] > 0.0).collect();
+            (0..N_GLOBAL).filter(|&i| st.at_bound[i] && !setup.fixed[i] && !held[i] && red.r[i] > 0.0).collect();
         if !converged || release.is_empty() || releases >= 3 {
             let free: Vec<usize> = (0..N_GLOBAL).filter(|&i| !setup.fixed[i] && !st.at_bound[i]).collect();
             if free.is_empty() {
@@ -474,7 +502,24 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
             if !converged {
                 return Err(singular(format!("no convergence in {iterations} iterations")));
             }
-            let (cov, log_det_s) = covariance(&red, &free).map_err(singular)?;
+            let (cov, log_det_s) = match covariance(&red, &free) {
+                Ok(c) => c,
+                // A width in the undetermined direction (its field vanishing as
+                // u → ∞, or flat in u) is held undamped and the fit repeated.
+                Err((_, widths)) if !widths.is_empty() && held.iter().filter(|h| **h).count() < 4 => {
+                    // From the start values: the b's of a vanishing field have wandered.
+                    held[widths[0]] = true;
+                    st = first.clone();
+                    for (i, h) in held.iter().enumerate().filter(|(_, h)| **h) {
+                        st.at_bound[i] = *h;
+                        st.g[i] = 0.0;
+                    }
+                    cost = optimise(&mut st);
+                    lambda = 1e-3;
+                    continue;
+                }
+                Err((reason, _)) => return Err(singular(reason)),
+            };
             let prior = prior_chi2(&st.g, setup);
             let mut free_mask = vec![false; N_GLOBAL];
             for &i in &free {
