@@ -313,10 +313,10 @@ mod tests {
                 *m += v / n as f64;
             }
         }
-        for row in 4..N_JOINT {
+        let near = eval(&[1e-7, -2e-7, r[0], r[1]], &g);
+        for (row, want) in mean.iter().enumerate().skip(4) {
             let scale = at0.m[row].abs().max(1e-9);
-            assert!((at0.m[row] - mean[row]).abs() < 1e-8 * scale, "row {row}: {} vs {}", at0.m[row], mean[row]);
-            let near = eval(&[1e-7, -2e-7, r[0], r[1]], &g);
+            assert!((at0.m[row] - want).abs() < 1e-8 * scale, "row {row}: {} vs {want}", at0.m[row]);
             // Within the b_θ·θ term's change (|b_θ| ≤ 7e-3, θ = 2.2e-7).
             assert!((near.m[row] - at0.m[row]).abs() < 1e-6 * scale + 2e-9, "row {row} is not continuous at θ = 0");
         }

@@ -442,7 +442,7 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
     let mut iterations = 0;
     let mut releases = 0;
     // Widths held undamped because the data do not determine them.
-    let mut held = vec![false; N_GLOBAL];
+    let mut held = [false; N_GLOBAL];
     loop {
         let mut converged = false;
         while iterations < setup.max_iterations {
