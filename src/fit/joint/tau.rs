@@ -5,7 +5,8 @@
 //! marginal likelihood of τ, with every state integrated out by Laplace's
 //! method, is −2 log L(τ) = χ²(τ) + log det V(τ) + log det H(τ) + const, H
 //! the Hessian of all the states (log det H = Σ log det A + log det S). It is
-//! minimised over each τ in turn by Brent's method (argmin), two sweeps.
+//! minimised over each τ in turn by Brent's method (argmin), two sweeps (a
+//! group is minimised again only where the other group's τ has moved).
 //! Maximising jointly over τ and the states would drive τ to 0; integrating
 //! them out does not. The 68% profile interval of each τ is where −2 log L
 //! rises by 1 over its minimum, the other τ held at its estimate (a root by
@@ -107,8 +108,15 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
     let mut evaluations = 1;
     let mut best: Option<(f64, [f64; 2], Solution)> = Some((sol0.neg2_log_marginal(), tau, sol0.clone()));
     let mut warm = sol0.state.clone();
+    // The τ each group was last minimised at, with the other group's τ then:
+    // a group is minimised again only where the other one has moved since.
+    let mut other_at: [Option<f64>; 2] = [None, None];
     for _sweep in 0..2 {
         for group in 0..2 {
+            if other_at[group] == Some(tau[1 - group]) {
+                continue;
+            }
+            other_at[group] = Some(tau[1 - group]);
             let m = Marginal {
                 data,
                 setup,
@@ -126,6 +134,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
             let at_hat = m.at(t_hat);
             let at_zero = m.at(0.0);
             tau[group] = if at_zero <= at_hat { 0.0 } else { t_hat };
+
             evaluations += m.evaluations.get();
             if let Some(b) = m.best.into_inner()
                 && best.as_ref().is_none_or(|x| b.0 <= x.0)
