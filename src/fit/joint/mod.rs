@@ -16,12 +16,14 @@
 //!   eliminated per chain by a Schur complement ([`solve`]).
 //! * τ per field group (c_m, c_L) from the Laplace marginal likelihood by
 //!   Brent, with profile intervals ([`tau`]).
-//! * [`output`]: the coefficient-file fields and the reports.
+//! * [`output`]: the coefficient-file fields and the per-field reports;
+//!   [`section`]: the main job's "Joint plane fit" section.
 
 pub mod data;
 pub mod linalg;
 pub mod model;
 pub mod output;
+pub mod section;
 pub mod solve;
 pub mod tau;
 
@@ -29,6 +31,7 @@ use serde::Serialize;
 
 pub use data::{CovSource, FrameBlock, FrameInputs, JointData, joint_data};
 use model::{FRAME0, N_B, N_FRAME, N_GLOBAL, global_name};
+pub use section::{JointSection, TauSection, VerticalTilt};
 use solve::{Setup, State, factors};
 
 use crate::coeffs::PlaneSection;

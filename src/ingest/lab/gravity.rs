@@ -51,6 +51,11 @@ impl LabTilt {
     pub fn significant(&self) -> bool {
         self.tilt_err_rad > 0.0 && self.tilt_rad > TILT_WARN_SIGMA * self.tilt_err_rad
     }
+
+    /// The sd of (tilt_x, tilt_y), rad: √ of the covariance's diagonal.
+    pub fn tilt_xy_sd_rad(&self) -> [f64; 2] {
+        [self.tilt_xy_cov[0][0].max(0.0).sqrt(), self.tilt_xy_cov[1][1].max(0.0).sqrt()]
+    }
 }
 
 impl GravityEstimate {
