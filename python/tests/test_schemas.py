@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import copy
 import json
+import shutil
 
 import jsonschema
 import pytest
 
-from conftest import ROOT, Both
+from conftest import ROOT, Both, run_cli
 
 SCHEMAS = ROOT / "docs" / "schemas"
 
@@ -64,3 +65,24 @@ def test_broken_documents_do_not_validate(hover: Both):
         bad = copy.deepcopy(report)
         breaks(bad)
         assert errors("report", bad)
+
+
+def test_joint_section_validates(tmp_path, hover: Both):
+    """`--estimator joint` adds report.json's `joint` (one flight of hover_a);
+    the default estimator leaves it out."""
+    assert "joint" not in hover.cli_json("report.json")
+    shutil.copytree(ROOT / "fixtures" / "hover_a_flight1", tmp_path / "c")
+    out = tmp_path / "out"
+    run_cli(str(tmp_path / "c" / "tracks.csv"), "--out-dir", str(out), "--quiet", "--estimator", "joint")
+    report = json.loads((out / "report.json").read_text())
+    assert report["joint"]["estimator"] == "joint"
+    assert errors("report", report) == []
+    for breaks in [
+        lambda d: d["joint"].update(cov_source="guessed"),
+        lambda d: d["joint"].update(tilt_rad=[0.0]),
+        lambda d: d["joint"]["prior"].update(kind="uniform"),
+        lambda d: d["joint"].pop("correlations"),
+    ]:
+        bad = copy.deepcopy(report)
+        breaks(bad)
+        assert errors("report", bad), bad

@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use super::Campaign;
+use crate::fit::joint::VerticalTilt;
 use crate::ingest::lab::LabSummary;
 use crate::report::figures::PoseFrame;
 use crate::report::{OUTPUTS, ReportInput};
@@ -51,6 +52,13 @@ impl Campaign {
             headline: Some(&self.headline),
             design: Some(&self.design),
             lab_tilt: summary.lab.as_ref().map(LabSummary::rows),
+            joint: self.fits.joint.as_ref().map(|j| {
+                j.section(summary.lab.as_ref().map(|l| VerticalTilt {
+                    tilt_rad: l.tilt.tilt_xy_rad,
+                    tilt_sd_rad: l.tilt.tilt_xy_sd_rad(),
+                    given: l.gravity_given,
+                }))
+            }),
             flight_labels: &self.experiment.flight_labels,
         }
     }

@@ -1,5 +1,5 @@
 //! Assembles `report.html`: sections `verdict`, `campaign`, `fig1`, `fields`,
-//! `cameras`, `criteria` (δ, Eq. 8; ε, Eq. 15) and `inputs`, each a
+//! `joint` (with `--estimator joint`), `cameras`, `criteria` (δ, Eq. 8; ε, Eq. 15) and `inputs`, each a
 //! `<section id=…>`; figures are `<figure id="fig-<name>">` with the SVG
 //! inline. The verdict's numbers carry `data-json` (their path in
 //! `report.json`) and `data-value` (the same f64, shortest round-trip
@@ -17,6 +17,7 @@ use super::stability_text::render_table;
 use super::svg::{Figure, figure_svg};
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
 use crate::fit::coupling_fit::{FieldReport, field_data};
+use crate::fit::joint::JointSection;
 use crate::ingest::Pose;
 use crate::stability::uncertainty::{self, UncertaintyOptions};
 use crate::units;
@@ -105,6 +106,33 @@ fn opt_rows(o: &mut String, title: &str, rows: &super::Optional) {
 
 fn opt_num(v: Option<f64>) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.4e}"))
+}
+
+/// The joint plane fit's section (`<section id="joint">`): the rows, the
+/// frame's numbers carrying `data-json` (their path in report.json) and
+/// `data-value`.
+fn joint_html(j: &JointSection) -> String {
+    let mut o = String::from("<section id=\"joint\"><h2>Joint plane fit</h2>\n");
+    for w in &j.warnings {
+        o.push_str(&format!("<p class=\"warn\">{}</p>\n", esc(w)));
+    }
+    o.push_str("<table>\n");
+    for (k, v) in super::joint_text::rows(j).into_iter().filter(|(k, _)| k != "warning") {
+        o.push_str(&format!("<tr><td class=\"l\">{}</td><td>{}</td></tr>\n", esc(&k), esc(&v)));
+    }
+    o.push_str("</table>\n<dl class=\"nums\">\n");
+    for (i, axis) in ["x", "y"].iter().enumerate() {
+        for (name, json, v) in [
+            (format!("a_{axis} [rad]"), format!("joint.tilt_rad[{i}]"), j.tilt_rad[i]),
+            (format!("sd a_{axis} [rad]"), format!("joint.tilt_sd_rad[{i}]"), j.tilt_sd_rad[i]),
+            (format!("d_{axis} [m]"), format!("joint.offset_m[{i}]"), j.offset_m[i]),
+            (format!("sd d_{axis} [m]"), format!("joint.offset_sd_m[{i}]"), j.offset_sd_m[i]),
+        ] {
+            o.push_str(&format!("<dt>{}</dt><dd data-json=\"{json}\" data-value=\"{v:e}\">{v:.4e}</dd>\n", esc(&name)));
+        }
+    }
+    o.push_str("</dl></section>\n");
+    o
 }
 
 /// Render the report. `tick` is called once per flight drawn (for a progress bar).
@@ -399,6 +427,9 @@ pub fn render(inp: &ReportInput, opts: &RenderOptions, tick: &mut dyn FnMut()) -
         field_html(&mut o, inp, r, &render_report(r), opts, &mut figs);
     }
     let _ = writeln!(o, "</section>");
+    if let Some(j) = &inp.joint {
+        o.push_str(&joint_html(j));
+    }
 
     // ── Cameras ──
     cameras_html(&mut o, inp, opts, &mut figs);

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use super::figures::PoseFrame;
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
+use crate::fit::joint::JointSection;
 use crate::ingest::{Pose, Rig, Summary};
 use crate::pulses::MeasuredPulse;
 use crate::pulses::PulseTable;
@@ -55,6 +56,9 @@ pub struct ReportInput<'a> {
     /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
     /// estimated. Fill from the typed result once it lands.
     pub lab_tilt: Optional,
+    /// The joint plane fit (`--estimator joint`), with the vertical
+    /// estimate of the tilt beside its frame; `None`: the section is left out.
+    pub joint: Option<JointSection>,
     /// Flight number → label (a campaign folder's trial names); empty: flights go by number.
     pub flight_labels: &'a BTreeMap<u32, String>,
 }

@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::ReportInput;
 use crate::coeffs::{CraftSection, LaserSection};
 use crate::fit::coupling_fit::{FieldReport, Skipped};
+use crate::fit::joint::JointSection;
 use crate::ingest::checks::InputChecks;
 use crate::ingest::lab::LabSummary;
 use crate::stability::design::Design;
@@ -31,6 +32,9 @@ pub struct ReportJson<'a> {
     pub uncertainty: Option<&'a Uncertainty>,
     /// What it would take to ride the beam (`docs/design.md`).
     pub design: Option<&'a Design>,
+    /// The joint plane fit (`--estimator joint`); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointSection>,
 }
 
 /// report.json's `ingest`: counts of the campaign's data.
@@ -78,6 +82,7 @@ pub fn report<'a>(inp: &ReportInput<'a>) -> ReportJson<'a> {
         stability: inp.analysis,
         uncertainty: inp.uncertainty,
         design: inp.design,
+        joint: inp.joint.clone(),
     }
 }
 

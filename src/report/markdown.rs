@@ -1,5 +1,6 @@
 //! report.md: the campaign for a physicist reading a terminal or a
-//! repository — the verdict with its probability, the lab frame, the
+//! repository — the verdict with its probability, the lab frame, the joint
+//! plane fit (`--estimator joint`), the
 //! criteria table (paper §2), the design margins (§4), every fit (Eqs. 18, 21 and the axial model)
 //! and the data quality.
 
@@ -69,6 +70,9 @@ pub fn render(inp: &ReportInput) -> String {
             let _ = if k == "warning" { writeln!(o, "- **warning**: {v}") } else { writeln!(o, "- {k}: {v}") };
         }
         let _ = writeln!(o);
+    }
+    if let Some(j) = &inp.joint {
+        o.push_str(&super::joint_text::markdown(j));
     }
     let checks = summary.checks.rows();
     if !checks.is_empty() {

@@ -16,7 +16,8 @@
 //! file per format: [`markdown`] (report.md) and [`json`] (report.json, and
 //! the `--json` documents of `fit` and `stability`); [`fit_text`] and
 //! [`stability_text`] are the text reports that `fitcoupling fit` and
-//! `fitcoupling stability` print and the reports quote. Renderers compute
+//! `fitcoupling stability` print and the reports quote; [`joint_text`] is the
+//! joint plane fit's section (`--estimator joint`) of report.md and report.html. Renderers compute
 //! nothing; this module imports no stage above the results it renders.
 
 pub mod design_text;
@@ -24,6 +25,7 @@ pub mod figures;
 pub mod fit_text;
 pub mod html;
 mod input;
+pub mod joint_text;
 pub mod json;
 pub mod markdown;
 pub mod stability_text;

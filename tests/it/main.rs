@@ -20,6 +20,7 @@ mod ingest_core;
 mod ingest_io;
 mod input_checks;
 mod joint_cov;
+mod joint_report;
 mod lab_frame;
 mod nist;
 mod report_html;
