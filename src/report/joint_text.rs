@@ -99,3 +99,61 @@ pub fn markdown(j: &JointSection) -> String {
     o.push('\n');
     o
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::coupling_fit::Correlation;
+    use crate::fit::joint::{FramePrior, TauSection};
+
+    fn section() -> JointSection {
+        JointSection {
+            estimator: "joint",
+            n_pulses: 40,
+            n_chains: 3,
+            n_excluded: 2,
+            cov_source: CovSource::Fallback,
+            iterations: 7,
+            tau_evaluations: 30,
+            tilt_rad: [1e-3, -2e-3],
+            tilt_sd_rad: [5e-4, 6e-4],
+            vertical: None,
+            offset_m: [1e-4, 0.0],
+            offset_sd_m: [1e-4, 2e-4],
+            prior: FramePrior::Fixed,
+            prior_tilt_sd_rad: None,
+            prior_offset_sd_m: None,
+            held_by_prior: true,
+            warnings: vec![crate::fit::joint::section::HELD_BY_PRIOR.to_string()],
+            tau: Some(vec![TauSection {
+                group: "c_m",
+                unit: "N·s/J",
+                tau: 0.0,
+                interval_68: [Some(0.0), None],
+                share: 0.0,
+            }]),
+            correlation_threshold: 0.3,
+            correlations: vec![Correlation { a: "c_m_s.b_s".into(), b: "c_L_s.b_theta".into(), value: -0.45 }],
+        }
+    }
+
+    #[test]
+    fn rows_say_what_the_section_holds() {
+        let md = markdown(&section());
+        assert!(md.starts_with("## Joint plane fit\n"), "{md}");
+        for want in [
+            "- pulses: 40 fitted, 2 excluded",
+            "- chains: 3",
+            "fallback",
+            "- iterations: 7 (τ evaluations 30)",
+            "- frame tilt a_x: +1.000 ± 0.500 mrad (no vertical estimate)",
+            "- beam offset d_y: +0.000 ± 0.200 mm",
+            "- frame prior: fixed",
+            "- **warning**: the data hardly identify the frame; its prior holds it",
+            "68% profile interval [0.000e0, ∞]",
+            "- ρ(c_m_s.b_s, c_L_s.b_theta): -0.450",
+        ] {
+            assert!(md.contains(want), "{want:?} not in\n{md}");
+        }
+    }
+}

@@ -21,7 +21,7 @@ fn tracks() -> PathBuf {
 
 fn run(estimator: Estimator) -> Campaign {
     let options = CampaignOptions { fit: CouplingFitOptions { estimator, ..Default::default() }, ..Default::default() };
-    campaign::run(&CampaignInputs::beside(&tracks()), &options).unwrap_or_else(|e| panic!("{e}"))
+    campaign::run(&CampaignInputs::beside(tracks()), &options).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn f(v: &Value) -> f64 {
