@@ -580,7 +580,7 @@ mod tests {
         let back: CoefficientFile = serde_json::from_str(&text).unwrap();
         assert_eq!(back, f);
         assert_eq!(back.joint_covariance.unwrap().get("c_L_s.b_s", "c_m_s.b_theta"), Some(1.0));
-        // A file without it reads as before.
+        // A file without it reads with no joint covariance.
         let old: CoefficientFile = serde_json::from_str(r#"{"format": "fitcoupling-coefficients/1"}"#).unwrap();
         assert_eq!(old.joint_covariance, None);
         assert_eq!(joint_name("c_m_s", "b_theta"), STABILITY_SLOPES[0]);

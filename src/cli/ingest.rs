@@ -314,8 +314,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(n) = a.min_frames {
         cfg.min_frames_per_segment = n;
     }
-    // The lab options are checked once the inputs are read, as before the
-    // campaign module: an input error comes first.
+    // The lab options are checked once the inputs are read: an input error
+    // comes first.
     let lab = a.input.lab_options()?;
     let out =
         campaign::ingest_opened(&mut opened, &cfg, &lab, &mut |_, _, _| {}, &mut |_, _| {}).map_err(with_flags)?;

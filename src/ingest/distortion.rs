@@ -33,7 +33,7 @@
 //! its "Flip vertical" converting by v ↦ H − v) name their camera's
 //! [`PixelOrigin::LowerLeft`] and its image height H: the lens model is then
 //! applied to (u, H − v), and the result given back in the tracks' own
-//! convention, so the DLT (calibrated in that convention) applies as before.
+//! convention, so the DLT (calibrated in that convention) applies unchanged.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -7,14 +7,14 @@
 //!   ascending order, any order within a flight) and in the plain layout
 //!   (no quoted fields, every row with the header's number of fields). A
 //!   file that is not (unsorted, quoted, ragged, not UTF-8) is read whole
-//!   as before and then split by flight: the same result and the same
-//!   errors, with the memory of the whole file.
+//!   and then split by flight: the same result and the same errors, with
+//!   the memory of the whole file.
 //! - **Parquet** is read flight by flight ([`crate::io::parquet_flights`])
 //!   when it is sorted by flight (the same rule); otherwise read whole.
 //! - **MCAP** is read flight by flight ([`crate::io::mcap_flights`]) when
 //!   its marker messages are sorted by flight in file order and every
 //!   message is good; otherwise read whole ([`open_mcap_flights`]).
-//! - **DLTdv/Argus `xypts.csv`** is read whole (as before) and then split
+//! - **DLTdv/Argus `xypts.csv`** is read whole and then split
 //!   by flight; see `docs/formats.md`.
 //!
 //! The checks of [`crate::io::checks`] apply within each flight; every check

@@ -10,7 +10,7 @@
 //! number of fields, a unique non-empty name per column, and the flights
 //! sorted (each flight's rows together, ascending). [`CsvFlights::open`]
 //! returns `None` for any other file, which is then read whole (the same
-//! result and errors as before, with the memory of the whole file).
+//! result and errors, with the memory of the whole file).
 
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};

@@ -47,7 +47,7 @@ pub struct IngestJson {
     pub poses_rejected: usize,
     pub pulses_kept: usize,
     pub pulses_excluded: usize,
-    /// Gravity, lab tilt, beam axis, campaign alignment (issue 11) and their warnings.
+    /// Gravity, lab tilt, beam axis, campaign alignment and their warnings.
     pub lab: Option<LabSummary>,
     pub lab_warnings: Vec<String>,
     /// The consistency checks between the inputs: each check's statistic.

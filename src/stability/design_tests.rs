@@ -66,7 +66,7 @@ fn eq19_b_theta_m_margin_is_the_closed_form_and_the_issue_number() {
     assert_eq!(mg.b_theta_m.beam_riding.len(), 1);
     let [lo, hi] = mg.b_theta_m.beam_riding[0];
     assert!(close(lo, d0, 1e-13) && close(hi, e0, 1e-13), "{lo:?} {hi:?} vs {d0:e} {e0:e}");
-    // Issue 25: −1.035e-4 N·s/(J·rad) already rides the beam, −1.146e-4 does not.
+    // The margin of the Eq. 19 craft: −1.035e-4 N·s/(J·rad) already rides the beam, −1.146e-4 does not.
     assert_eq!(format!("{:.3e}", lo.unwrap()), "-1.035e-4");
     assert!(!mg.b_theta_m.contains_value());
     assert!(rides(&PlaneSlopes { b_theta_m: -1.035e-4, ..s }, &dr));

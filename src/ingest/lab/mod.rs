@@ -1,6 +1,6 @@
 //! The lab frame from the data: the gravity vector estimated jointly over
 //! all free-flight segments of a campaign, the beam axis as a line, and the
-//! beam frame in which the paper's quantities are measured (issue 11).
+//! beam frame in which the paper's quantities are measured.
 //!
 //! **Frames.** The *calibration frame* is the one the DLT coefficients (or the
 //! 3D tracks) are given in; its z axis is level only as well as the wand or

@@ -42,7 +42,7 @@ pub struct PulsedConfig {
     /// Gravity along −z, m/s².
     pub g_m_s2: f64,
     /// Lateral (x, y) components of gravity, m/s²: a beam (the z axis) that is
-    /// not vertical (issue 11; `fitcoupling synth --beam-axis`). Zero by
+    /// not vertical (`fitcoupling synth --beam-axis`). Zero by
     /// default, and then the flight is bit-identical to the vertical beam's.
     /// The recorded frames of [`super::PulsedSim::simulate`] move under it too
     /// ([`crate::sim::state::BodyState::advanced`]).

@@ -1,6 +1,6 @@
 //! The settings of a synthetic experiment besides the truth file: the seeded
 //! launch distribution, the flight settings handed to the pulsed simulator,
-//! and the lab (calibration-frame tilt and beam axis, issue 11).
+//! and the lab (calibration-frame tilt and beam axis).
 
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -101,7 +101,7 @@ pub struct SynthConfig {
     pub launch: LaunchParams,
     pub flight: FlightParams,
     pub shell: Shell,
-    /// The calibration frame's tilt and the beam axis (issue 11); absent from
+    /// The calibration frame's tilt and the beam axis; absent from
     /// `truth.json` when level with a vertical beam through the origin.
     #[serde(default, skip_serializing_if = "LabParams::is_level")]
     pub lab: LabParams,

@@ -1,5 +1,5 @@
 //! Synthetic experiments: what two high-speed cameras and a laser log would
-//! record of simulated pulsed hover flights (issue 5, part 2).
+//! record of simulated pulsed hover flights.
 //!
 //! The pure core of `fitcoupling synth`: the scene (cameras as pinholes and
 //! their DLT coefficients, the marker layout on the shell and its occlusion),
