@@ -95,6 +95,8 @@ def run(
     seed: int | None = None,
     measurement_only: bool = False,
     linear: bool = False,
+    estimator: str | None = None,
+    keep_markers: bool = False,
     progress: Progress | None = None,
 ) -> Campaign:
     """Run the main job on a flight campaign: ``fitcoupling TRACKS`` as a call.
@@ -114,8 +116,10 @@ def run(
     (time of the first xypts.csv row, s), ``gravity`` (m/s², calibration
     frame), ``gravity_magnitude`` (m/s²), ``fit_gravity_magnitude``,
     ``beam_point_m`` with ``beam_direction``, ``mc_samples`` (20000) and
-    ``seed`` (20111) of the Monte Carlo, ``measurement_only`` (no scatter τ)
-    and ``linear`` (undamped Eq. 17).
+    ``seed`` (20111) of the Monte Carlo, ``measurement_only`` (no scatter τ),
+    ``linear`` (undamped Eq. 17) and ``estimator`` ("per-field", the default,
+    or "joint": docs/fitting.md). ``keep_markers`` keeps the triangulated
+    markers, so that :meth:`Campaign.write` with ``replay=`` has their topics.
 
     ``progress(stage, done, total)`` is called as the campaign goes (see
     :data:`Progress` and :func:`tqdm_progress`); an exception it raises, or

@@ -9,8 +9,9 @@ use std::path::PathBuf;
 use serde::Deserialize;
 
 use fitcoupling::campaign::{CampaignInputs, CampaignOptions, LabOptions};
-use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Selection, SigmaChoice};
+use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, SigmaChoice};
 use fitcoupling::fit::models::ModelKind;
+use fitcoupling::ingest::IngestConfig;
 use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
 use fitcoupling::io::tracks::parse_marker_map;
@@ -69,6 +70,11 @@ pub struct RunOptions {
     pub measurement_only: bool,
     #[serde(default)]
     pub linear: bool,
+    /// The plane fields' estimator: "per-field" (default) or "joint".
+    pub estimator: Option<String>,
+    /// Keep the triangulated markers for a Foxglove replay (`Campaign.write(replay=…)`).
+    #[serde(default)]
+    pub keep_markers: bool,
 }
 
 impl RunOptions {
@@ -126,10 +132,23 @@ impl RunOptions {
             (None, None) => None,
             _ => return Err(invalid("beam_point_m", "beam_point_m and beam_direction go together")),
         };
+        let estimator = match self.estimator.as_deref() {
+            None | Some("per-field") => Estimator::PerField,
+            Some("joint") => Estimator::Joint,
+            Some(other) => {
+                return Err(invalid("estimator", format!("expected \"per-field\" or \"joint\", found {other:?}")));
+            }
+        };
         let defaults = UncertaintyOptions::default();
         let options = CampaignOptions {
             lab: LabOptions { gravity_m_s2, gravity_magnitude_m_s2, beam },
-            fit: CouplingFitOptions { scatter: !self.measurement_only, linear: self.linear, ..Default::default() },
+            fit: CouplingFitOptions {
+                scatter: !self.measurement_only,
+                linear: self.linear,
+                estimator,
+                ..Default::default()
+            },
+            ingest: IngestConfig { keep_markers: self.keep_markers, ..IngestConfig::default() },
             uncertainty: UncertaintyOptions {
                 samples: self.mc_samples.unwrap_or(defaults.samples),
                 seed: self.seed.unwrap_or(defaults.seed),

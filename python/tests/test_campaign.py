@@ -145,3 +145,28 @@ def test_html_for_jupyter(hover: Both):
     page = hover.py._repr_html_()
     assert page.startswith("<iframe srcdoc=") and "fitcoupling report" in page
     assert "<svg" in hover.py.html()
+
+
+def test_joint_estimator_and_replay_markers_equal_the_cli(tmp_path: Path):
+    """``estimator="joint"`` is the CLI's ``--estimator joint`` (the same
+    coefficients and the report's joint section), and ``keep_markers=True``
+    puts the marker topics in the replay, as ``--poses FILE.mcap`` does."""
+    from conftest import ROOT
+
+    tracks = ROOT / "fixtures" / "hover_a_flight1" / "tracks.csv"
+    c = fitcoupling.run(tracks, estimator="joint", keep_markers=True)
+    out = tmp_path / "cli"
+    run_cli(str(tracks), "--out-dir", str(out), "--quiet", "--no-figures", "--estimator", "joint",
+            "--poses", str(tmp_path / "cli.mcap"))
+    assert_close(c.coefficients, json.loads((out / "coefficients.json").read_text()))
+    c.write(tmp_path / "py", replay=tmp_path / "py.mcap", figures=False)
+    report = json.loads((tmp_path / "py" / "report.json").read_text())
+    assert report["joint"]["estimator"] == "joint"
+    for mcap in [tmp_path / "py.mcap", tmp_path / "cli.mcap"]:
+        data = mcap.read_bytes()
+        assert b"/markers" in data and b"/scene/markers" in data and b"/pose_state" in data, mcap
+    plain = fitcoupling.run(tracks)
+    plain.write(tmp_path / "plain", replay=tmp_path / "plain.mcap", figures=False)
+    assert b"/scene/markers" not in (tmp_path / "plain.mcap").read_bytes()
+    with pytest.raises(fitcoupling.FitcouplingError, match="estimator"):
+        fitcoupling.run(tracks, estimator="odr")
