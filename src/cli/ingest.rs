@@ -320,6 +320,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let out =
         campaign::ingest_opened(&mut opened, &cfg, &lab, &mut |_, _, _| {}, &mut |_, _| {}).map_err(with_flags)?;
     let exp = &opened.experiment;
+    if out.pulses.is_empty() {
+        // As the main job: the reasons, and no empty pulse table.
+        let reasons = campaign::no_pulse_reasons(&out.summary);
+        return Err(campaign::CampaignError::NoPulses { tracks: exp.paths.tracks.clone(), reasons }.into());
+    }
     let pulse_table = campaign::pulse_table(&out.pulses, &exp.flight_labels);
     write_table(&a.out, &pulse_table)?;
     if let Some(p) = &a.poses {

@@ -113,6 +113,21 @@ fn a_wrong_frame_rate_gives_the_exclusions_and_leaves_nothing() {
     assert_eq!(entries(dir.path()), ["craft.json", "dlt.csv", "laser.csv", "tracks.csv"]);
 }
 
+/// `fitcoupling ingest` that keeps no pulse (every segment shorter than
+/// `--min-frames`) says why, as the main job does, and writes no pulse table.
+#[test]
+fn ingest_without_a_pulse_gives_the_reasons_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let tracks = flight1(dir.path());
+    let table = dir.path().join("p.parquet");
+    let out = bin().arg("ingest").arg(&tracks).args(["--min-frames", "100000", "--out"]).arg(&table).output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no pulse could be measured"), "{err}");
+    assert!(err.contains("tracks.csv"), "{err}");
+    assert!(!table.exists(), "{err}");
+}
+
 /// A failure after the ingest (here an output in the way, found before any
 /// fit) leaves the output folder as it was: a second run into an existing
 /// folder replaces its files only when the whole run succeeds.
