@@ -104,7 +104,7 @@ pub fn markdown(j: &JointSection) -> String {
 mod tests {
     use super::*;
     use crate::fit::coupling_fit::Correlation;
-    use crate::fit::joint::{FramePrior, TauSection};
+    use crate::fit::joint::{FramePrior, TauGroup};
 
     fn section() -> JointSection {
         JointSection {
@@ -125,7 +125,7 @@ mod tests {
             prior_offset_sd_m: None,
             held_by_prior: true,
             warnings: vec![crate::fit::joint::section::HELD_BY_PRIOR.to_string()],
-            tau: Some(vec![TauSection {
+            tau: Some(vec![TauGroup {
                 group: "c_m",
                 unit: "N·s/J",
                 tau: 0.0,

@@ -31,7 +31,7 @@ use serde::Serialize;
 
 pub use data::{CovSource, FrameBlock, FrameInputs, JointData, joint_data};
 use model::{FRAME0, N_B, N_FRAME, N_GLOBAL, global_name};
-pub use section::{JointSection, TauSection, VerticalTilt};
+pub use section::{JointSection, VerticalTilt};
 use solve::{Setup, State, factors};
 
 use crate::coeffs::PlaneSection;
@@ -107,6 +107,8 @@ pub struct FrameFit {
 pub struct TauGroup {
     /// `c_m` (c_m_x, c_m_y: N·s/J) or `c_L` (c_L_x, c_L_y: N·m·s/J).
     pub group: &'static str,
+    /// The SI unit of τ (that of the group's coefficients).
+    pub unit: &'static str,
     pub tau: f64,
     /// 68% profile interval; an upper end of `null` is unbounded.
     pub interval_68: [Option<f64>; 2],
@@ -225,8 +227,9 @@ pub fn fit_joint(data: &JointData, start: &[f64], opts: &JointOptions) -> Result
                 var[(r - 4) / 2] += p.cov[r][r] / (2 * data.n_pulses()) as f64;
             }
         }
-        let groups = [("c_m", 0usize), ("c_L", 1)].map(|(name, i)| TauGroup {
+        let groups = [("c_m", "N·s/J", 0usize), ("c_L", "N·m·s/J", 1)].map(|(name, unit, i)| TauGroup {
             group: name,
+            unit,
             tau: t.tau[i],
             interval_68: [Some(t.interval_68[i][0]), t.interval_68[i][1].is_finite().then_some(t.interval_68[i][1])],
             share: t.tau[i] * t.tau[i] / (t.tau[i] * t.tau[i] + var[i]),

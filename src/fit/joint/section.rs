@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use super::{CovSource, FramePrior, JointFit};
+use super::{CovSource, FramePrior, JointFit, TauGroup};
 use crate::fit::coupling_fit::Correlation;
 
 /// The reports list the cross-field correlations of the b's with |ρ| above this.
@@ -23,20 +23,6 @@ pub struct VerticalTilt {
     pub tilt_sd_rad: [f64; 2],
     /// Gravity was given (the tilt known, its sd 0).
     pub given: bool,
-}
-
-/// τ of one field group, with its unit.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TauSection {
-    /// `c_m` or `c_L`.
-    pub group: &'static str,
-    /// The SI unit of τ (that of the group's coefficients).
-    pub unit: &'static str,
-    pub tau: f64,
-    /// 68% profile interval; an upper end of `null` is unbounded.
-    pub interval_68: [Option<f64>; 2],
-    /// τ²/(τ² + mean measurement variance of the group's components).
-    pub share: f64,
 }
 
 /// The joint plane fit as the reports show it (report.json's `joint`).
@@ -65,7 +51,7 @@ pub struct JointSection {
     pub held_by_prior: bool,
     pub warnings: Vec<String>,
     /// τ per group (c_m, c_L), when estimated.
-    pub tau: Option<Vec<TauSection>>,
+    pub tau: Option<Vec<TauGroup>>,
     /// |ρ| threshold of `correlations`.
     pub correlation_threshold: f64,
     /// Correlations of the b's between different fields, |ρ| > the threshold, largest first.
@@ -82,18 +68,7 @@ impl JointFit {
         let f = &self.frame;
         let mut correlations = self.cross_field_correlations(CORRELATION_SHOWN);
         correlations.retain(|c| c.value.abs() > CORRELATION_SHOWN);
-        let unit = |g: &str| if g == "c_L" { "N·m·s/J" } else { "N·s/J" };
-        let tau = self.tau.as_ref().map(|t| {
-            t.iter()
-                .map(|g| TauSection {
-                    group: g.group,
-                    unit: unit(g.group),
-                    tau: g.tau,
-                    interval_68: g.interval_68,
-                    share: g.share,
-                })
-                .collect()
-        });
+        let tau = self.tau.as_ref().map(|t| t.to_vec());
         JointSection {
             estimator: "joint",
             n_pulses: self.n_pulses,
