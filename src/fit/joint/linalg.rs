@@ -22,6 +22,9 @@ pub fn block(b: &JointBlock) -> Block {
 /// The factor of one chain.
 #[derive(Debug, Clone)]
 pub struct BlockCholesky {
+    /// The blocks factored: D_k, and E_k (index k; e[0] unused).
+    pub d: Vec<Block>,
+    pub e: Vec<Block>,
     diag: Vec<Block>,
     /// L_{k,k−1} for k ≥ 1 (index k−1).
     sub: Vec<Block>,
@@ -54,7 +57,7 @@ impl BlockCholesky {
             }
             diag.push(l);
         }
-        Some(BlockCholesky { diag, sub, log_det })
+        Some(BlockCholesky { d: d.to_vec(), e: e.to_vec(), diag, sub, log_det })
     }
 
     /// Number of pulses.
@@ -84,63 +87,6 @@ impl BlockCholesky {
                 prev = y;
             }
         }
-    }
-}
-
-impl BlockCholesky {
-    /// x ← V⁻¹x for every column: y = L⁻¹x ([`Self::whiten`]), then
-    /// z_k = L_kk⁻ᵀ(y_k − L_{k+1,k}ᵀ·z_{k+1}) from the last pulse back.
-    pub fn solve_in_place(&self, x: &mut DMatrix<f64>) {
-        self.whiten(x);
-        let n = self.len();
-        for c in 0..x.ncols() {
-            let mut next = SMatrix::<f64, N_JOINT, 1>::zeros();
-            for k in (0..n).rev() {
-                let mut v = SMatrix::<f64, N_JOINT, 1>::from_fn(|i, _| x[(N_JOINT * k + i, c)]);
-                if k + 1 < n {
-                    v -= self.sub[k].transpose() * next;
-                }
-                let z = self.diag[k].tr_solve_lower_triangular(&v).unwrap_or(v);
-                for i in 0..N_JOINT {
-                    x[(N_JOINT * k + i, c)] = z[i];
-                }
-                next = z;
-            }
-        }
-    }
-
-    /// The normal matrix [J | R]ᵀ V⁻¹ [J | R] of a block-diagonal J (one
-    /// 8 × `w` block per pulse, `jb[k]` row-major) beside dense columns R
-    /// (8K rows): V⁻¹ is applied once to every column and J's blocks are
-    /// multiplied block by block, O(K²) where the dense product is O(K³).
-    pub fn normal<const W: usize>(&self, jb: &[[[f64; W]; N_JOINT]], r: &DMatrix<f64>) -> DMatrix<f64> {
-        let k = jb.len();
-        let (nx, nr) = (W * k, r.ncols());
-        let mut z = DMatrix::zeros(N_JOINT * k, nx + nr);
-        for (j, b) in jb.iter().enumerate() {
-            for (row, br) in b.iter().enumerate() {
-                for (q, v) in br.iter().enumerate() {
-                    z[(N_JOINT * j + row, W * j + q)] = *v;
-                }
-            }
-        }
-        z.view_mut((0, nx), (N_JOINT * k, nr)).copy_from(r);
-        self.solve_in_place(&mut z);
-        let mut n = DMatrix::zeros(nx + nr, nx + nr);
-        for (j, b) in jb.iter().enumerate() {
-            for col in 0..nx + nr {
-                for q in 0..W {
-                    n[(W * j + q, col)] = (0..N_JOINT).map(|row| b[row][q] * z[(N_JOINT * j + row, col)]).sum();
-                }
-            }
-        }
-        for a in 0..nr {
-            let ra = r.column(a);
-            for col in 0..nx + nr {
-                n[(nx + a, col)] = ra.dot(&z.column(col));
-            }
-        }
-        n
     }
 }
 
@@ -179,26 +125,5 @@ mod tests {
         let want = x.transpose() * dense.solve(&x);
         let got = y.transpose() * &y;
         assert!((got - want).abs().max() < 1e-9);
-
-        // V⁻¹x, and the block-structured normal matrix against the dense
-        // [J | R]ᵀ V⁻¹ [J | R].
-        let mut s = x.clone();
-        f.solve_in_place(&mut s);
-        assert!((&s - dense.solve(&x)).abs().max() < 1e-10);
-        let jb: Vec<[[f64; 3]; N_JOINT]> = (0..k)
-            .map(|j| std::array::from_fn(|r| std::array::from_fn(|q| ((r * 3 + q * 5 + j) % 7) as f64 * 0.2 - 0.5)))
-            .collect();
-        let mut full = DMatrix::zeros(n, 3 * k + 2);
-        for (j, b) in jb.iter().enumerate() {
-            for r in 0..N_JOINT {
-                for q in 0..3 {
-                    full[(N_JOINT * j + r, 3 * j + q)] = b[r][q];
-                }
-            }
-        }
-        full.view_mut((0, 3 * k), (n, 2)).copy_from(&x);
-        let want = full.transpose() * dense.solve(&full);
-        let got = f.normal(&jb, &x);
-        assert!((got - &want).abs().max() < 1e-9 * want.abs().max());
     }
 }

@@ -13,13 +13,16 @@
 //! * The noise of a chain of neighbouring pulses is block-tridiagonal, from
 //!   the pulse table's joint covariance or an approximation ([`data`]).
 //! * Levenberg–Marquardt with analytic Jacobians; the latent regressors are
-//!   eliminated per chain by a Schur complement ([`solve`]).
+//!   eliminated per chain by a Schur complement ([`solve`]), in O(K) for a
+//!   chain of K pulses through its block-tridiagonal augmented system
+//!   ([`kkt`]).
 //! * τ per field group (c_m, c_L) from the Laplace marginal likelihood by
 //!   Brent, with profile intervals ([`tau`]).
 //! * [`output`]: the coefficient-file fields and the per-field reports;
 //!   [`section`]: the main job's "Joint plane fit" section.
 
 pub mod data;
+pub mod kkt;
 pub mod linalg;
 pub mod model;
 pub mod output;

@@ -3,11 +3,12 @@
 //! The unknowns are the latent regressors ξ of every pulse (4 each) and the
 //! globals g (the 12 b's, the 12 u = 1/σ², the frame a, d). A chain's
 //! residuals depend on its own ξ and on g only, so the damped normal
-//! equations are arrow-shaped: per chain a dense block A (4K × 4K, the chain
-//! noise being correlated between neighbours), a border B (4K × 28) and the
-//! chain's share C of the globals' block. Each chain is whitened by its
-//! block Cholesky factor ([`super::linalg`]), its ξ eliminated by the Schur
-//! complement S = Σ (C − Bᵀ A⁻¹ B), chains in parallel (rayon); the ~28 × 28
+//! equations are arrow-shaped: per chain a block A (4K × 4K, dense: the chain
+//! noise is correlated between neighbours), a border B (4K × 28) and the
+//! chain's share C of the globals' block. Each chain's ξ is eliminated by the
+//! Schur complement S = Σ (C − Bᵀ A⁻¹ B), chains in parallel (rayon), without
+//! forming A: through the chain's block-tridiagonal augmented system
+//! ([`super::kkt`], O(K) where a Cholesky of A is O(K³)). The ~28 × 28
 //! reduced system is solved densely (Jacobi-scaled Cholesky, nalgebra), and
 //! each chain's ξ step follows by back-substitution. The frame's Gaussian
 //! prior adds its precision to S.
@@ -33,8 +34,9 @@ use rayon::prelude::*;
 
 use super::JointError;
 use super::data::{Chain, JointData};
+use super::kkt::{ChainKkt, LatentJacobian};
 use super::linalg::{BlockCholesky, block};
-use super::model::{FRAME0, N_B, N_FRAME, N_GLOBAL, N_LATENT, eval, global_name};
+use super::model::{Eval, FRAME0, N_B, N_FRAME, N_GLOBAL, N_LATENT, eval, global_name};
 use crate::pulses::N_JOINT;
 
 /// The estimate at one point: globals and every chain's latent regressors.
@@ -158,87 +160,85 @@ struct ChainNormal {
     log_det_a: f64,
 }
 
-/// `None` where the latent block is not positive definite (non-finite model
-/// values).
-fn chain_normal(
-    chain: &Chain,
-    fac: &BlockCholesky,
-    xi: &[[f64; N_LATENT]],
-    g: &[f64],
-    lambda: f64,
-) -> Option<ChainNormal> {
+/// The chain's latent Jacobians and residual at (ξ, g).
+fn linearise(chain: &Chain, xi: &[[f64; N_LATENT]], g: &[f64]) -> (Vec<LatentJacobian>, Vec<Eval>) {
+    let evs: Vec<Eval> = xi.iter().take(chain.pulses.len()).map(|x| eval(x, g)).collect();
+    let jb = evs.iter().map(|ev| LatentJacobian::from_fn(|r, q| ev.d_xi[r][q])).collect();
+    (jb, evs)
+}
+
+/// The chain's share of the reduced system, its latent regressors eliminated
+/// through the augmented system ([`ChainKkt`]): S = GᵀΠG and r = GᵀΠe for
+/// the globals' Jacobian G, Π the projected precision. `None` where the
+/// latent block is not positive definite (non-finite model values).
+fn chain_normal(chain: &Chain, fac: &BlockCholesky, xi: &[[f64; N_LATENT]], g: &[f64]) -> Option<ChainNormal> {
     let k = chain.pulses.len();
-    let nx = N_LATENT * k;
-    let e = residual(chain, xi, g);
-    let mut jb = Vec::with_capacity(k);
+    let (jb, evs) = linearise(chain, xi, g);
     let mut rest = DMatrix::zeros(N_JOINT * k, N_GLOBAL + 1);
-    for (j, p) in chain.pulses.iter().enumerate() {
-        let ev = eval(&xi[j], g);
-        jb.push(ev.d_xi);
+    for (j, (p, ev)) in chain.pulses.iter().zip(&evs).enumerate() {
         for r in 0..N_JOINT {
             let row = N_JOINT * j + r;
             for c in 0..2 * N_B {
                 rest[(row, c)] = ev.d_g[r][c];
             }
+            let mut fr = 0.0;
             for q in 0..N_FRAME {
                 rest[(row, FRAME0 + q)] = p.frame[r][q];
+                fr += p.frame[r][q] * g[FRAME0 + q];
             }
-            rest[(row, N_GLOBAL)] = e[row];
+            rest[(row, N_GLOBAL)] = p.m[r] - ev.m[r] - fr;
         }
     }
-    let n = fac.normal(&jb, &rest);
-    let mut a = n.view((0, 0), (nx, nx)).clone_owned();
-    for i in 0..nx {
-        a[(i, i)] *= 1.0 + lambda;
+    let kkt = ChainKkt::new(&fac.d, &fac.e, &jb, 0.0)?;
+    let (x, y) = kkt.solve(&rest);
+    let n = rest.tr_mul(&x);
+    let s = n.view((0, 0), (N_GLOBAL, N_GLOBAL)).clone_owned();
+    let r = n.view((0, N_GLOBAL), (N_GLOBAL, 1)).column(0).clone_owned();
+    // diag(GᵀV⁻¹G), the globals' damping scale.
+    let mut wg = rest.columns(0, N_GLOBAL).clone_owned();
+    fac.whiten(&mut wg);
+    let c_diag = DVector::from_fn(N_GLOBAL, |i, _| wg.column(i).norm_squared());
+    let ainv_b = y.columns(0, N_GLOBAL).clone_owned();
+    let ainv_gx = y.column(N_GLOBAL).clone_owned();
+    let log_det_a = kkt.log_det_pivots - fac.log_det;
+    if !s.iter().all(|v| v.is_finite()) || !log_det_a.is_finite() {
+        return None;
     }
-    let b = n.view((0, nx), (nx, N_GLOBAL)).clone_owned();
-    let gx = n.view((0, nx + N_GLOBAL), (nx, 1)).column(0).clone_owned();
-    let c = n.view((nx, nx), (N_GLOBAL, N_GLOBAL)).clone_owned();
-    let gg = n.view((nx, nx + N_GLOBAL), (N_GLOBAL, 1)).column(0).clone_owned();
-    // A is positive definite where finite: its geometry rows carry the identity.
-    let chol = a.cholesky()?;
-    let log_det_a = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
-    let ainv_b = chol.solve(&b);
-    let ainv_gx = chol.solve(&gx);
-    let s = &c - b.tr_mul(&ainv_b);
-    let r = &gg - b.tr_mul(&ainv_gx);
-    Some(ChainNormal { s, r, c_diag: c.diagonal(), ainv_b, ainv_gx, log_det_a })
+    Some(ChainNormal { s, r, c_diag, ainv_b, ainv_gx, log_det_a })
 }
 
 /// Inner iterations per chain and outer iteration, at most.
 const INNER_MAX: usize = 8;
 
 /// One chain's latent regressors at their optimum for the globals `g`
-/// (Levenberg–Marquardt on ξ alone, with the chain's own damping); returns
-/// the chain's χ².
+/// (Levenberg–Marquardt on ξ alone, with the chain's own damping, each step
+/// from the augmented system [`ChainKkt`]); returns the chain's χ².
 fn inner(chain: &Chain, fac: &BlockCholesky, xi: &mut [[f64; N_LATENT]], g: &[f64]) -> f64 {
     let k = chain.pulses.len();
-    let nx = N_LATENT * k;
     let mut cost = chain_chi2(chain, fac, xi, g);
     let mut lambda = 1e-4;
     for _ in 0..INNER_MAX {
-        let mut jb = Vec::with_capacity(k);
+        let (jb, evs) = linearise(chain, xi, g);
         let mut e = DMatrix::zeros(N_JOINT * k, 1);
-        for (j, p) in chain.pulses.iter().enumerate() {
-            let ev = eval(&xi[j], g);
-            jb.push(ev.d_xi);
+        for (j, (p, ev)) in chain.pulses.iter().zip(&evs).enumerate() {
             for r in 0..N_JOINT {
                 let fr: f64 = (0..N_FRAME).map(|q| p.frame[r][q] * g[FRAME0 + q]).sum();
                 e[(N_JOINT * j + r, 0)] = p.m[r] - ev.m[r] - fr;
             }
         }
-        let n = fac.normal(&jb, &e);
-        let a = n.view((0, 0), (nx, nx)).clone_owned();
-        let gx = n.view((0, nx), (nx, 1)).column(0).clone_owned();
         loop {
-            let mut ad = a.clone();
-            for i in 0..nx {
-                ad[(i, i)] *= 1.0 + lambda;
+            let Some(kkt) = ChainKkt::new(&fac.d, &fac.e, &jb, lambda) else { return cost };
+            let (_, dx) = kkt.solve(&e);
+            // The Gauss–Newton model's reduction of χ² along dx: χ² − |e − J·dx|²_V⁻¹.
+            let mut left = e.clone();
+            for (j, b) in jb.iter().enumerate() {
+                let d = b * dx.fixed_view::<N_LATENT, 1>(N_LATENT * j, 0);
+                for r in 0..N_JOINT {
+                    left[(N_JOINT * j + r, 0)] -= d[r];
+                }
             }
-            let Some(ch) = ad.cholesky() else { return cost };
-            let dx = ch.solve(&gx);
-            // The Gauss–Newton model's reduction of χ² along dx.
-            let pred = 2.0 * dx.dot(&gx) - (&a * &dx).dot(&dx);
+            fac.whiten(&mut left);
+            let pred = cost - left.norm_squared();
             if pred <= 1e-12 * cost + 1e-12 {
                 return cost;
             }
@@ -277,14 +277,14 @@ struct Reduced {
 
 /// The reduced system; `Err` names the flight whose latent block is not
 /// positive definite.
-fn reduce(data: &JointData, fac: &[BlockCholesky], st: &State, setup: &Setup, lambda: f64) -> Result<Reduced, String> {
+fn reduce(data: &JointData, fac: &[BlockCholesky], st: &State, setup: &Setup) -> Result<Reduced, String> {
     let chains: Vec<ChainNormal> = data
         .chains
         .par_iter()
         .zip(fac.par_iter())
         .zip(st.xi.par_iter())
         .map(|((c, f), xi)| {
-            chain_normal(c, f, xi, &st.g, lambda).ok_or_else(|| {
+            chain_normal(c, f, xi, &st.g).ok_or_else(|| {
                 format!("the latent regressors of flight {} have a singular or non-finite Hessian", c.flight)
             })
         })
@@ -447,7 +447,7 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
         let mut converged = false;
         while iterations < setup.max_iterations {
             iterations += 1;
-            let red = reduce(data, fac, &st, setup, 0.0).map_err(singular)?;
+            let red = reduce(data, fac, &st, setup).map_err(singular)?;
             let mut trial = st.clone();
             let Some(dg) = global_step(&red, &mut trial, setup, lambda) else {
                 lambda *= 10.0;
@@ -491,7 +491,7 @@ pub fn solve(data: &JointData, fac: &[BlockCholesky], start: State, setup: &Setu
             }
         }
         // Release a width from the bound where χ² falls into u > 0.
-        let red = reduce(data, fac, &st, setup, 0.0).map_err(singular)?;
+        let red = reduce(data, fac, &st, setup).map_err(singular)?;
         let release: Vec<usize> =
             (0..N_GLOBAL).filter(|&i| st.at_bound[i] && !setup.fixed[i] && !held[i] && red.r[i] > 0.0).collect();
         if !converged || release.is_empty() || releases >= 3 {
