@@ -162,7 +162,10 @@ impl ChainKkt {
 mod tests {
     use super::*;
 
-    fn chain(k: usize) -> (Vec<Block>, Vec<Block>, Vec<LatentJacobian>, DMatrix<f64>, DMatrix<f64>) {
+    /// A test chain: noise blocks D, E, latent Jacobians, and the dense V and J.
+    type TestChain = (Vec<Block>, Vec<Block>, Vec<LatentJacobian>, DMatrix<f64>, DMatrix<f64>);
+
+    fn chain(k: usize) -> TestChain {
         let mut d = Vec::new();
         let mut e = Vec::new();
         let mut j = Vec::new();
