@@ -13,7 +13,7 @@ OpenCV's order) and a grid of ideal pixels over a 1280 x 1024 image, writes
     u_cv5_px,v_cv5_px          cv2.undistortPoints with OpenCV's default
                                5 fixed-point steps (not converged near the corners).
 
-The Rust tests (src/ingest/distortion.rs's user in tests/it/triangulate.rs)
+The Rust tests (src/camera/lens.rs's user in tests/it/triangulate.rs)
 compare their distort/undistort with these to 1e-6 px. CI never runs this
 script; its output is committed. It pip-installs numpy and
 opencv-python-headless (the same cv2 without GUI libraries) into a venv under

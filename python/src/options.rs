@@ -12,10 +12,11 @@ use fitcoupling::campaign::{CampaignInputs, CampaignOptions, LabOptions};
 use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, SigmaChoice};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::ingest::IngestConfig;
-use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
 use fitcoupling::io::tracks::parse_marker_map;
+use fitcoupling::lab::{BeamAxis, gravity_vector};
 use fitcoupling::stability::UncertaintyOptions;
+use fitcoupling::units::G0_M_S2 as G0;
 
 /// A bad option: the keyword and what was wrong with it.
 #[derive(Debug, thiserror::Error)]
@@ -25,7 +26,7 @@ pub enum OptionError {
     #[error("{keyword}: {message}")]
     Invalid { keyword: &'static str, message: String },
     #[error(transparent)]
-    Lab(#[from] fitcoupling::ingest::lab::LabError),
+    Lab(#[from] fitcoupling::lab::LabError),
     #[error(transparent)]
     Tracks(#[from] fitcoupling::io::tracks::TracksError),
 }

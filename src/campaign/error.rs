@@ -5,16 +5,17 @@
 
 use std::path::PathBuf;
 
+use crate::camera::lens::LensError;
 use crate::coeffs::CoeffsError;
 use crate::fit::coupling_fit::CouplingFitError;
-use crate::ingest::distortion::DistortionError;
-use crate::ingest::lab::LabError;
 use crate::ingest::{IngestError, Summary};
 use crate::io::IoError;
 use crate::io::foxglove::FoxgloveError;
 use crate::io::json::JsonError;
+use crate::io::lens_profiles::CamerasError;
 use crate::io::sidecar::SidecarError;
 use crate::io::table::TableReadError;
+use crate::lab::LabError;
 use crate::pulses::PulseTableError;
 use crate::report::ReportError;
 use crate::stability::design::DesignError;
@@ -26,9 +27,12 @@ pub enum CampaignError {
     /// found, read or checked against the others.
     #[error(transparent)]
     Experiment(#[from] SidecarError),
-    /// The lens profiles could not be read or applied to the tracks.
+    /// The lens profiles could not be read.
     #[error(transparent)]
-    Cameras(#[from] DistortionError),
+    Cameras(#[from] CamerasError),
+    /// A lens profile could not be applied to the tracks.
+    #[error(transparent)]
+    Undistort(#[from] LensError),
     /// A time base for the first row was given for tracks that carry their own times.
     #[error(
         "{tracks}: a time base for the first row is only for DLTdv/Argus xypts.csv tracks (tidy and MCAP tracks carry their own t_s)"

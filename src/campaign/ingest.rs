@@ -7,10 +7,13 @@ use nalgebra::Vector3;
 
 use super::{CampaignError, Loaded, Opened};
 use crate::ingest::checks::CheckedInput;
-use crate::ingest::lab::{BeamAxis, G0, GravitySetting, LabFile, gravity_vector};
-use crate::ingest::{Ingest, IngestConfig, IngestError, IngestOutput, IngestPass, Pose, ingest_with_progress};
+use crate::ingest::gravity::GravitySetting;
+use crate::ingest::{Ingest, IngestConfig, IngestError, IngestOutput, IngestPass, ingest_with_progress};
 use crate::io::sidecar::{Experiment, SidecarError};
+use crate::lab::{BeamAxis, LabFile, gravity_vector};
+use crate::pose::Pose;
 use crate::tracks::Tracks;
+use crate::units::G0_M_S2 as G0;
 
 /// The lab-frame choices that override lab.json.
 #[derive(Debug, Clone, Copy, PartialEq)]

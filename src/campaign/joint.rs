@@ -12,7 +12,7 @@ use crate::fit::Termination;
 use crate::fit::coupling_fit::TableFit;
 use crate::fit::joint::{FrameInputs, FramePrior, JointError, JointOptions, fit_table_joint};
 use crate::ingest::IngestOutput;
-use crate::ingest::lab::{BeamSource, LabSummary};
+use crate::lab::{BeamSource, LabSummary};
 use crate::pulses::PulseTable;
 
 /// The prior sd of the beam offset when the beam is assumed through the
@@ -42,7 +42,7 @@ pub(super) fn joint_plane(
     linear: bool,
 ) -> Result<(), JointError> {
     let lab = ing.summary.lab.as_ref();
-    let g = lab.map_or(crate::ingest::lab::G0, |l| {
+    let g = lab.map_or(crate::units::G0_M_S2, |l| {
         let v = l.gravity_m_s2;
         (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
     });

@@ -7,10 +7,11 @@
 use std::path::{Path, PathBuf};
 
 use super::CampaignError;
-use crate::ingest::distortion::{CameraProfiles, read_cameras};
+use crate::camera::lens::CameraProfiles;
 use crate::io::checks::{ReadTracks, TrackKind};
 use crate::io::dltdv::shift_times;
 use crate::io::flights::FlightReader;
+use crate::io::lens_profiles::read_cameras;
 pub use crate::io::sidecar::CAMERAS_SIDECAR;
 use crate::io::sidecar::{Experiment, ExperimentSpec, beside, load_experiment, open_experiment};
 use crate::tracks::{LaserSource, Tracks};

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::Campaign;
 use crate::fit::joint::VerticalTilt;
-use crate::ingest::lab::LabSummary;
+use crate::lab::LabSummary;
 use crate::report::figures::PoseFrame;
 use crate::report::{OUTPUTS, ReportInput};
 

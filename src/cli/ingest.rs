@@ -11,7 +11,6 @@ use std::process::ExitCode;
 use anyhow::bail;
 
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
-use fitcoupling::ingest::lab::{BeamAxis, G0, gravity_vector};
 use fitcoupling::ingest::{IngestConfig, IngestError, pose_table, segment_table};
 use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
@@ -22,6 +21,8 @@ use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser, TrackForm
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::{TracksError, parse_marker_map};
 use fitcoupling::io::trials::TrialsError;
+use fitcoupling::lab::{BeamAxis, gravity_vector};
+use fitcoupling::units::G0_M_S2 as G0;
 
 /// The layout of the tracks file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -322,7 +322,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // The beam axis, as the experimenter would give it (gravity is left to the estimate).
     if let (Some(p), Some(d)) = (config.lab.beam_point_m, config.lab.beam_direction) {
         let lab = serde_json::json!({
-            "format": fitcoupling::ingest::lab::LAB_FORMAT,
+            "format": fitcoupling::io::lab_json::LAB_FORMAT,
             "beam": { "point_m": p, "direction": d },
         });
         write_json(&out("lab.json")?, &lab)?;

@@ -9,12 +9,13 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 
-use fitcoupling::ingest::camera::Rig;
-use fitcoupling::ingest::distortion::{CameraProfiles, read_cameras};
+use fitcoupling::camera::Rig;
+use fitcoupling::camera::lens::CameraProfiles;
 use fitcoupling::ingest::tracks::Tracks;
 use fitcoupling::ingest::triangulate::{GridReconstruction, Method as SolveMethod, reconstruct_grid};
 use fitcoupling::io::dltdv::{FrameTable, Xypts, read_dlt, read_xypts_grid, write_frame_table};
 use fitcoupling::io::ensure_not_input;
+use fitcoupling::io::lens_profiles::read_cameras;
 use fitcoupling::io::mcap::read_mcap;
 use fitcoupling::io::sidecar::{CAMERAS_SIDECAR, DLT_SIDECAR, TrackFormat, beside, detect_format};
 use fitcoupling::io::table::write_table;

@@ -2,14 +2,15 @@
 //! errors of the chain ([`IngestError`]), each naming the
 //! flight/frame/marker/camera.
 
-use super::lab::{BeamAxis, GravitySetting};
+use super::gravity::GravitySetting;
 use super::segment;
 use crate::craft::CraftError;
+use crate::lab::BeamAxis;
 
 /// Options of the ingest chain.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IngestConfig {
-    /// Gravity: estimated over all free-flight segments (default) or given ([`super::lab`]).
+    /// Gravity: estimated over all free-flight segments (default) or given ([`super::gravity`]).
     pub gravity: GravitySetting,
     /// Frames with |t − t_pulse| < guard are excluded from the segment fits (plasma flash), s.
     pub guard_s: f64,
@@ -208,7 +209,7 @@ pub(super) fn check_config(cfg: &IngestConfig) -> Result<(), IngestError> {
     let bad = |what: String| Err(IngestError::Config { what });
     match cfg.gravity {
         GravitySetting::Given(g) => {
-            if let Err(e) = super::lab::gravity_vector("gravity", g.into()) {
+            if let Err(e) = crate::lab::gravity_vector("gravity", g.into()) {
                 return bad(e.to_string());
             }
         }

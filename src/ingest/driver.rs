@@ -10,7 +10,7 @@
 //!    camera only, a frame with fewer than 3 usable markers.
 //! 2. **Triangulation** ([`super::triangulate`]) of every marker seen by ≥ 2
 //!    cameras, optionally after estimating constant camera time offsets.
-//! 3. **Pose** ([`super::pose`]): Kabsch fit per frame; frames with a marker
+//! 3. **Pose** ([`super::rigid`]): Kabsch fit per frame; frames with a marker
 //!    deviating by more than the tolerance (by default `outlier_factor` ×
 //!    the flight's median RMS residual) are repaired (label swap, dropped
 //!    outliers) or rejected, and counted.
@@ -31,19 +31,21 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::Vector3;
 
-use super::camera::Rig;
 use super::checks::{self, InputChecks};
 use super::config::{IngestConfig, IngestError, check_config};
+use super::gravity::{GravityEstimate, GravitySetting};
 use super::group::group;
 use super::joint::{self, PulseInputs};
-use super::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, GravityEstimate, GravitySetting, LabSummary};
-use super::pose::{self, MAX_MARKERS, Pose, PoseError};
 use super::pulse::{neighbour_correlations, pulse_record};
+use super::rigid::{self, MAX_MARKERS, PoseError};
 use super::segment::{self, PhaseOptions, SegmentFit};
 use super::segments;
 use super::summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary};
 use super::triangulate::{self, ImageGrid, Sight};
+use crate::camera::Rig;
 use crate::craft::Craft;
+use crate::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, LabSummary};
+use crate::pose::{Pose, Repairs, RigidFit};
 use crate::pulses::{FramePrior, Measured, MeasuredPulse};
 use crate::tracks::{LaserPulse, LaserSource, Tracks, TriangulatedMarker};
 
@@ -155,7 +157,7 @@ impl<'a> Ingest<'a> {
             return Err(IngestError::TemplateTooLarge { found: names.len(), max: MAX_MARKERS });
         }
         let template: Vec<Vector3<f64>> = craft.markers_m.values().map(|p| Vector3::from(*p)).collect();
-        if matches!(pose::kabsch(&template, &template), Err(PoseError::Collinear)) {
+        if matches!(rigid::kabsch(&template, &template), Err(PoseError::Collinear)) {
             return Err(IngestError::TemplateCollinear);
         }
         if let LaserSource::RepRate { rep_rate_hz, energy_j } = laser {
@@ -295,7 +297,7 @@ impl<'a> Ingest<'a> {
         let mut out_markers = Vec::new();
         let mut seg_rms = (Vec::new(), Vec::new());
         // The gravity vector: given, or estimated over every segment of every
-        // flight ([`super::lab::estimate_gravity`]); then, without a log, the
+        // flight ([`super::gravity::estimate_gravity`]); then, without a log, the
         // phases again with it.
         // The free-fit |g| of every flight's segments is checked against the known |g|.
         let gravity = {
@@ -316,7 +318,7 @@ impl<'a> Ingest<'a> {
                 GravitySetting::Given(g) => GravityEstimate::given(g),
                 GravitySetting::Estimate { magnitude_m_s2 } => {
                     let segs: Vec<&[Pose]> = per_flight.iter().flat_map(|f| f.1.iter().copied()).collect();
-                    super::lab::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
+                    super::gravity::estimate_gravity(&segs, magnitude_m_s2, cfg.max_segment_rms_ratio)
                         .unwrap_or_else(|| GravityEstimate { given: false, ..GravityEstimate::given(nominal_g) })
                 }
             }
@@ -450,7 +452,7 @@ impl<'a> Ingest<'a> {
             beam_point_m: beam.point_m.into(),
             beam_direction: beam.direction.into(),
             beam_source,
-            beam_gravity_angle_rad: super::lab::beam_gravity_angle(&beam, &gravity),
+            beam_gravity_angle_rad: super::gravity::beam_gravity_angle(&beam, &gravity),
             alignment: CampaignAlignment::from_pulses(&out_pulses),
             frame_prior: frame_prior(&gravity, &frame, beam_source),
         });
@@ -715,8 +717,8 @@ fn fit_poses(
     fs: &mut FlightSummary,
 ) -> Vec<Pose> {
     let nm = template.len();
-    let first: Vec<Result<pose::RigidFit, PoseError>> =
-        (0..frames.len()).map(|i| pose::kabsch(template, &lab[i * nm..(i + 1) * nm])).collect();
+    let first: Vec<Result<RigidFit, PoseError>> =
+        (0..frames.len()).map(|i| rigid::kabsch(template, &lab[i * nm..(i + 1) * nm])).collect();
     let tol = cfg.marker_tolerance_m.unwrap_or_else(|| {
         let mut r: Vec<f64> = first.iter().filter_map(|f| f.as_ref().ok().map(|f| f.rms_m)).collect();
         (cfg.outlier_factor * median(&mut r)).max(1e-9)
@@ -726,8 +728,8 @@ fn fit_poses(
     for (i, f) in first.into_iter().enumerate() {
         let obs = &lab[i * nm..(i + 1) * nm];
         let fit = match f {
-            Ok(f) if f.max_deviation_m <= tol => Ok((f, pose::Repairs::default())),
-            Ok(_) => pose::fit_robust(template, obs, tol).map(|r| (r.fit, r.repairs)),
+            Ok(f) if f.max_deviation_m <= tol => Ok((f, Repairs::default())),
+            Ok(_) => rigid::fit_robust(template, obs, tol).map(|r| (r.fit, r.repairs)),
             Err(e) => Err(e),
         };
         match fit {

@@ -8,10 +8,10 @@
 
 use nalgebra::Vector3;
 
-use super::camera::Rig;
 use super::config::IngestError;
 use super::summary::Summary;
 use super::triangulate::ImageGrid;
+use crate::camera::Rig;
 use crate::tracks::Tracks;
 
 /// Per-flight grouped input: frame numbers, times and the dense lab

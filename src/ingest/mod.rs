@@ -2,10 +2,10 @@
 //! pulses → per-pulse Δp, ΔL and coupling coefficients (paper §3.A,
 //! Eqs. (1), (2), (17)).
 //!
-//! * [`camera`]: DLT cameras and rigs ([`Dlt::from_pinhole`] for synthetic cameras);
-//! * [`distortion`]: per-camera lens profiles (`cameras.json`) and undistortion;
-//! * [`triangulate`]: DLT least-squares triangulation, camera time offsets;
-//! * [`pose`]: Kabsch/Umeyama pose per frame, outliers and label swaps;
+//! * [`triangulate`]: DLT least-squares triangulation, camera time offsets
+//!   (the cameras and lens profiles are [`crate::camera`]'s);
+//! * [`rigid`]: Kabsch/Umeyama fit per frame, outliers and label swaps (the
+//!   pose it gives is [`crate::pose::Pose`]);
 //! * [`segment`]: ballistic/torque-free segment fits, pulse phase;
 //! * [`segments`]: each segment's state with its 12×12 covariance
 //!   (`segments.parquet`), from the pooled 6×6 residual covariance;
@@ -14,7 +14,8 @@
 //! * [`checks`]: consistency checks between the inputs (laser log against
 //!   the motion, log coverage, gravity, coupling magnitude, craft file,
 //!   cameras), run before any fit;
-//! * [`lab`]: the gravity vector from the campaign, the beam axis and frame;
+//! * [`gravity`]: the gravity vector from the campaign and the lab tilt (the
+//!   beam axis, beam frame and lab summary are [`crate::lab`]'s);
 //! * [`driver`]: the whole chain ([`ingest`]), flight by flight, with
 //!   [`config`] (options, errors), `group` (checks and grouping), `pulse`
 //!   (per-pulse Δp, ΔL, geometry and errors) and [`summary`] (what it
@@ -25,16 +26,14 @@
 //!
 //! The method and its choices are described in `docs/ingest.md`.
 
-pub mod camera;
 pub mod checks;
 pub mod config;
-pub mod distortion;
 pub mod driver;
+pub mod gravity;
 mod group;
 pub mod joint;
-pub mod lab;
-pub mod pose;
 mod pulse;
+pub mod rigid;
 pub mod segment;
 pub mod segments;
 pub mod summary;
@@ -42,10 +41,9 @@ pub mod triangulate;
 
 pub use crate::tracks;
 pub use crate::tracks::{LaserPulse, LaserSource, Observation2d, Observation3d, Tracks};
-pub use camera::{CameraError, Dlt, Rig};
 pub use config::{IngestConfig, IngestError};
 pub use driver::{Ingest, IngestPass, ingest, ingest_with_progress};
-pub use pose::{Pose, PoseError};
+pub use rigid::PoseError;
 pub use segment::{PhaseEstimate, SegmentError, SegmentFit};
 pub use segments::{SegmentSummary, segment_table};
 pub use summary::{ExcludedPulse, Exclusion, FlightSummary, IngestOutput, Summary, pose_table};

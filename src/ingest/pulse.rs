@@ -22,10 +22,10 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use super::lab::BeamFrame;
 use super::segment::SegmentFit;
 use crate::craft::Craft;
 use crate::geometry::{Attitude, plane_basis, tilt_axis};
+use crate::lab::BeamFrame;
 use crate::pulses::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse};
 
 /// Angles of the axis n' = exp([δ]×)·n: (θ, φ, θx, θy).

@@ -6,7 +6,7 @@
 //!
 //! * **centre of mass**: a parabola under a known gravity vector **g** (the
 //!   free-fall acceleration in the calibration frame: (0, 0, −g₀) for a level
-//!   frame, or the campaign's estimate, [`super::lab::estimate_gravity`]).
+//!   frame, or the campaign's estimate, [`super::gravity::estimate_gravity`]).
 //!   With τ = t − t_ref, x_j(τ) − g_j·τ²/2 = x₀_j + v_j·τ for each lab axis
 //!   j: three linear least-squares fits in (x₀, v).
 //! * **attitude**: torque-free rotation of an axisymmetric body. The angular
@@ -29,7 +29,8 @@
 
 use nalgebra::{Matrix2, Rotation3, Vector2, Vector3};
 
-use super::pose::{Pose, log_rotation};
+use super::rigid::log_rotation;
+use crate::pose::Pose;
 
 /// Why a segment cannot be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -604,7 +605,7 @@ pub fn estimate_phase(poses: &[Pose], opts: &PhaseOptions) -> Result<PhaseEstima
 mod tests {
     use super::*;
     use crate::geometry::Attitude;
-    use crate::ingest::pose::Repairs;
+    use crate::pose::Repairs;
 
     fn pose(t: f64, p: Vector3<f64>, r: Rotation3<f64>) -> Pose {
         let axis = r * Vector3::z();
@@ -644,7 +645,7 @@ mod tests {
         assert!((f.position(0.1) - x0).norm() < 1e-12);
         assert!((f.omega_rad_s - w).norm() < 1e-9, "{}", f.omega_rad_s);
         assert!(f.spin_rel_rad_s.abs() < 1e-9);
-        assert!(crate::ingest::pose::rotation_angle_between(&f.rotation(0.1), &r0) < 1e-12);
+        assert!(crate::ingest::rigid::rotation_angle_between(&f.rotation(0.1), &r0) < 1e-12);
         assert!(f.rms_m < 1e-12 && f.rms_rad < 1e-12);
     }
 

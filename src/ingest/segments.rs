@@ -13,7 +13,7 @@
 //!
 //! The state at the segment's reference time t_ref (its mean frame time) is
 //! written **in the beam frame** (the frame of every pulse quantity, see
-//! [`super::lab`]): the centre of mass x (m, from the beam frame's origin),
+//! [`crate::lab`]): the centre of mass x (m, from the beam frame's origin),
 //! its velocity v, the body → beam rotation R(t_ref) as a rotation vector
 //! (its covariance is that of a left perturbation, R = exp([ε]×)·R̂), and
 //! Ω = L/J_t (rad/s). The motion is x(t) = x + v·τ + g·τ²/2 and
@@ -31,9 +31,10 @@
 
 use nalgebra::{Matrix2, Matrix3, Matrix6, Rotation3, SMatrix, Vector3};
 
-use super::lab::BeamFrame;
-use super::pose::{Pose, log_rotation};
+use super::rigid::log_rotation;
 use super::segment::SegmentFit;
+use crate::lab::BeamFrame;
+use crate::pose::Pose;
 use crate::table::{ColumnData, Table};
 
 /// Entries of a segment's state.

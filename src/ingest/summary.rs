@@ -5,10 +5,10 @@
 use std::fmt;
 
 use super::checks::InputChecks;
-use super::lab::LabSummary;
-use super::pose::Pose;
 use super::segment::PhaseEstimate;
 use super::triangulate::TimeOffsets;
+use crate::lab::LabSummary;
+use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
 use crate::table::{ColumnData, Table};
 use crate::tracks::TriangulatedMarker;
@@ -104,7 +104,7 @@ pub struct Summary {
     pub median_pose_rms_m: f64,
     pub median_segment_rms_m: f64,
     pub median_segment_rms_rad: f64,
-    /// The gravity vector, lab tilt, beam axis and campaign alignment ([`super::lab`]).
+    /// The gravity vector, lab tilt, beam axis and campaign alignment ([`crate::lab`]).
     pub lab: Option<LabSummary>,
     /// The consistency checks between the inputs ([`super::checks`]).
     pub checks: InputChecks,

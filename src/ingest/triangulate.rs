@@ -4,7 +4,7 @@
 //!
 //! Each camera that sees the marker at (u, v) gives two linear equations in
 //! the lab position (x, y, z) (rearranged from the projection in
-//! [`crate::ingest::camera`]):
+//! [`crate::camera`]):
 //!
 //! (L1−L9u)x + (L2−L10u)y + (L3−L11u)z = u − L4,
 //! (L5−L9v)x + (L6−L10v)y + (L7−L11v)z = v − L8.
@@ -23,7 +23,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::camera::{Dlt, Rig};
+use crate::camera::{Dlt, Rig};
 
 /// One camera's view of a marker.
 #[derive(Debug, Clone, Copy)]

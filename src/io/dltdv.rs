@@ -18,12 +18,12 @@
 //!
 //! The projection of a camera's coefficients L1..L11 is
 //! u = (L1x+L2y+L3z+L4)/(L9x+L10y+L11z+1), v = (L5x+L6y+L7z+L8)/(…), see
-//! [`crate::ingest::camera::Dlt`].
+//! [`crate::camera::Dlt`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::ingest::camera::{Dlt, Rig};
+use crate::camera::{Dlt, Rig};
 use crate::io::cells::{Location, read_bytes};
 use crate::io::checks::{RawObs, ReadTracks, TrackKind, TrackOptions, TracksError, assemble};
 use crate::io::{IoError, write_atomic};

@@ -1,5 +1,5 @@
 //! Tracks handed over flight by flight, in ascending flight order: what the
-//! ingest consumes ([`crate::ingest::Ingest`]) so that only one flight's
+//! ingest consumes (`ingest::Ingest::add_flight`) so that only one flight's
 //! observations are in memory at a time.
 //!
 //! - **Tidy CSV** is read flight by flight ([`crate::io::tidy_csv`]) when the

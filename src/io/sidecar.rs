@@ -21,16 +21,17 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use crate::camera::Rig;
 use crate::craft::Craft;
-use crate::ingest::camera::Rig;
-use crate::ingest::lab::{LabError, LabFile};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
 use crate::io::dltdv::{DltdvError, SkippedPoint, looks_like_xypts, looks_like_xyzpts, read_dlt, read_xypts};
 use crate::io::flights::{FlightReader, open_mcap_flights, read_tidy_flights};
 use crate::io::json::{JsonError, read_craft};
+use crate::io::lab_json::{LabJsonError, read_lab};
 use crate::io::laser::{FlightLabels, LaserError, read_laser, read_laser_labelled};
 use crate::io::mcap::{McapLogError, is_mcap};
 use crate::io::trials::{TrialsDir, TrialsError, read_trials, scan};
+use crate::lab::LabFile;
 use crate::tracks::LaserSource;
 
 /// Sidecar file names looked for beside the tracks.
@@ -104,10 +105,8 @@ pub enum SidecarError {
     NoLaser { tracks: PathBuf },
     #[error("{setting}: expected a finite positive number, found {value}")]
     BadLaserSetting { setting: &'static str, value: f64 },
-    #[error("{path}: {source}")]
-    Lab { path: PathBuf, source: LabError },
-    #[error("{path}: not JSON: {what}")]
-    LabJson { path: PathBuf, what: String },
+    #[error(transparent)]
+    Lab(Box<LabJsonError>),
     #[error(transparent)]
     Craft(Box<JsonError>),
     #[error(transparent)]
@@ -127,6 +126,12 @@ pub enum SidecarError {
 impl From<TrialsError> for SidecarError {
     fn from(e: TrialsError) -> Self {
         SidecarError::Trials(Box::new(e))
+    }
+}
+
+impl From<LabJsonError> for SidecarError {
+    fn from(e: LabJsonError) -> Self {
+        SidecarError::Lab(Box::new(e))
     }
 }
 
@@ -440,43 +445,4 @@ fn check_tracks_file(tracks: &Path) -> Result<(), SidecarError> {
 fn read_laser_trials(path: &Path, trials: &TrialsDir) -> Result<Vec<crate::tracks::LaserPulse>, LaserError> {
     let number = |label: &str| trials.flight_of(label);
     read_laser_labelled(path, &FlightLabels { number: &number, known: trials.label_list() })
-}
-
-/// Non-standard JSON number tokens (`NaN`, `Infinity`, `-Infinity`, as
-/// Python's json module writes them) quoted, so that the parse succeeds and
-/// the check names the field that holds them.
-fn quote_nonfinite(text: &str) -> String {
-    let mut out = String::with_capacity(text.len() + 16);
-    let (mut in_str, mut esc) = (false, false);
-    let mut rest = text;
-    while let Some(c) = rest.chars().next() {
-        if in_str {
-            if esc {
-                esc = false;
-            } else if c == '\\' {
-                esc = true;
-            } else if c == '"' {
-                in_str = false;
-            }
-        } else if c == '"' {
-            in_str = true;
-        } else if let Some(tok) = ["-Infinity", "Infinity", "NaN"].into_iter().find(|t| rest.starts_with(t)) {
-            out.push('"');
-            out.push_str(tok);
-            out.push('"');
-            rest = &rest[tok.len()..];
-            continue;
-        }
-        out.push(c);
-        rest = &rest[c.len_utf8()..];
-    }
-    out
-}
-
-/// Read and check `lab.json` (`fitcoupling-lab/1`): errors name the file and the field.
-pub fn read_lab(path: &Path) -> Result<LabFile, SidecarError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SidecarError::Read { path: path.into(), source })?;
-    let v: serde_json::Value = serde_json::from_str(&quote_nonfinite(&text))
-        .map_err(|e| SidecarError::LabJson { path: path.into(), what: e.to_string() })?;
-    LabFile::from_json(&v).map_err(|source| SidecarError::Lab { path: path.into(), source })
 }

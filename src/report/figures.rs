@@ -15,14 +15,14 @@ use nalgebra::{Rotation3, Vector3};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 use super::svg::{Chart, Figure, Mark, Shape, color};
+use crate::camera::Rig;
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{FieldData, FieldReport};
 use crate::fit::models::ModelKind;
 use crate::geometry::Attitude;
 use crate::ingest::ExcludedPulse;
-use crate::ingest::camera::Rig;
-use crate::ingest::pose::Pose;
 use crate::ingest::tracks::Tracks;
+use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
 use crate::stability::uncertainty::Draw;
 

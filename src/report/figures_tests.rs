@@ -1,8 +1,9 @@
 //! Tests of the report's figures ([`super`]).
 
 use super::*;
+use crate::camera::Dlt;
 use crate::coeffs::Field;
-use crate::ingest::{Dlt, Observation2d};
+use crate::ingest::Observation2d;
 
 fn lookup<'a>(v: &'a [(&'a str, Option<f64>)]) -> impl Fn(&str) -> Option<f64> + 'a {
     move |n: &str| v.iter().find(|(k, _)| *k == n).and_then(|(_, x)| *x)

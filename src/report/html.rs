@@ -18,7 +18,7 @@ use super::svg::{Figure, figure_svg};
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
 use crate::fit::coupling_fit::{FieldReport, field_data};
 use crate::fit::joint::JointSection;
-use crate::ingest::Pose;
+use crate::pose::Pose;
 use crate::stability::uncertainty::{self, UncertaintyOptions};
 use crate::units;
 

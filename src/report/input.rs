@@ -5,10 +5,12 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use super::figures::PoseFrame;
+use crate::camera::Rig;
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
 use crate::fit::joint::JointSection;
-use crate::ingest::{Pose, Rig, Summary};
+use crate::ingest::Summary;
+use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
 use crate::pulses::PulseTable;
 use crate::stability::design::Design;

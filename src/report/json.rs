@@ -12,7 +12,7 @@ use crate::coeffs::{CraftSection, LaserSection};
 use crate::fit::coupling_fit::{FieldReport, Skipped};
 use crate::fit::joint::JointSection;
 use crate::ingest::checks::InputChecks;
-use crate::ingest::lab::LabSummary;
+use crate::lab::LabSummary;
 use crate::stability::design::Design;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, PlaneSlopes, Uncertainty};

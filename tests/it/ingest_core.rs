@@ -5,7 +5,7 @@
 use crate::support::ingest_flight as flight;
 
 use fitcoupling::craft::Craft;
-use fitcoupling::ingest::pose::{kabsch, rotation_angle_between};
+use fitcoupling::ingest::rigid::{kabsch, rotation_angle_between};
 use fitcoupling::ingest::triangulate::triangulate_linear;
 use fitcoupling::ingest::{
     Exclusion, IngestConfig, IngestError, LaserPulse, LaserSource, Observation2d, Observation3d, Sight, Tracks, ingest,
@@ -18,7 +18,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-fn sights<'a>(rig: &'a fitcoupling::ingest::Rig, uv: &[(f64, f64)]) -> Vec<Sight<'a>> {
+fn sights<'a>(rig: &'a fitcoupling::camera::Rig, uv: &[(f64, f64)]) -> Vec<Sight<'a>> {
     rig.cameras.iter().zip(uv).map(|(c, &(u, v))| Sight { camera: c, u_px: u, v_px: v }).collect()
 }
 
@@ -195,7 +195,7 @@ fn impulses_are_recovered_within_their_error_bars() {
     // true vertical (with the default estimate, θ carries the estimate's
     // common error, which the per-pulse θ errors do not hold; docs/ingest.md).
     let level = IngestConfig {
-        gravity: fitcoupling::ingest::lab::GravitySetting::Given(Vector3::new(0.0, 0.0, -flight::G)),
+        gravity: fitcoupling::ingest::gravity::GravitySetting::Given(Vector3::new(0.0, 0.0, -flight::G)),
         ..IngestConfig::default()
     };
     let out = run(&sim, &LaserSource::Log(sim.log.clone()), &level);

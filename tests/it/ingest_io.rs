@@ -5,8 +5,8 @@ use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fitcoupling::camera::{Dlt, Rig};
 use fitcoupling::craft::Craft;
-use fitcoupling::ingest::camera::{Dlt, Rig};
 use fitcoupling::ingest::tracks::{LaserPulse, Observation3d, Tracks};
 use fitcoupling::io::dltdv::{format_dlt, parse_dlt, parse_xypts, read_dlt, write_dlt};
 use fitcoupling::io::json::write_json;

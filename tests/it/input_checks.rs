@@ -9,8 +9,8 @@ use crate::support::chain;
 use std::path::{Path, PathBuf};
 
 use chain::root;
+use fitcoupling::camera::Rig;
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, CampaignOptions, LabOptions};
-use fitcoupling::ingest::camera::Rig;
 use fitcoupling::ingest::checks::InputChecks;
 use fitcoupling::ingest::tracks::{LaserSource, Tracks};
 use fitcoupling::ingest::{IngestConfig, IngestError, ingest};

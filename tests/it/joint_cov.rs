@@ -8,9 +8,14 @@
 
 use std::path::Path;
 
-use fitcoupling::ingest::lab::{BeamAxis, GravitySetting, rotation_to_z};
+use fitcoupling::lab::BeamAxis;
+
+use fitcoupling::ingest::gravity::GravitySetting;
+
+use fitcoupling::camera::Rig;
+use fitcoupling::geometry::rotation_to_z;
 use fitcoupling::ingest::tracks::{LaserSource, Tracks};
-use fitcoupling::ingest::{IngestConfig, IngestOutput, Rig, ingest};
+use fitcoupling::ingest::{IngestConfig, IngestOutput, ingest};
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::pulses::{JOINT_COLUMNS, MeasuredPulse, N_JOINT};
 use fitcoupling::sim::synth::{Experiment, SynthConfig, generate};

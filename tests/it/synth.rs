@@ -10,7 +10,7 @@ use std::path::Path;
 use assert_cmd::Command;
 use nalgebra::Vector3;
 
-use fitcoupling::ingest::camera::Dlt;
+use fitcoupling::camera::Dlt;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::read_table;
 use fitcoupling::sim::synth::{Pinhole, Pose, SceneParams, Shell, SynthTruth, hover_markers, visible_markers};
@@ -447,8 +447,8 @@ fn precision_estimate_scales_with_noise_and_data() {
 #[test]
 #[ignore]
 fn sizing_through_the_ingest() {
+    use fitcoupling::camera::Rig;
     use fitcoupling::coupling::{PlaneField, lorentz};
-    use fitcoupling::ingest::camera::Rig;
     use fitcoupling::ingest::tracks::{LaserSource, Tracks};
     use fitcoupling::ingest::{IngestConfig, ingest};
     use fitcoupling::sim::synth::{SynthConfig, generate, precision_estimate};

@@ -6,9 +6,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
+use fitcoupling::camera::lens::{CameraProfiles, LensProfile};
+use fitcoupling::camera::{Dlt, Rig};
 use fitcoupling::campaign::{self, CampaignInputs, CampaignOptions};
-use fitcoupling::ingest::camera::{Dlt, Rig};
-use fitcoupling::ingest::distortion::{CameraProfiles, LensProfile};
 use fitcoupling::io::dltdv::{FrameTable, format_dlt, read_dlt, read_frame_table};
 use fitcoupling::io::table::read_table;
 use fitcoupling::stability::UncertaintyOptions;

@@ -11,9 +11,9 @@ use super::{
     LASER_OFFSET_WARN_GUARD, LASER_OFFSET_WARN_SIGMA, MOTION_PULSES_RATIO, flights_verb, median_of,
 };
 use crate::ingest::config::{IngestConfig, IngestError};
-use crate::ingest::lab::estimate_gravity;
-use crate::ingest::pose::Pose;
+use crate::ingest::gravity::estimate_gravity;
 use crate::ingest::segment::{PhaseOptions, estimate_phase, fit_com, split};
+use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
 
 /// One flight's laser log against the pulse phase of its motion.

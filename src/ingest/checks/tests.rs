@@ -10,8 +10,8 @@ use super::*;
 use crate::craft::Craft;
 use crate::geometry::Attitude;
 use crate::ingest::config::IngestConfig;
-use crate::ingest::pose::{Pose, Repairs};
 use crate::ingest::triangulate::ImageGrid;
+use crate::pose::{Pose, Repairs};
 use crate::units::G0_M_S2 as G0;
 
 const FPS: f64 = 500.0;

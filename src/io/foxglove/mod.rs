@@ -52,10 +52,10 @@ pub use state::{CLOUD_FIELDS, base64};
 use crate::coeffs::CoefficientFile;
 use crate::craft::Craft;
 use crate::geometry::rotation_to_z;
-use crate::ingest::lab::LabSummary;
-use crate::ingest::pose::Pose;
 use crate::io::mcap::write_messages;
 use crate::io::{IoError, write_atomic};
+use crate::lab::LabSummary;
+use crate::pose::Pose;
 use crate::pulses::{GEOMETRY_COLUMNS, IMPULSE_COLUMNS};
 use crate::table::{ColumnData, Table};
 use crate::tracks::TriangulatedMarker;
@@ -119,7 +119,7 @@ pub enum FoxgloveError {
 /// The beam axis of the ingest (its `LabSummary`): a point on it and its
 /// upward unit direction, calibration (`lab`) frame, m. The pulse table's
 /// geometry and Δp are in the beam frame it defines
-/// ([`crate::ingest::lab::BeamFrame`]).
+/// ([`crate::lab::BeamFrame`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamLine {
     pub point_m: Vector3<f64>,

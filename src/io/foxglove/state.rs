@@ -12,7 +12,7 @@ use serde_json::{Value, json};
 use super::{FoxgloveError, LAB_FRAME, time, vec3};
 use crate::craft::Craft;
 use crate::geometry::{Attitude, plane_basis};
-use crate::ingest::pose::Pose;
+use crate::pose::Pose;
 use crate::tracks::TriangulatedMarker;
 
 /// The `/pose_state` message of a pose (fields [`super::schema::POSE_STATE_FIELDS`]):

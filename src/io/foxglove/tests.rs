@@ -11,7 +11,7 @@ use serde_json::Value;
 
 use super::*;
 use crate::geometry::Attitude;
-use crate::ingest::pose::Repairs;
+use crate::pose::Repairs;
 
 const TRUTH: &str = include_str!("../../../fixtures/truth_hover.json");
 const LAYOUT: &str = include_str!("../../../docs/foxglove-layout.json");

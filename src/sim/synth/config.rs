@@ -118,7 +118,7 @@ pub struct SynthConfig {
 /// (default: the origin and the up, i.e. B = W).
 /// A point maps as x_C = p + R_CB·x_B, R_CB the inverse of the minimal
 /// rotation taking the beam direction to ẑ (the ingest's beam frame,
-/// [`crate::ingest::lab::BeamFrame`]). A beam that is not along the up gives
+/// [`crate::lab::BeamFrame`]). A beam that is not along the up gives
 /// gravity a lateral part in B ([`crate::sim::pulsed::PulsedConfig::g_lateral_m_s2`]).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -155,13 +155,13 @@ impl LabParams {
     /// World (gravity-aligned) frame → calibration frame: the minimal
     /// rotation taking ẑ to the up.
     pub fn world_to_calibration(&self) -> Rotation3<f64> {
-        crate::ingest::lab::rotation_to_z(&self.up()).inverse()
+        crate::geometry::rotation_to_z(&self.up()).inverse()
     }
 
     /// Beam frame → calibration frame: (R_CB, p).
     pub fn to_calibration(&self) -> (Rotation3<f64>, Vector3<f64>) {
         let (p, d) = self.beam();
-        (crate::ingest::lab::rotation_to_z(&d).inverse(), p)
+        (crate::geometry::rotation_to_z(&d).inverse(), p)
     }
 
     /// Gravity in the simulation (beam) frame for |g| = `g`: (g_x, g_y, |g_z|);

@@ -8,7 +8,7 @@ use serde::Serialize;
 use super::render::visible_markers;
 use super::truth::SynthTruth;
 use super::{SynthError, invalid};
-use crate::ingest::camera::Dlt;
+use crate::camera::Dlt;
 
 // ---------------------------------------------------------------------------
 // Expected precision (fixture sizing)

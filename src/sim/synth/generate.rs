@@ -12,7 +12,7 @@ use super::render::{FrameClock, render_flight, round_to, stream};
 use super::scene::{Pinhole, hover_craft, hover_markers};
 use super::truth::{FlightTruth, LaunchTruth, PulseTruth, SynthTruth, TRUTH_FORMAT};
 use super::{SynthError, invalid};
-use crate::ingest::camera::Dlt;
+use crate::camera::Dlt;
 use crate::ingest::tracks::Observation2d;
 use crate::sim::state::{BodyState, Pose};
 

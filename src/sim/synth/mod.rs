@@ -11,7 +11,7 @@
 //! Conventions are those of `docs/conventions.md`: lab z up, gravity −z, the
 //! beam along +z through the origin, body +z along the symmetry axis from the
 //! aperture to the apex, the centre of mass on that axis. The DLT convention
-//! is that of [`crate::ingest::camera::Dlt`]:
+//! is that of [`crate::camera::Dlt`]:
 //! u = (L1x+L2y+L3z+L4)/(L9x+L10y+L11z+1), v = (L5x+L6y+L7z+L8)/(…).
 //!
 //! Between pulses the motion is exact (paper §3.B.3, "pulsed motion"): the

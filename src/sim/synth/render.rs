@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use super::scene::{Marker, Pinhole, SceneParams};
-use crate::ingest::distortion::{CameraProfiles, LensProfile};
+use crate::camera::lens::{CameraProfiles, LensProfile};
 use crate::ingest::tracks::Observation2d;
 use crate::sim::state::Pose;
 

@@ -6,8 +6,8 @@ use nalgebra::{Matrix3, Matrix3x4, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{SynthError, check, invalid};
+use crate::camera::Dlt;
 use crate::craft::Craft;
-use crate::ingest::camera::Dlt;
 
 // ---------------------------------------------------------------------------
 // Shell and markers

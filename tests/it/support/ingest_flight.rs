@@ -4,8 +4,9 @@
 //! cameras rendered at `fps` with Gaussian pixel noise. Shared by
 //! tests/it/ingest_core.rs and benches/ingest.rs.
 
+use fitcoupling::camera::{Dlt, Rig};
 use fitcoupling::craft::Craft;
-use fitcoupling::ingest::{Dlt, LaserPulse, Observation2d, Rig};
+use fitcoupling::ingest::{LaserPulse, Observation2d};
 use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::checks::{LabError, finite_point, fmt_vec, invalid, unit_direction};
-pub use crate::geometry::rotation_to_z;
+use crate::geometry::rotation_to_z;
 
 /// The laser beam as a line in the calibration frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

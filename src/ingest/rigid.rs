@@ -1,4 +1,4 @@
-//! Rigid-body pose: the Kabsch/Umeyama fit of the craft's body-frame marker
+//! Rigid-body fit: the Kabsch/Umeyama fit of the craft's body-frame marker
 //! template to the triangulated markers of one frame, with the reflection
 //! fix, and the rejection of single-marker outliers and label swaps by their
 //! deviation from the template.
@@ -6,30 +6,16 @@
 //! The fit finds the rotation R (body → lab) and translation t minimising
 //! Σ|R·bᵢ + t − lᵢ|² over the visible markers (SVD of the cross-covariance
 //! H = Σ(bᵢ−b̄)(lᵢ−l̄)ᵀ = UΣVᵀ, R = V·diag(1, 1, sign det(VUᵀ))·Uᵀ, t = l̄ − R·b̄).
-//! The centre of mass is R·com_body + t and the symmetry axis n = R·ẑ; the
-//! angles follow [`crate::geometry::Attitude`].
+//! The result is a [`RigidFit`]; [`crate::pose::Pose::from_fit`] turns it
+//! into the frame's pose.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use crate::geometry::Attitude;
+use crate::pose::{Repairs, RigidFit};
 
 /// The largest marker count a template may have (markers are tracked in a
 /// 64-bit mask).
 pub const MAX_MARKERS: usize = 64;
-
-/// A rigid fit lab = R·body + t.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RigidFit {
-    /// Body → lab rotation.
-    pub rotation: Rotation3<f64>,
-    pub translation_m: Vector3<f64>,
-    /// RMS of |R·bᵢ + t − lᵢ| over the markers used, m.
-    pub rms_m: f64,
-    /// Largest single-marker deviation |R·bᵢ + t − lᵢ|, m.
-    pub max_deviation_m: f64,
-    /// Markers used.
-    pub n_markers: usize,
-}
 
 /// Why a frame has no pose.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -136,15 +122,6 @@ pub fn visible_mask(lab: &[Vector3<f64>]) -> u64 {
     m
 }
 
-/// What the robust fit did to make the frame fit the template.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Repairs {
-    /// Markers dropped as outliers.
-    pub outliers: u32,
-    /// A pair of marker indices whose labels were exchanged.
-    pub swap: Option<(usize, usize)>,
-}
-
 /// A robust fit: the rigid fit, the markers finally used and the repairs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustFit {
@@ -225,53 +202,6 @@ pub fn fit_robust(body: &[Vector3<f64>], lab: &[Vector3<f64>], tolerance_m: f64)
         }
     }
     Err(PoseError::Inconsistent { max_deviation_m: fit.max_deviation_m, tolerance_m })
-}
-
-/// One frame's rigid-body pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pose {
-    pub flight: u32,
-    pub frame: i64,
-    pub t_s: f64,
-    /// Centre of mass in the lab frame, m.
-    pub com_m: Vector3<f64>,
-    /// Body → lab rotation.
-    pub rotation: Rotation3<f64>,
-    /// Symmetry axis n = R·ẑ (body +z in the lab).
-    pub axis: Vector3<f64>,
-    pub attitude: Attitude,
-    /// RMS marker residual of the fit, m.
-    pub rms_residual_m: f64,
-    /// Markers used by the fit.
-    pub n_markers: usize,
-    pub repairs: Repairs,
-}
-
-impl Pose {
-    /// A pose from a rigid fit and the body-frame centre of mass.
-    pub fn from_fit(
-        flight: u32,
-        frame: i64,
-        t_s: f64,
-        fit: &RigidFit,
-        com_body_m: &Vector3<f64>,
-        repairs: Repairs,
-    ) -> Pose {
-        let com = fit.rotation * com_body_m + fit.translation_m;
-        let axis = fit.rotation * Vector3::z();
-        Pose {
-            flight,
-            frame,
-            t_s,
-            com_m: com,
-            rotation: fit.rotation,
-            axis,
-            attitude: Attitude::from_axis(&axis),
-            rms_residual_m: fit.rms_m,
-            n_markers: fit.n_markers,
-            repairs,
-        }
-    }
 }
 
 /// The angle of the rotation a·bᵀ (the rotation error between two rotations), rad,

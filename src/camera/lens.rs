@@ -24,8 +24,9 @@
 //! `undistortPoints` with a tight convergence criterion (`scripts/opencv_undistort.py`).
 //!
 //! The profiles are read from `cameras.json` (`fitcoupling-cameras/1`,
-//! see `docs/formats.md`) or from an Argus/DLTdv `profile.txt`; a camera
-//! without a profile is taken as distortion-free.
+//! see `docs/formats.md`) or from an Argus/DLTdv `profile.txt` by
+//! [`crate::io::cameras`]; a camera without a profile is taken as
+//! distortion-free.
 //!
 //! **Pixel origin.** f, cx, cy and the coefficients are OpenCV's: origin at
 //! the top-left corner of the image, v down. Tracks digitised with the
@@ -35,8 +36,7 @@
 //! applied to (u, H − v), and the result given back in the tracks' own
 //! convention, so the DLT (calibrated in that convention) applies unchanged.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -104,26 +104,9 @@ pub struct CameraProfiles {
     pub cameras: Vec<LensProfile>,
 }
 
-/// Why a profile is unusable or a point cannot be undistorted.
+/// Why a point cannot be undistorted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DistortionError {
-    #[error("{path}: cannot read: {message}")]
-    Read { path: PathBuf, message: String },
-    #[error("{path}: {json_path}: {message}")]
-    Parse { path: PathBuf, json_path: String, message: String },
-    #[error("{path}: line {line}, column {column}: expected {expected}, found {found:?}")]
-    Profile { path: PathBuf, line: usize, column: usize, expected: &'static str, found: String },
-    #[error("{path}: $.format: expected {FORMAT:?}, found {found:?}")]
-    Format { path: PathBuf, found: String },
-    #[error("{path}: $.cameras[{index}].{field}: expected {expected}, found {value}")]
-    Field { path: PathBuf, index: usize, field: &'static str, expected: &'static str, value: f64 },
-    #[error(
-        "{path}: $.cameras[{index}].height_px: camera {camera} has pixel_origin lower-left; expected its image height \
-         in px (v from the top = height_px − v)"
-    )]
-    NeedHeight { path: PathBuf, index: usize, camera: u32 },
-    #[error("{path}: $.cameras[{index}]: camera {camera} has a profile already")]
-    DuplicateCamera { path: PathBuf, index: usize, camera: u32 },
+pub enum LensError {
     #[error(
         "{at}: camera {camera}: undistortion of ({u_px}, {v_px}) px did not converge (residual {residual_px:.3e} px \
          after {iterations} steps, expected < {UNDISTORT_TOL_PX:e} px): {why}; check k1..k3, p1, p2 and f of this camera"
@@ -196,7 +179,7 @@ impl LensProfile {
     /// The ideal pixel that the lens recorded at (u, v), by Newton's method.
     /// `at` names the input (file, row, column) in the error. Both in the
     /// tracks' pixel convention ([`PixelOrigin`]).
-    pub fn undistort(&self, u_px: f64, v_px: f64, at: impl FnOnce() -> String) -> Result<(f64, f64), DistortionError> {
+    pub fn undistort(&self, u_px: f64, v_px: f64, at: impl FnOnce() -> String) -> Result<(f64, f64), LensError> {
         if self.is_identity() || !(u_px.is_finite() && v_px.is_finite()) {
             return Ok((u_px, v_px));
         }
@@ -204,18 +187,13 @@ impl LensProfile {
         Ok((u, self.flip(v)))
     }
 
-    fn undistort_top_left(
-        &self,
-        u_px: f64,
-        v_px: f64,
-        at: impl FnOnce() -> String,
-    ) -> Result<(f64, f64), DistortionError> {
+    fn undistort_top_left(&self, u_px: f64, v_px: f64, at: impl FnOnce() -> String) -> Result<(f64, f64), LensError> {
         let f = self.f_px;
         let target = [(u_px - self.cx_px) / f, (v_px - self.cy_px) / f];
         let tol = UNDISTORT_TOL_PX / f;
         let mut p = target;
         let mut residual = f64::INFINITY;
-        let fail = |why, residual: f64, iterations, at: String| DistortionError::NoConvergence {
+        let fail = |why, residual: f64, iterations, at: String| LensError::NoConvergence {
             at,
             camera: self.camera,
             u_px,
@@ -265,7 +243,7 @@ impl CameraProfiles {
 
     /// Undistort every 2D observation in place (3D tracks are left alone).
     /// `source` names the tracks file in errors.
-    pub fn undistort_tracks(&self, tracks: &mut Tracks, source: &Path) -> Result<(), DistortionError> {
+    pub fn undistort_tracks(&self, tracks: &mut Tracks, source: &Path) -> Result<(), LensError> {
         let Tracks::Image(obs) = tracks else { return Ok(()) };
         for o in obs.iter_mut() {
             if let Some(p) = self.get(o.camera) {
@@ -285,117 +263,6 @@ impl CameraProfiles {
         }
         Ok(())
     }
-
-    /// Check the fields: f > 0, everything finite, one profile per camera.
-    pub fn validate(&self, path: &Path) -> Result<(), DistortionError> {
-        if self.format != FORMAT {
-            return Err(DistortionError::Format { path: path.into(), found: self.format.clone() });
-        }
-        let mut seen = BTreeMap::new();
-        for (index, c) in self.cameras.iter().enumerate() {
-            let bad =
-                |field, expected, value| DistortionError::Field { path: path.into(), index, field, expected, value };
-            if c.camera == 0 {
-                return Err(bad("camera", "a camera number ≥ 1", 0.0));
-            }
-            if !(c.f_px.is_finite() && c.f_px > 0.0) {
-                return Err(bad("f_px", "a finite positive focal length in px", c.f_px));
-            }
-            for (field, v) in [
-                ("cx_px", c.cx_px),
-                ("cy_px", c.cy_px),
-                ("k1", c.k1),
-                ("k2", c.k2),
-                ("p1", c.p1),
-                ("p2", c.p2),
-                ("k3", c.k3),
-            ] {
-                if !v.is_finite() {
-                    return Err(bad(field, "a finite number", v));
-                }
-            }
-            match (c.pixel_origin, c.height_px) {
-                (_, Some(h)) if !(h.is_finite() && h > 0.0) => {
-                    return Err(bad("height_px", "a finite positive image height in px", h));
-                }
-                (PixelOrigin::LowerLeft, None) => {
-                    return Err(DistortionError::NeedHeight { path: path.into(), index, camera: c.camera });
-                }
-                _ => {}
-            }
-            if seen.insert(c.camera, index).is_some() {
-                return Err(DistortionError::DuplicateCamera { path: path.into(), index, camera: c.camera });
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Parse and validate `cameras.json` from text; `path` names it in errors.
-pub fn parse_cameras(path: &Path, text: &str) -> Result<CameraProfiles, DistortionError> {
-    let de = &mut serde_json::Deserializer::from_str(text);
-    let c: CameraProfiles = serde_path_to_error::deserialize(de).map_err(|e| {
-        let p = e.path().to_string();
-        let json_path = if p == "." { "$".to_string() } else { format!("$.{p}") };
-        DistortionError::Parse { path: path.into(), json_path, message: e.into_inner().to_string() }
-    })?;
-    c.validate(path)?;
-    Ok(c)
-}
-
-/// Parse an Argus/DLTdv camera profile (`*profile.txt`): one line per
-/// camera, 12 numbers separated by spaces or commas:
-/// `camera f w h cx cy AR k1 k2 t1 t2 k3` (t1, t2 = OpenCV's p1, p2; w, h and
-/// the aspect ratio AR are not used: square pixels, as DLTdv reads it).
-pub fn parse_argus_profile(path: &Path, text: &str) -> Result<CameraProfiles, DistortionError> {
-    let mut cams = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let cells: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|c| !c.is_empty()).collect();
-        if cells.is_empty() || cells[0].starts_with('#') {
-            continue;
-        }
-        let bad = |column: usize, expected, found: &str| DistortionError::Profile {
-            path: path.into(),
-            line: i + 1,
-            column,
-            expected,
-            found: found.to_string(),
-        };
-        if cells.len() != 12 {
-            return Err(bad(cells.len().min(12) + 1, "12 numbers: camera f w h cx cy AR k1 k2 t1 t2 k3", line.trim()));
-        }
-        let mut v = [0.0; 12];
-        for (k, c) in cells.iter().enumerate() {
-            v[k] = c.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| bad(k + 1, "a finite number", c))?;
-        }
-        if !(v[0] >= 1.0 && v[0].fract() == 0.0) {
-            return Err(bad(1, "a camera number ≥ 1", cells[0]));
-        }
-        cams.push(LensProfile {
-            camera: v[0] as u32,
-            f_px: v[1],
-            cx_px: v[4],
-            cy_px: v[5],
-            k1: v[7],
-            k2: v[8],
-            p1: v[9],
-            p2: v[10],
-            k3: v[11],
-            pixel_origin: PixelOrigin::TopLeft,
-            height_px: None,
-        });
-    }
-    let c = CameraProfiles::new(cams);
-    c.validate(path)?;
-    Ok(c)
-}
-
-/// Read and validate lens profiles: `cameras.json` (`fitcoupling-cameras/1`),
-/// or an Argus/DLTdv `profile.txt` (any file not starting with `{`).
-pub fn read_cameras(path: &Path) -> Result<CameraProfiles, DistortionError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| DistortionError::Read { path: path.into(), message: e.to_string() })?;
-    if text.trim_start().starts_with('{') { parse_cameras(path, &text) } else { parse_argus_profile(path, &text) }
 }
 
 #[cfg(test)]
@@ -431,15 +298,6 @@ mod tests {
             let (bu, bv) = low.undistort(lu, lv, String::new).unwrap();
             assert!((bu - u).abs() < 1e-8 && (bv - (h - v)).abs() < 1e-8, "({bu}, {bv})");
         }
-        // Read from cameras.json; lower-left needs the height.
-        let j = r#"{"format":"fitcoupling-cameras/1","cameras":[{"camera":1,"f_px":1000,"cx_px":640,"cy_px":512,"k1":-0.2,"pixel_origin":"lower-left","height_px":1024}]}"#;
-        let c = parse_cameras(Path::new("cameras.json"), j).unwrap();
-        assert_eq!((c.cameras[0].pixel_origin, c.cameras[0].height_px), (PixelOrigin::LowerLeft, Some(1024.0)));
-        let e =
-            parse_cameras(Path::new("cameras.json"), &j.replace(r#","height_px":1024"#, "")).unwrap_err().to_string();
-        assert!(e.contains("$.cameras[0].height_px") && e.contains("lower-left"), "{e}");
-        let e = parse_cameras(Path::new("cameras.json"), &j.replace("lower-left", "bottom")).unwrap_err().to_string();
-        assert!(e.contains("pixel_origin") && e.contains("top-left"), "{e}");
     }
 
     #[test]
@@ -477,49 +335,5 @@ mod tests {
         assert!(msg.contains("xypts.csv: row 3, column pt1_cam2_X") && msg.contains("camera 2"), "{msg}");
         // Just inside the peak it converges.
         assert!(l.undistort(640.0 + 0.69 * 1200.0, 512.0, String::new).is_ok());
-    }
-
-    #[test]
-    fn argus_profiles_are_read() {
-        let text = "1 1500 1280 1024 640 512 1 -0.3 0.1 0.001 -0.002 0.01\n2,1400,1280,1024,630,500,1,-0.2,0,0,0,0\n";
-        let c = parse_argus_profile(Path::new("profile.txt"), text).unwrap();
-        assert_eq!(
-            c.get(1),
-            Some(&LensProfile {
-                camera: 1,
-                f_px: 1500.0,
-                cx_px: 640.0,
-                cy_px: 512.0,
-                k1: -0.3,
-                k2: 0.1,
-                p1: 0.001,
-                p2: -0.002,
-                k3: 0.01,
-                pixel_origin: PixelOrigin::TopLeft,
-                height_px: None,
-            })
-        );
-        assert_eq!(c.get(2).unwrap().cy_px, 500.0);
-        let e = parse_argus_profile(Path::new("profile.txt"), "1 1500 1280 1024 640 x 1 0 0 0 0 0\n").unwrap_err();
-        assert_eq!(e.to_string(), "profile.txt: line 1, column 6: expected a finite number, found \"x\"");
-        let e = parse_argus_profile(Path::new("p.txt"), "\n1 1500 1280\n").unwrap_err().to_string();
-        assert!(e.contains("line 2") && e.contains("12 numbers"), "{e}");
-    }
-
-    #[test]
-    fn profiles_are_checked() {
-        let ok =
-            r#"{"format":"fitcoupling-cameras/1","cameras":[{"camera":1,"f_px":1000,"cx_px":1,"cy_px":2,"k1":-0.3}]}"#;
-        let c = parse_cameras(Path::new("cameras.json"), ok).unwrap();
-        assert_eq!(c.get(1).unwrap().k1, -0.3);
-        assert_eq!(c.get(1).unwrap().k2, 0.0);
-        let bad = ok.replace("1000", "-1");
-        let e = parse_cameras(Path::new("cameras.json"), &bad).unwrap_err().to_string();
-        assert!(e.contains("$.cameras[0].f_px"), "{e}");
-        let bad = ok.replace("\"k1\"", "\"kk\"");
-        let e = parse_cameras(Path::new("cameras.json"), &bad).unwrap_err().to_string();
-        assert!(e.contains("cameras.json: $.cameras[0]") && e.contains("kk"), "{e}");
-        let bad = ok.replace("cameras/1", "cameras/9");
-        assert!(matches!(parse_cameras(Path::new("c"), &bad), Err(DistortionError::Format { .. })));
     }
 }

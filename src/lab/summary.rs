@@ -1,11 +1,41 @@
 //! What the ingest found and used of the lab frame ([`LabSummary`]): the
-//! gravity vector, the lab tilt, the beam axis, the campaign alignment, the
-//! warnings, and its report rows.
+//! gravity vector, the lab tilt ([`LabTilt`]), the beam axis, the campaign
+//! alignment, the warnings, and its report rows.
 
 use super::alignment::CampaignAlignment;
 use super::beam::{BeamAxis, BeamFrame};
-use super::gravity::LabTilt;
 use crate::pulses::FramePrior;
+
+/// A lab tilt is reported as significant (a warning) above this many σ.
+pub const TILT_WARN_SIGMA: f64 = 3.0;
+
+/// The tilt of the calibration frame: the angle of the true up from its z.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LabTilt {
+    /// (tilt_x, tilt_y) = (atan2(u_x, u_z), atan2(u_y, u_z)), u = −ĝ, rad.
+    pub tilt_xy_rad: [f64; 2],
+    /// Their covariance, rad².
+    pub tilt_xy_cov: [[f64; 2]; 2],
+    /// The angle between u and z, rad, and its 1σ.
+    pub tilt_rad: f64,
+    pub tilt_err_rad: f64,
+    /// |g| of the free fit and its 1σ, m/s² (with |g| known, a check of
+    /// the calibration's scale; the known value is what the fits use).
+    pub g_m_s2: f64,
+    pub g_err_m_s2: f64,
+}
+
+impl LabTilt {
+    /// The tilt is significant: |tilt| > [`TILT_WARN_SIGMA`]·σ.
+    pub fn significant(&self) -> bool {
+        self.tilt_err_rad > 0.0 && self.tilt_rad > TILT_WARN_SIGMA * self.tilt_err_rad
+    }
+
+    /// The sd of (tilt_x, tilt_y), rad: √ of the covariance's diagonal.
+    pub fn tilt_xy_sd_rad(&self) -> [f64; 2] {
+        [self.tilt_xy_cov[0][0].max(0.0).sqrt(), self.tilt_xy_cov[1][1].max(0.0).sqrt()]
+    }
+}
 
 /// The report warns when the beam and gravity differ by more than this, rad.
 /// A beam tilted by α from the vertical adds the lateral force m·g·α that the

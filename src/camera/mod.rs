@@ -10,7 +10,12 @@
 //! scaled so that P₃₄ = 1; L1..L11 are the other eleven entries, row-major.
 //! [`Dlt::from_pinhole`] and [`Dlt::look_at`] build them from a camera's
 //! centre, orientation, focal length and principal point, for synthetic data
-//! and tests.
+//! and tests. [`lens`] holds the per-camera lens profiles (intrinsics and
+//! distortion) and their undistortion. The files are read and written by
+//! [`crate::io::dltdv`] (DLT coefficients) and [`crate::io::cameras`] (lens
+//! profiles).
+
+pub mod lens;
 
 use nalgebra::{Matrix2x3, Matrix3, Matrix3x4, Rotation3, Vector3};
 

@@ -1,10 +1,9 @@
-//! Tests of the lab frame: the gravity estimate, the beam frame, lab.json.
+//! Tests of the gravity estimate.
 
 use super::*;
 use crate::geometry::Attitude;
-use crate::ingest::pose::Pose;
-use crate::ingest::pose::Repairs;
-use crate::pulses::MeasuredPulse;
+use crate::pose::Pose;
+use crate::pose::Repairs;
 use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -81,64 +80,4 @@ fn gravity_estimate_errors_are_calibrated() {
         let sd = (z.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt();
         assert!(m.abs() < 0.2 && (sd - 1.0).abs() < 0.12, "{name}: mean z {m}, sd z {sd}");
     }
-}
-
-#[test]
-fn beam_frame_measures_from_the_beam_line() {
-    let beam = BeamAxis::new("beam", [0.002, -0.001, 0.0], [0.005, 0.0, (1.0f64 - 0.005 * 0.005).sqrt()]).unwrap();
-    let f = BeamFrame::new(&beam);
-    let d = (f.vector(&beam.direction) - Vector3::z()).norm();
-    assert!(d < 1e-14, "{d:e}");
-    // A point on the axis has no lateral offset; 1 mm across it has 1 mm.
-    let on = beam.point_m + 0.07 * beam.direction;
-    let p = f.point(&on);
-    assert!(p.x.abs() < 1e-14 && p.y.abs() < 1e-14 && (p.z - 0.07).abs() < 1e-14, "{p}");
-    let across = on + Vector3::y() * 1e-3;
-    assert!((f.point(&across).y - 1e-3).abs() < 1e-14);
-}
-
-#[test]
-fn lab_file_is_checked_field_by_field() {
-    let parse = |s: &str| LabFile::from_json(&serde_json::from_str(s).unwrap());
-    let ok = parse(r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0.002, 0, 0], "direction": [0, 0, 1]}, "gravity": {"direction": [0, 0, -1]}}"#).unwrap();
-    assert_eq!(ok.beam.unwrap().point_m, Vector3::new(0.002, 0.0, 0.0));
-    assert_eq!(ok.gravity_m_s2, Some(Vector3::new(0.0, 0.0, -G0)));
-    for (s, field) in [
-        (
-            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, 0, 0], "direction": [0, 0, 0]}}"#,
-            "beam.direction",
-        ),
-        (
-            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, 0, 0], "direction": [0, 0, 1.01]}}"#,
-            "beam.direction",
-        ),
-        (
-            r#"{"format": "fitcoupling-lab/1", "beam": {"point_m": [0, "NaN", 0], "direction": [0, 0, 1]}}"#,
-            "beam.point_m",
-        ),
-        (r#"{"format": "fitcoupling-lab/3"}"#, "format"),
-        (r#"{"beam": {"point_m": [0, 0, 0], "direction": [0, 0, 1]}}"#, "format"),
-        (r#"{"format": "fitcoupling-lab/1", "gravity": {"direction": [0, 0, 1]}}"#, "gravity.direction"),
-    ] {
-        let e = parse(s).unwrap_err().to_string();
-        assert!(e.starts_with(field), "{s}: {e}");
-    }
-}
-
-#[test]
-fn campaign_alignment_is_the_mean_over_flights() {
-    let mut recs = Vec::new();
-    for (flight, x) in [(1u32, 0.0019), (2, 0.0021), (3, 0.0020), (4, 0.0022)] {
-        for _ in 0..3 {
-            let mut r = MeasuredPulse { flight, ..Default::default() };
-            r.geometry.r_x_m.value = x;
-            recs.push(r);
-        }
-    }
-    let a = CampaignAlignment::from_pulses(&recs).unwrap();
-    assert_eq!(a.n_flights, 4);
-    assert!((a.offset_m.mean[0] - 0.00205).abs() < 1e-12);
-    // sd of (1.9, 2.1, 2.0, 2.2) mm is 0.129 mm; / √4.
-    assert!((a.offset_m.err[0] - 0.000129099 / 2.0).abs() < 1e-8, "{}", a.offset_m.err[0]);
-    assert!(a.offset_m.chi2() > MISALIGNMENT_CHI2 && a.significant());
 }

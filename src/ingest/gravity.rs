@@ -1,15 +1,38 @@
 //! The gravity vector of a campaign: given, or estimated jointly over all
-//! free-flight segments (see the module doc of [`super`]), and the lab tilt
-//! it implies.
+//! free-flight segments, and the lab tilt it implies ([`crate::lab::LabTilt`]).
+//! The frames (calibration, beam) are described in [`crate::lab`].
+//!
+//! **Why carry g through the fits** rather than rotate the poses into a
+//! gravity-aligned frame: the paper's frame is the beam's, not gravity's, so
+//! one rotation (calibration → beam) is needed anyway; rotating the poses
+//! first would add a second one and move the per-axis residual variances out
+//! of the frame in which the triangulation noise was pooled. With **g** in
+//! the parabola, x_j − g_j·τ²/2 stays linear in (x₀, v) per axis, the fits
+//! cost the same, and for a level frame (**g** = (0, 0, −g₀)) the numbers are
+//! bit-identical to the scalar-gravity fits.
+//!
+//! **Gravity estimate** ([`estimate_gravity`]): every segment s between
+//! pulses obeys x(τ) = x₀ₛ + vₛ·τ + **g**·τ²/2 with one **g** for all segments
+//! of all flights. Eliminating each segment's (x₀ₛ, vₛ) by regressing on
+//! [1, τ] within the segment (τ centred) leaves q̃ = τ²/2 − â − b̂τ and
+//! ỹ = x − (line fit), and **g** = Σ q̃·ỹ / Σ q̃² — a linear least-squares fit
+//! of three numbers (|g| fitted) with Cov(**g**) = S / Σ q̃², S the pooled
+//! 3×3 residual covariance (dof N − 2·n_seg − 3). With |g| known (the
+//! default, g₀: an error δg of a fitted |g| shifts every Δv_z by δg/f, and
+//! the free fit's σ(|g|)/|g| ≈ 6e-4 on hover_a is 30× c_m_z's own error),
+//! the direction is kept and scaled to it (its covariance projected
+//! perpendicular to **g**); the free |g| is still reported, as a check of
+//! the calibration's scale. Segments whose RMS exceeds
+//! `max_rms_ratio` × the pooled RMS are dropped and the fit repeated once.
+//! The tilt of the calibration frame is the angle between the up, −ĝ, and
+//! its z: (tilt_x, tilt_y) = (atan2(u_x, u_z), atan2(u_y, u_z)), the lab's
+//! true up leaning towards +x by tilt_x.
 
 use nalgebra::{Matrix2, Matrix3, Vector3};
 
-use super::beam::BeamAxis;
-use crate::ingest::pose::Pose;
+use crate::lab::{BeamAxis, LabTilt};
+use crate::pose::Pose;
 use crate::units::G0_M_S2 as G0;
-
-/// A lab tilt is reported as significant (a warning) above this many σ.
-pub const TILT_WARN_SIGMA: f64 = 3.0;
 
 /// The gravity vector of a campaign, estimated or given.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,34 +51,6 @@ pub struct GravityEstimate {
     pub fitted_magnitude_err_m_s2: f64,
     /// Given (`--gravity`, `lab.json`), not estimated.
     pub given: bool,
-}
-
-/// The tilt of the calibration frame: the angle of the true up from its z.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct LabTilt {
-    /// (tilt_x, tilt_y) = (atan2(u_x, u_z), atan2(u_y, u_z)), u = −ĝ, rad.
-    pub tilt_xy_rad: [f64; 2],
-    /// Their covariance, rad².
-    pub tilt_xy_cov: [[f64; 2]; 2],
-    /// The angle between u and z, rad, and its 1σ.
-    pub tilt_rad: f64,
-    pub tilt_err_rad: f64,
-    /// |g| of the free fit and its 1σ, m/s² (with |g| known, a check of
-    /// the calibration's scale; the known value is what the fits use).
-    pub g_m_s2: f64,
-    pub g_err_m_s2: f64,
-}
-
-impl LabTilt {
-    /// The tilt is significant: |tilt| > [`TILT_WARN_SIGMA`]·σ.
-    pub fn significant(&self) -> bool {
-        self.tilt_err_rad > 0.0 && self.tilt_rad > TILT_WARN_SIGMA * self.tilt_err_rad
-    }
-
-    /// The sd of (tilt_x, tilt_y), rad: √ of the covariance's diagonal.
-    pub fn tilt_xy_sd_rad(&self) -> [f64; 2] {
-        [self.tilt_xy_cov[0][0].max(0.0).sqrt(), self.tilt_xy_cov[1][1].max(0.0).sqrt()]
-    }
 }
 
 impl GravityEstimate {
@@ -263,3 +258,7 @@ impl GravitySetting {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "gravity_tests.rs"]
+mod tests;
