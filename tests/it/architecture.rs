@@ -6,9 +6,11 @@
 //!   matching module prefix, and the graph of those edges must have no
 //!   strongly connected component larger than one file. A `mod x;`
 //!   declaration is not an import.
-//! * The layering: the leaves import no pipeline stage, `ingest` and `fit`
-//!   meet only in the pulse-table contract (`pulses`), nothing imports `cli`,
-//!   and clap and anyhow live only in the CLI.
+//! * The layering: the leaves (the plain data `tracks`, `camera`, `pose`,
+//!   `lab`, `pulses`, `coeffs` among them) import no pipeline stage, `io`
+//!   does not import `ingest` (it reads and writes the leaves' types),
+//!   `ingest` and `fit` meet only in the pulse-table contract (`pulses`),
+//!   nothing imports `cli`, and clap and anyhow live only in the CLI.
 //! * No `src/` file over 800 lines.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -438,11 +440,14 @@ fn the_layers_point_one_way() {
         ("craft", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("table", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("coeffs", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("camera", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("pose", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
+        ("lab", &["ingest", "fit", "stability", "sim", "io", "report", "plot", "cli", "campaign"]),
         ("ingest", &["fit", "stability", "sim", "report", "plot", "cli", "campaign"]),
         ("fit", &["ingest", "sim", "report", "plot", "cli", "campaign"]),
         ("stability", &["ingest", "sim", "report", "plot", "cli", "campaign"]),
         ("sim", &["report", "cli", "campaign"]),
-        ("io", &["fit", "stability", "sim", "report", "plot", "cli", "campaign"]),
+        ("io", &["ingest", "fit", "stability", "sim", "report", "plot", "cli", "campaign"]),
         ("report", &["cli", "campaign"]),
         ("plot", &["ingest", "fit", "stability", "sim", "report", "cli", "campaign"]),
         ("campaign", &["cli"]),

@@ -13,8 +13,8 @@ use super::scene::{Pinhole, hover_craft, hover_markers};
 use super::truth::{FlightTruth, LaunchTruth, PulseTruth, SynthTruth, TRUTH_FORMAT};
 use super::{SynthError, invalid};
 use crate::camera::Dlt;
-use crate::ingest::tracks::Observation2d;
 use crate::sim::state::{BodyState, Pose};
+use crate::tracks::Observation2d;
 
 /// A whole synthetic experiment, ready to be written.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,7 +22,7 @@ pub struct Experiment {
     pub tracks: Vec<Observation2d>,
     /// Camera j (1-based) is `dlts[j − 1]`.
     pub dlts: Vec<Dlt>,
-    pub laser: Vec<crate::ingest::tracks::LaserPulse>,
+    pub laser: Vec<crate::tracks::LaserPulse>,
     pub truth: SynthTruth,
 }
 
@@ -176,7 +176,7 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
         let mut pulses = Vec::with_capacity(flown.pulses.len());
         for p in &flown.pulses {
             let t = round_to(p.t_s + lead, 1e-9);
-            laser.push(crate::ingest::tracks::LaserPulse { flight, t_s: t, energy_j: p.energy_j });
+            laser.push(crate::tracks::LaserPulse { flight, t_s: t, energy_j: p.energy_j });
             pulses.push(PulseTruth { flight, t_s: t, ..*p });
         }
         flights.push(FlightTruth {

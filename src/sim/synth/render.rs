@@ -8,8 +8,8 @@ use rand_distr::StandardNormal;
 
 use super::scene::{Marker, Pinhole, SceneParams};
 use crate::camera::lens::{CameraProfiles, LensProfile};
-use crate::ingest::tracks::Observation2d;
 use crate::sim::state::Pose;
+use crate::tracks::Observation2d;
 
 // ---------------------------------------------------------------------------
 // Rendering
