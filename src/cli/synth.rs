@@ -16,13 +16,18 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 
+use fitcoupling::camera::Rig;
+use fitcoupling::io::dltdv::{DltNotation, write_dlt_with};
+use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_coefficients, write_json};
+use fitcoupling::io::lab_json::write_lab_beam;
+use fitcoupling::io::laser::{laser_table, laser_table_labelled};
+use fitcoupling::io::lens_profiles::write_cameras;
 use fitcoupling::io::table::write_table;
+use fitcoupling::io::tracks::image_tracks_table;
 use fitcoupling::io::trials::write_trial;
-use fitcoupling::io::{ensure_not_input, write_atomic};
 use fitcoupling::sim::synth::{Experiment, SynthConfig, SynthError, generate, lens_profiles, precision_estimate};
 use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, UncertaintyOptions, uncertainty};
-use fitcoupling::table::{ColumnData, Table};
 
 /// The layout `synth` writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -232,28 +237,6 @@ fn flag_of(field: &str) -> String {
     format!("--{flag}")
 }
 
-fn tracks_table(e: &Experiment) -> anyhow::Result<Table> {
-    let t = &e.tracks;
-    let mut tab = Table::new();
-    tab.push("flight", ColumnData::I64(t.iter().map(|o| o.flight as i64).collect()))?;
-    tab.push("frame", ColumnData::I64(t.iter().map(|o| o.frame).collect()))?;
-    tab.push("t_s", ColumnData::F64(t.iter().map(|o| o.t_s).collect()))?;
-    tab.push("camera", ColumnData::I64(t.iter().map(|o| o.camera as i64).collect()))?;
-    tab.push("marker", ColumnData::Str(t.iter().map(|o| o.marker.clone()).collect()))?;
-    tab.push("u_px", ColumnData::F64(t.iter().map(|o| o.u_px).collect()))?;
-    tab.push("v_px", ColumnData::F64(t.iter().map(|o| o.v_px).collect()))?;
-    Ok(tab)
-}
-
-fn laser_table(e: &Experiment) -> anyhow::Result<Table> {
-    let l = &e.laser;
-    let mut tab = Table::new();
-    tab.push("flight", ColumnData::I64(l.iter().map(|p| p.flight as i64).collect()))?;
-    tab.push("t_s", ColumnData::F64(l.iter().map(|p| p.t_s).collect()))?;
-    tab.push("energy_J", ColumnData::F64(l.iter().map(|p| p.energy_j).collect()))?;
-    Ok(tab)
-}
-
 /// The folder name of flight `f` of `n`: `flight01`, zero-padded to the digits of `n` (at least two).
 fn trial_label(f: u32, n: u32) -> String {
     let width = n.to_string().len().max(2);
@@ -267,29 +250,14 @@ fn write_trials(e: &Experiment, dir: &Path, out: &dyn Fn(&str) -> anyhow::Result
         craft.markers_m.keys().enumerate().map(|(i, m)| (format!("pt{}", i + 1), m.clone())).collect();
     craft.points = points.iter().cloned().collect();
     write_json(&out("craft.json")?, &craft)?;
-    write_atomic(&out("synthDLTcoefs.csv")?, dlt_text(e).as_bytes())?;
+    write_dlt_with(&out("synthDLTcoefs.csv")?, &Rig::new(e.dlts.clone()), DltNotation::Exponent)?;
     let n = e.truth.flights.iter().map(|f| f.flight).max().unwrap_or(1);
-    let mut laser = Table::new();
-    laser.push("flight", ColumnData::Str(e.laser.iter().map(|p| trial_label(p.flight, n)).collect()))?;
-    laser.push("t_s", ColumnData::F64(e.laser.iter().map(|p| p.t_s).collect()))?;
-    laser.push("energy_J", ColumnData::F64(e.laser.iter().map(|p| p.energy_j).collect()))?;
-    write_table(&out("laser.csv")?, &laser)?;
+    write_table(&out("laser.csv")?, &laser_table_labelled(&e.laser, |f| trial_label(f, n))?)?;
     for f in &e.truth.flights {
         let obs: Vec<_> = e.tracks.iter().filter(|o| o.flight == f.flight).cloned().collect();
         write_trial(dir, &trial_label(f.flight, n), &obs, &points, e.dlts.len())?;
     }
     Ok(())
-}
-
-/// `dlt.csv`: 11 rows (L1..L11), one comma-separated column per camera.
-fn dlt_text(e: &Experiment) -> String {
-    let mut s = String::new();
-    for i in 0..11 {
-        let row: Vec<String> = e.dlts.iter().map(|d| format!("{:e}", d.0[i])).collect();
-        s.push_str(&row.join(","));
-        s.push('\n');
-    }
-    s
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -308,24 +276,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     match args.format {
         SynthFormat::Tidy => {
-            write_table(&out("tracks.csv")?, &tracks_table(&exp)?)?;
-            write_atomic(&out("dlt.csv")?, dlt_text(&exp).as_bytes())?;
-            write_table(&out("laser.csv")?, &laser_table(&exp)?)?;
+            write_table(&out("tracks.csv")?, &image_tracks_table(&exp.tracks)?)?;
+            write_dlt_with(&out("dlt.csv")?, &Rig::new(exp.dlts.clone()), DltNotation::Exponent)?;
+            write_table(&out("laser.csv")?, &laser_table(&exp.laser)?)?;
             write_json(&out("craft.json")?, &exp.truth.craft)?;
         }
         SynthFormat::Dltdv => write_trials(&exp, dir, &out)?,
     }
     write_json(&out("truth.json")?, &exp.truth)?;
     if let Some(lens) = lens_profiles(&config.scene) {
-        write_json(&out("cameras.json")?, &lens)?;
+        write_cameras(&out("cameras.json")?, &lens)?;
     }
     // The beam axis, as the experimenter would give it (gravity is left to the estimate).
     if let (Some(p), Some(d)) = (config.lab.beam_point_m, config.lab.beam_direction) {
-        let lab = serde_json::json!({
-            "format": fitcoupling::io::lab_json::LAB_FORMAT,
-            "beam": { "point_m": p, "direction": d },
-        });
-        write_json(&out("lab.json")?, &lab)?;
+        write_lab_beam(&out("lab.json")?, p, d)?;
     }
     if args.json {
         let flights: Vec<serde_json::Value> = exp

@@ -125,21 +125,49 @@ pub fn parse_dlt(path: &Path, bytes: &[u8]) -> Result<Rig, DltdvError> {
     Ok(Rig { cameras: cams.into_iter().map(Dlt).collect() })
 }
 
-/// The text of a DLT coefficient file (shortest round-trip decimals).
-pub fn format_dlt(rig: &Rig) -> String {
+/// How a DLT coefficient file writes its numbers; both read back exactly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DltNotation {
+    /// The shortest decimals (`1500.0`, `0.001`).
+    #[default]
+    Decimal,
+    /// The shortest exponent form (`1.5e3`, `1e-3`), as `fitcoupling synth` writes.
+    Exponent,
+}
+
+/// The text of a DLT coefficient file: 11 rows (L1..L11), one
+/// comma-separated column per camera, the numbers in `notation`.
+pub fn format_dlt_with(rig: &Rig, notation: DltNotation) -> String {
     let mut s = String::new();
     for k in 0..11 {
-        let row: Vec<String> = rig.cameras.iter().map(|c| format!("{:?}", c.0[k])).collect();
+        let row: Vec<String> = rig
+            .cameras
+            .iter()
+            .map(|c| match notation {
+                DltNotation::Decimal => format!("{:?}", c.0[k]),
+                DltNotation::Exponent => format!("{:e}", c.0[k]),
+            })
+            .collect();
         s.push_str(&row.join(","));
         s.push('\n');
     }
     s
 }
 
-/// Write a DLT coefficient file atomically.
-pub fn write_dlt(path: &Path, rig: &Rig) -> Result<(), DltdvError> {
-    write_atomic(path, format_dlt(rig).as_bytes())?;
+/// The text of a DLT coefficient file (shortest round-trip decimals).
+pub fn format_dlt(rig: &Rig) -> String {
+    format_dlt_with(rig, DltNotation::Decimal)
+}
+
+/// Write a DLT coefficient file atomically, the numbers in `notation`.
+pub fn write_dlt_with(path: &Path, rig: &Rig, notation: DltNotation) -> Result<(), DltdvError> {
+    write_atomic(path, format_dlt_with(rig, notation).as_bytes())?;
     Ok(())
+}
+
+/// Write a DLT coefficient file atomically (shortest round-trip decimals).
+pub fn write_dlt(path: &Path, rig: &Rig) -> Result<(), DltdvError> {
+    write_dlt_with(path, rig, DltNotation::Decimal)
 }
 
 /// Split `pt1_cam2_X` into ("pt1", 2, 'X').
@@ -629,6 +657,9 @@ mod tests {
     fn dlt_file_round_trips_exactly() {
         let text = format_dlt(&rig());
         assert_eq!(text.lines().count(), 11);
+        assert_eq!(parse_dlt(Path::new("dlt.csv"), text.as_bytes()).unwrap(), rig());
+        let text = format_dlt_with(&rig(), DltNotation::Exponent);
+        assert!(text.starts_with("1.5e3,-1.2e3\n"), "{text}");
         assert_eq!(parse_dlt(Path::new("dlt.csv"), text.as_bytes()).unwrap(), rig());
     }
 

@@ -9,10 +9,31 @@ use std::path::{Path, PathBuf};
 
 use crate::io::cells::{FileError, Location, read_bytes, read_cells};
 use crate::io::table::TableFormat;
+use crate::table::{ColumnData, Table, TableError};
 use crate::tracks::LaserPulse;
 
 /// The laser log's columns.
 pub const HEADER: &str = "flight,t_s,energy_J";
+
+/// The laser log as a table ([`HEADER`]'s columns), to be written with
+/// [`crate::io::table::write_table`]; the flight is its number.
+pub fn laser_table(pulses: &[LaserPulse]) -> Result<Table, TableError> {
+    laser_table_with(pulses, ColumnData::I64(pulses.iter().map(|p| p.flight as i64).collect()))
+}
+
+/// [`laser_table`] with each flight named by `label` (a campaign folder's
+/// log names its trials, [`crate::io::trials`]).
+pub fn laser_table_labelled(pulses: &[LaserPulse], label: impl Fn(u32) -> String) -> Result<Table, TableError> {
+    laser_table_with(pulses, ColumnData::Str(pulses.iter().map(|p| label(p.flight)).collect()))
+}
+
+fn laser_table_with(pulses: &[LaserPulse], flight: ColumnData) -> Result<Table, TableError> {
+    let mut tab = Table::new();
+    tab.push("flight", flight)?;
+    tab.push("t_s", ColumnData::F64(pulses.iter().map(|p| p.t_s).collect()))?;
+    tab.push("energy_J", ColumnData::F64(pulses.iter().map(|p| p.energy_j).collect()))?;
+    Ok(tab)
+}
 
 /// Why a laser log could not be used.
 #[derive(Debug, thiserror::Error)]

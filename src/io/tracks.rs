@@ -22,6 +22,23 @@ use crate::io::cells::{Cell, Location, read_bytes, read_cells};
 pub use crate::io::checks::{HEADER_2D, HEADER_3D, ReadTracks, TrackKind, TrackOptions, TracksError, parse_marker_map};
 use crate::io::checks::{RawObs, assemble, check_fps};
 use crate::io::table::TableFormat;
+use crate::table::{ColumnData, Table, TableError};
+use crate::tracks::Observation2d;
+
+/// 2D observations as a tidy table ([`HEADER_2D`]'s columns, in that
+/// order), to be written with [`crate::io::table::write_table`] (CSV or
+/// Parquet by extension).
+pub fn image_tracks_table(obs: &[Observation2d]) -> Result<Table, TableError> {
+    let mut tab = Table::new();
+    tab.push("flight", ColumnData::I64(obs.iter().map(|o| o.flight as i64).collect()))?;
+    tab.push("frame", ColumnData::I64(obs.iter().map(|o| o.frame).collect()))?;
+    tab.push("t_s", ColumnData::F64(obs.iter().map(|o| o.t_s).collect()))?;
+    tab.push("camera", ColumnData::I64(obs.iter().map(|o| o.camera as i64).collect()))?;
+    tab.push("marker", ColumnData::Str(obs.iter().map(|o| o.marker.clone()).collect()))?;
+    tab.push("u_px", ColumnData::F64(obs.iter().map(|o| o.u_px).collect()))?;
+    tab.push("v_px", ColumnData::F64(obs.iter().map(|o| o.v_px).collect()))?;
+    Ok(tab)
+}
 
 /// Read a tidy tracks file, CSV or Parquet by extension.
 pub fn read_tidy(path: &Path, opts: &TrackOptions) -> Result<ReadTracks, TracksError> {
