@@ -25,7 +25,7 @@
 //!
 //! The profiles are read from `cameras.json` (`fitcoupling-cameras/1`,
 //! see `docs/formats.md`) or from an Argus/DLTdv `profile.txt` by
-//! [`crate::io::cameras`]; a camera without a profile is taken as
+//! [`crate::io::lens_profiles`]; a camera without a profile is taken as
 //! distortion-free.
 //!
 //! **Pixel origin.** f, cx, cy and the coefficients are OpenCV's: origin at

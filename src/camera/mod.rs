@@ -12,7 +12,7 @@
 //! centre, orientation, focal length and principal point, for synthetic data
 //! and tests. [`lens`] holds the per-camera lens profiles (intrinsics and
 //! distortion) and their undistortion. The files are read and written by
-//! [`crate::io::dltdv`] (DLT coefficients) and [`crate::io::cameras`] (lens
+//! [`crate::io::dltdv`] (DLT coefficients) and [`crate::io::lens_profiles`] (lens
 //! profiles).
 
 pub mod lens;
