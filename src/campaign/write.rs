@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use super::{Campaign, CampaignError};
 use crate::coeffs::CoefficientFile;
 use crate::ingest::{IngestOutput, pose_table, segment_table};
-use crate::io::foxglove::{BeamLine, Replay, is_replay_path, write_replay};
+use crate::io::foxglove::{Replay, is_replay_path, replay_beam, write_replay};
 use crate::io::json::write_json;
 use crate::io::sidecar::Experiment;
 use crate::io::staged::StagedDir;
@@ -80,7 +80,7 @@ pub fn write_pulse_outputs(
             poses: &ing.poses,
             pulses: pulse_table,
             craft: &exp.craft,
-            beam: BeamLine::from_lab(ing.summary.lab.as_ref()),
+            beam: replay_beam(ing.summary.lab.as_ref()),
             markers: &ing.markers,
             coefficients,
         };

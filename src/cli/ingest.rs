@@ -14,7 +14,7 @@ use fitcoupling::campaign::{self, CampaignError, CampaignInputs, LabOptions};
 use fitcoupling::ingest::{IngestConfig, IngestError, pose_table, segment_table};
 use fitcoupling::io::dltdv::DltdvError;
 use fitcoupling::io::ensure_not_input;
-use fitcoupling::io::foxglove::{BeamLine, Replay, is_replay_path, write_replay};
+use fitcoupling::io::foxglove::{Replay, is_replay_path, replay_beam, write_replay};
 use fitcoupling::io::mcap::McapLogError;
 use fitcoupling::io::sidecar::SidecarError;
 use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser, TrackFormat};
@@ -335,7 +335,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 poses: &out.poses,
                 pulses: &pulse_table,
                 craft: &exp.craft,
-                beam: BeamLine::from_lab(out.summary.lab.as_ref()),
+                beam: replay_beam(out.summary.lab.as_ref()),
                 markers: &out.markers,
                 coefficients: None,
             };

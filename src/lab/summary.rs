@@ -227,8 +227,13 @@ impl LabSummary {
         }
     }
 
+    /// The beam axis used.
+    pub fn beam_axis(&self) -> BeamAxis {
+        BeamAxis { point_m: self.beam_point_m.into(), direction: self.beam_direction.into() }
+    }
+
     /// The beam frame the pulse quantities were measured in.
     pub fn beam_frame(&self) -> BeamFrame {
-        BeamFrame::new(&BeamAxis { point_m: self.beam_point_m.into(), direction: self.beam_direction.into() })
+        BeamFrame::new(&self.beam_axis())
     }
 }

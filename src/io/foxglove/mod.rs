@@ -54,7 +54,7 @@ use crate::craft::Craft;
 use crate::geometry::rotation_to_z;
 use crate::io::mcap::write_messages;
 use crate::io::{IoError, write_atomic};
-use crate::lab::LabSummary;
+use crate::lab::{BeamAxis, LabSummary};
 use crate::pose::Pose;
 use crate::pulses::{GEOMETRY_COLUMNS, IMPULSE_COLUMNS};
 use crate::table::{ColumnData, Table};
@@ -116,32 +116,12 @@ pub enum FoxgloveError {
     Write(#[from] IoError),
 }
 
-/// The beam axis of the ingest (its `LabSummary`): a point on it and its
-/// upward unit direction, calibration (`lab`) frame, m. The pulse table's
-/// geometry and Δp are in the beam frame it defines
+/// The beam axis of the ingest ([`LabSummary::beam_axis`]), calibration
+/// (`lab`) frame; the z axis through the origin without one. The pulse
+/// table's geometry and Δp are in the beam frame it defines
 /// ([`crate::lab::BeamFrame`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BeamLine {
-    pub point_m: Vector3<f64>,
-    pub direction: Vector3<f64>,
-}
-
-impl BeamLine {
-    /// The beam the ingest used (`IngestOutput::summary.lab`); the vertical
-    /// through the origin without one.
-    pub fn from_lab(lab: Option<&LabSummary>) -> Self {
-        lab.map_or_else(BeamLine::default, |l| BeamLine {
-            point_m: l.beam_point_m.into(),
-            direction: l.beam_direction.into(),
-        })
-    }
-}
-
-impl Default for BeamLine {
-    /// The vertical axis through the lab origin.
-    fn default() -> Self {
-        BeamLine { point_m: Vector3::zeros(), direction: Vector3::z() }
-    }
+pub fn replay_beam(lab: Option<&LabSummary>) -> BeamAxis {
+    lab.map_or(BeamAxis { point_m: Vector3::zeros(), direction: Vector3::z() }, LabSummary::beam_axis)
 }
 
 /// What the replay shows, as plain data.
@@ -152,7 +132,7 @@ pub struct Replay<'a> {
     /// The pulse table (pulses.parquet).
     pub pulses: &'a Table,
     pub craft: &'a Craft,
-    pub beam: BeamLine,
+    pub beam: BeamAxis,
     /// The markers the poses were fitted to (`IngestOutput::markers`, kept
     /// with `IngestConfig::keep_markers`); empty: no marker messages.
     pub markers: &'a [TriangulatedMarker],

@@ -38,8 +38,8 @@ fn craft() -> Craft {
 }
 
 /// A tilted beam off the origin, so that the beam frame is not the lab's.
-fn beam() -> BeamLine {
-    BeamLine { point_m: Vector3::new(0.004, -0.003, 0.01), direction: Vector3::new(0.02, -0.01, 1.0).normalize() }
+fn beam() -> BeamAxis {
+    BeamAxis { point_m: Vector3::new(0.004, -0.003, 0.01), direction: Vector3::new(0.02, -0.01, 1.0).normalize() }
 }
 
 fn pose(flight: u32, frame: i64, t_s: f64) -> Pose {
