@@ -12,7 +12,7 @@ use crate::ingest::{IngestError, Summary};
 use crate::io::IoError;
 use crate::io::foxglove::FoxgloveError;
 use crate::io::json::JsonError;
-use crate::io::lens_profiles::CamerasError;
+use crate::io::lens_profiles::LensProfilesError;
 use crate::io::sidecar::SidecarError;
 use crate::io::table::TableReadError;
 use crate::lab::LabError;
@@ -29,7 +29,7 @@ pub enum CampaignError {
     Experiment(#[from] SidecarError),
     /// The lens profiles could not be read.
     #[error(transparent)]
-    Cameras(#[from] CamerasError),
+    Cameras(#[from] LensProfilesError),
     /// A lens profile could not be applied to the tracks.
     #[error(transparent)]
     Undistort(#[from] LensError),

@@ -11,7 +11,7 @@ use crate::io::json::{JsonError, write_json};
 
 /// Why a lens-profile file cannot be read or is not valid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum CamerasError {
+pub enum LensProfilesError {
     #[error("{path}: cannot read: {message}")]
     Read { path: PathBuf, message: String },
     #[error("{path}: {json_path}: {message}")]
@@ -33,13 +33,14 @@ pub enum CamerasError {
 
 /// Check the profiles: the format tag, f > 0, everything finite, one profile
 /// per camera; `path` names the file in errors.
-pub fn validate(profiles: &CameraProfiles, path: &Path) -> Result<(), CamerasError> {
+pub fn validate(profiles: &CameraProfiles, path: &Path) -> Result<(), LensProfilesError> {
     if profiles.format != FORMAT {
-        return Err(CamerasError::Format { path: path.into(), found: profiles.format.clone() });
+        return Err(LensProfilesError::Format { path: path.into(), found: profiles.format.clone() });
     }
     let mut seen = BTreeMap::new();
     for (index, c) in profiles.cameras.iter().enumerate() {
-        let bad = |field, expected, value| CamerasError::Field { path: path.into(), index, field, expected, value };
+        let bad =
+            |field, expected, value| LensProfilesError::Field { path: path.into(), index, field, expected, value };
         if c.camera == 0 {
             return Err(bad("camera", "a camera number ≥ 1", 0.0));
         }
@@ -64,24 +65,24 @@ pub fn validate(profiles: &CameraProfiles, path: &Path) -> Result<(), CamerasErr
                 return Err(bad("height_px", "a finite positive image height in px", h));
             }
             (PixelOrigin::LowerLeft, None) => {
-                return Err(CamerasError::NeedHeight { path: path.into(), index, camera: c.camera });
+                return Err(LensProfilesError::NeedHeight { path: path.into(), index, camera: c.camera });
             }
             _ => {}
         }
         if seen.insert(c.camera, index).is_some() {
-            return Err(CamerasError::DuplicateCamera { path: path.into(), index, camera: c.camera });
+            return Err(LensProfilesError::DuplicateCamera { path: path.into(), index, camera: c.camera });
         }
     }
     Ok(())
 }
 
 /// Parse and validate `cameras.json` from text; `path` names it in errors.
-pub fn parse_cameras(path: &Path, text: &str) -> Result<CameraProfiles, CamerasError> {
+pub fn parse_cameras(path: &Path, text: &str) -> Result<CameraProfiles, LensProfilesError> {
     let de = &mut serde_json::Deserializer::from_str(text);
     let c: CameraProfiles = serde_path_to_error::deserialize(de).map_err(|e| {
         let p = e.path().to_string();
         let json_path = if p == "." { "$".to_string() } else { format!("$.{p}") };
-        CamerasError::Parse { path: path.into(), json_path, message: e.into_inner().to_string() }
+        LensProfilesError::Parse { path: path.into(), json_path, message: e.into_inner().to_string() }
     })?;
     validate(&c, path)?;
     Ok(c)
@@ -91,14 +92,14 @@ pub fn parse_cameras(path: &Path, text: &str) -> Result<CameraProfiles, CamerasE
 /// camera, 12 numbers separated by spaces or commas:
 /// `camera f w h cx cy AR k1 k2 t1 t2 k3` (t1, t2 = OpenCV's p1, p2; w, h and
 /// the aspect ratio AR are not used: square pixels, as DLTdv reads it).
-pub fn parse_argus_profile(path: &Path, text: &str) -> Result<CameraProfiles, CamerasError> {
+pub fn parse_argus_profile(path: &Path, text: &str) -> Result<CameraProfiles, LensProfilesError> {
     let mut cams = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let cells: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|c| !c.is_empty()).collect();
         if cells.is_empty() || cells[0].starts_with('#') {
             continue;
         }
-        let bad = |column: usize, expected, found: &str| CamerasError::Profile {
+        let bad = |column: usize, expected, found: &str| LensProfilesError::Profile {
             path: path.into(),
             line: i + 1,
             column,
@@ -136,9 +137,9 @@ pub fn parse_argus_profile(path: &Path, text: &str) -> Result<CameraProfiles, Ca
 
 /// Read and validate lens profiles: `cameras.json` (`fitcoupling-cameras/1`),
 /// or an Argus/DLTdv `profile.txt` (any file not starting with `{`).
-pub fn read_cameras(path: &Path) -> Result<CameraProfiles, CamerasError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| CamerasError::Read { path: path.into(), message: e.to_string() })?;
+pub fn read_cameras(path: &Path) -> Result<CameraProfiles, LensProfilesError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| LensProfilesError::Read { path: path.into(), message: e.to_string() })?;
     if text.trim_start().starts_with('{') { parse_cameras(path, &text) } else { parse_argus_profile(path, &text) }
 }
 
@@ -192,7 +193,7 @@ mod tests {
         let e = parse_cameras(Path::new("cameras.json"), &bad).unwrap_err().to_string();
         assert!(e.contains("cameras.json: $.cameras[0]") && e.contains("kk"), "{e}");
         let bad = ok.replace("cameras/1", "cameras/9");
-        assert!(matches!(parse_cameras(Path::new("c"), &bad), Err(CamerasError::Format { .. })));
+        assert!(matches!(parse_cameras(Path::new("c"), &bad), Err(LensProfilesError::Format { .. })));
     }
 
     #[test]

@@ -15,7 +15,7 @@ use serde_json::Value;
 use campaign_support::{TOL_REL, compare, documents, strip_fit};
 use chain::{root, truth_analysis};
 use fitcoupling::campaign::{self, CampaignError, CampaignInputs, CampaignOptions, Progress, Stage};
-use fitcoupling::io::lens_profiles::CamerasError;
+use fitcoupling::io::lens_profiles::LensProfilesError;
 use fitcoupling::io::sidecar::SidecarError;
 use fitcoupling::stability::headline::CONFIDENT_P;
 
@@ -85,7 +85,7 @@ fn bad_inputs_are_structured_errors_naming_the_file() {
     let mut inputs = CampaignInputs::beside(&tracks);
     inputs.cameras = Some(missing.clone());
     match run(&inputs) {
-        CampaignError::Cameras(CamerasError::Read { path, .. }) => assert_eq!(path, missing),
+        CampaignError::Cameras(LensProfilesError::Read { path, .. }) => assert_eq!(path, missing),
         e => panic!("expected a cameras read error, got {e:?}"),
     }
     // A DLTdv time base for tidy tracks.
