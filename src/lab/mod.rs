@@ -8,17 +8,16 @@
 //!
 //! **Frames.** The *calibration frame* is the one the DLT coefficients (or the
 //! 3D tracks) are given in; its z axis is level only as well as the wand or
-//! board was. Every segment fit is done there, with the free-fall
-//! acceleration **g** as a vector (the ingest's segment fits). The *beam frame* has
-//! its origin at the beam axis' point, its z along the beam direction d and
-//! its x, y from the minimal rotation that takes d to ẑ (so that x, y stay
-//! close to the calibration frame's). r_s, r_k, r_x, r_y, θ, φ, θx, θy, Δp
+//! board was. The ingest's segment fits are done there, with the free-fall
+//! acceleration **g** as a vector. The *beam frame* has its origin at the
+//! beam axis' point, its z along the beam direction d and its x, y from the
+//! minimal rotation that takes d to ẑ (so that x, y stay close to the
+//! calibration frame's). r_s, r_k, r_x, r_y, θ, φ, θx, θy, Δp
 //! and ΔL, and so every coupling coefficient of Eqs. (17)–(21), are measured
 //! in the beam frame: the offset perpendicular to the beam and the tilt
 //! relative to its direction, which is what the paper's equations mean.
 //! Without a given beam, the beam is the line through the calibration origin
 //! along the estimated up, −ĝ (the paper's vertical beam).
-//!
 
 mod alignment;
 mod beam;
