@@ -10,7 +10,8 @@
 //! [`sim`] (quasi-continuous and pulsed flight, and studies). [`campaign`] is
 //! the main job (tracks → fits → criteria → headline) as one call, and
 //! [`report`] renders its result (report.md, report.json, report.html). File
-//! formats are in [`io`], figures in [`plot`]. The plain data that the file
+//! formats are in [`io`]; [`plot`] is the one chart module (the chart model,
+//! drawn as SVG or PNG) that the report and the studies draw with. The plain data that the file
 //! formats and the stages share are leaf modules: [`tracks`] (observations,
 //! laser pulses), [`camera`] (DLT cameras, rigs, lens profiles), [`pose`]
 //! (a frame's rigid-body pose), [`lab`] (beam axis and frame, `lab.json`'s

@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::args::{BeamRadius, parse_range};
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
-use fitcoupling::plot::{Figure, Mark, Panel, Scale, Series, write_figure};
+use fitcoupling::plot::{Chart, Figure, Mark, Scale, color, write_figure, xy};
 use fitcoupling::sim::studies::alignment::{
     AlignmentPoint, Sweep, gain_per_decade, linear_theory_gain, logspace, quasi_sweep,
 };
@@ -195,38 +195,39 @@ fn points_table(pts: &[(&str, &AlignmentPoint)]) -> anyhow::Result<Table> {
 }
 
 /// Reference line of slope ln(10)/κ per decade, anchored at the smallest x0.
-fn theory_line(pts: &[AlignmentPoint], gain: Option<f64>) -> Option<Series> {
+fn theory_line(pts: &[AlignmentPoint], gain: Option<f64>) -> Option<Mark> {
     let g = gain?;
     let first = pts.first()?;
-    let x: Vec<f64> = pts.iter().map(|p| p.x0).collect();
-    let y = x.iter().map(|v| first.t_drop_s - g * (v / first.x0).log10()).collect();
-    Some(Series::line("ln(10)/κ per decade", x, y).with_mark(Mark::Dashed).with_color(7))
+    let pts = pts.iter().map(|p| (p.x0, first.t_drop_s - g * (p.x0 / first.x0).log10())).collect();
+    Some(Mark::Line {
+        name: "ln(10)/κ per decade".into(),
+        pts,
+        color: color(7),
+        dashed: true,
+        dots: false,
+        legend: true,
+    })
 }
 
 type Pair<'a> = (&'a [AlignmentPoint], &'a [AlignmentPoint]);
 
 fn figure(off: &[AlignmentPoint], inc: &[AlignmentPoint], pulsed: Option<Pair<'_>>, gain: Option<f64>) -> Figure {
-    let line = |label: &str, pts: &[AlignmentPoint], color: usize| {
-        Series::line(label, pts.iter().map(|p| p.x0).collect(), pts.iter().map(|p| p.t_drop_s).collect())
-            .with_mark(Mark::LinePoints)
-            .with_color(color)
+    let line = |label: &str, pts: &[AlignmentPoint], c: usize| {
+        let x: Vec<f64> = pts.iter().map(|p| p.x0).collect();
+        let y: Vec<f64> = pts.iter().map(|p| p.t_drop_s).collect();
+        Mark::Line { name: label.into(), pts: xy(&x, &y), color: color(c), dashed: false, dots: true, legend: true }
     };
     let panel = |title: &str, xl: &str, pts: &[AlignmentPoint], pulsed: Option<&[AlignmentPoint]>| {
-        let mut series = vec![line("quasi-continuous", pts, 0)];
+        let mut c = Chart::new(title, xl, "time until drop-off t / s").sized(640.0, 460.0);
+        c.x_scale = Scale::Log;
+        c.marks.push(line("quasi-continuous", pts, 0));
         if let Some(pp) = pulsed {
-            series.push(line("pulsed", pp, 1));
+            c.marks.push(line("pulsed", pp, 1));
         }
-        series.extend(theory_line(pts, gain));
-        Panel {
-            title: title.into(),
-            x_label: xl.into(),
-            y_label: "time until drop-off t / s".into(),
-            x_scale: Scale::Log,
-            series,
-            ..Default::default()
-        }
+        c.marks.extend(theory_line(pts, gain));
+        c
     };
-    Figure::new(
+    Figure::grid(
         vec![
             panel("Drop-off vs launch offset (θ0 = 0)", "initial offset r0 / m", off, pulsed.map(|p| p.0)),
             panel("Drop-off vs launch inclination (r0 = 0)", "initial inclination θ0 / rad", inc, pulsed.map(|p| p.1)),

@@ -8,7 +8,7 @@ use anyhow::Context;
 
 use super::args::{StudyFlight, parse_list, parse_range};
 use fitcoupling::io::table::write_table;
-use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure};
 use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
 use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::table::{ColumnData, Table};
@@ -112,30 +112,24 @@ fn table(p: &[BeamPoint]) -> anyhow::Result<Table> {
 fn figure(p: &[BeamPoint], spins: &[f64], latencies: &[usize], duration_s: f64) -> Figure {
     let panels = spins
         .iter()
-        .map(|&rpm| Panel {
-            title: if rpm == 0.0 {
+        .map(|&rpm| {
+            let title = if rpm == 0.0 {
                 "beam positioning, no spin".into()
             } else {
                 format!("beam positioning, spin {rpm} rpm")
-            },
-            x_label: "feedback gain".into(),
-            y_label: "mean flight duration / s".into(),
-            series: latencies
-                .iter()
-                .map(|&lat| {
-                    let sel: Vec<&BeamPoint> =
-                        p.iter().filter(|x| x.spin_rpm == rpm && x.latency_pulses == lat).collect();
-                    Series::line(
-                        format!("latency {lat} pulses"),
-                        sel.iter().map(|x| x.gain).collect(),
-                        sel.iter().map(|x| x.mean_duration_s).collect(),
-                    )
-                    .with_mark(Mark::LinePoints)
-                })
-                .collect(),
-            hlines: vec![(duration_s, "simulated time".into())],
-            ..Default::default()
+            };
+            let mut c = Chart::new(title, "feedback gain", "mean flight duration / s").sized(640.0, 460.0);
+            for (i, &lat) in latencies.iter().enumerate() {
+                let pts = p
+                    .iter()
+                    .filter(|x| x.spin_rpm == rpm && x.latency_pulses == lat)
+                    .map(|x| (x.gain, x.mean_duration_s))
+                    .collect();
+                let name = format!("latency {lat} pulses");
+                c.marks.push(Mark::Line { name, pts, color: color(i), dashed: false, dots: true, legend: true });
+            }
+            c.mark(Mark::hline(duration_s, "simulated time"))
         })
         .collect();
-    Figure::new(panels, 2)
+    Figure::grid(panels, 2)
 }

@@ -9,7 +9,7 @@ use anyhow::Context;
 use super::args::parse_range;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
-use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::alignment::logspace;
 use fitcoupling::sim::studies::map::Axis;
@@ -227,26 +227,28 @@ fn rows_table(rows: &[PayloadRow]) -> anyhow::Result<Table> {
 
 fn figure(rows: &[PayloadRow]) -> Figure {
     let x: Vec<f64> = rows.iter().map(|r| r.payload_kg * 1e3).collect();
-    let banded = |label: &str, v: &dyn Fn(&PayloadRow) -> (f64, f64), color: usize| {
+    // A line with its ±1σ band (when any σ is positive): a band, then the line.
+    let banded = |label: &str, v: &dyn Fn(&PayloadRow) -> (f64, f64), c: usize| {
         let (y, s): (Vec<f64>, Vec<f64>) = rows.iter().map(v).unzip();
-        let lo = y.iter().zip(&s).map(|(a, b)| a - b).collect();
-        let hi = y.iter().zip(&s).map(|(a, b)| a + b).collect();
-        let mut series = Series::line(label, x.clone(), y).with_color(color);
+        let mut marks = Vec::new();
         if s.iter().any(|v| *v > 0.0) {
-            series = series.with_band(lo, hi);
+            let lo = y.iter().zip(&s).map(|(a, b)| a - b).collect();
+            let hi = y.iter().zip(&s).map(|(a, b)| a + b).collect();
+            marks.push(Mark::Band { name: format!("{label} ±1σ"), x: x.clone(), lo, hi, color: color(c) });
         }
-        series
+        marks.push(Mark::line(label, xy(&x, &y), color(c)));
+        marks
     };
     let xl = "payload mass / g";
-    let panel = |title: &str, yl: &str, series: Vec<Series>, zero: bool| Panel {
-        title: title.into(),
-        x_label: xl.into(),
-        y_label: yl.into(),
-        series,
-        hlines: if zero { vec![(0.0, String::new())] } else { vec![] },
-        ..Default::default()
+    let panel = |title: &str, yl: &str, marks: Vec<Vec<Mark>>, zero: bool| {
+        let mut c = Chart::new(title, xl, yl).sized(640.0, 460.0);
+        c.marks = marks.into_iter().flatten().collect();
+        if zero {
+            c.marks.push(Mark::hline(0.0, ""));
+        }
+        c
     };
-    Figure::new(
+    Figure::grid(
         vec![
             panel(
                 "lateral coupling slopes",
@@ -309,33 +311,18 @@ fn figure(rows: &[PayloadRow]) -> Figure {
             panel(
                 "centre-of-mass height",
                 "z_CoM / mm",
-                vec![
-                    Series::line("z_CoM", x.clone(), rows.iter().map(|r| r.com_z_m * 1e3).collect())
-                        .with_mark(Mark::Line),
-                ],
+                vec![vec![Mark::line(
+                    "z_CoM",
+                    xy(&x, &rows.iter().map(|r| r.com_z_m * 1e3).collect::<Vec<_>>()),
+                    color(0),
+                )]],
                 false,
             ),
-            Panel {
-                title: "criteria vs centre-of-mass height".into(),
-                x_label: "z_CoM / mm".into(),
-                y_label: "sign-preserving: δ·1e4, ε·1e2".into(),
-                series: vec![
-                    Series::line(
-                        "δ·1e4",
-                        rows.iter().map(|r| r.com_z_m * 1e3).collect(),
-                        rows.iter().map(|r| r.delta * 1e4).collect(),
-                    )
-                    .with_color(4),
-                    Series::line(
-                        "ε·1e2",
-                        rows.iter().map(|r| r.com_z_m * 1e3).collect(),
-                        rows.iter().map(|r| r.epsilon * 1e2).collect(),
-                    )
-                    .with_color(5),
-                ],
-                hlines: vec![(0.0, String::new())],
-                ..Default::default()
-            },
+            Chart::new("criteria vs centre-of-mass height", "z_CoM / mm", "sign-preserving: δ·1e4, ε·1e2")
+                .sized(640.0, 460.0)
+                .mark(Mark::line("δ·1e4", rows.iter().map(|r| (r.com_z_m * 1e3, r.delta * 1e4)).collect(), color(4)))
+                .mark(Mark::line("ε·1e2", rows.iter().map(|r| (r.com_z_m * 1e3, r.epsilon * 1e2)).collect(), color(5)))
+                .mark(Mark::hline(0.0, "")),
         ],
         2,
     )

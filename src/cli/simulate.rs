@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use super::args::{AxialInertia, BeamRadius, StudyFlight, parse_list};
 
 use fitcoupling::io::table::write_table;
-use fitcoupling::plot::{Figure, Panel, Series, write_figure};
+use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use fitcoupling::sim::{FixedBeam, QuasiOptions, QuasiParams, QuasiTrajectory, solve_linear, solve_nonlinear};
 use fitcoupling::table::{ColumnData, Table};
@@ -290,36 +290,35 @@ impl TableBuilder {
 
 pub(crate) fn figure(tracks: &[Track], model: &str) -> Figure {
     let label = |t: &Track| format!("r0 = {:.3} mm, θ0 = {:.3}°", t.r0_m * 1e3, t.theta0_rad.to_degrees());
-    let phase = Panel {
-        title: format!("phase portrait θ(r), {model}"),
-        x_label: "lateral offset r / mm".into(),
-        y_label: "inclination θ / deg".into(),
-        quadrants: true,
-        series: tracks
-            .iter()
-            .map(|t| {
-                Series::line(
-                    label(t),
-                    t.r_m.iter().map(|v| v * 1e3).collect(),
-                    t.theta_rad.iter().map(|v| v.to_degrees()).collect(),
-                )
-            })
-            .collect(),
-        ..Default::default()
+    let mm = |t: &Track| t.r_m.iter().map(|v| v * 1e3).collect::<Vec<f64>>();
+    let deg = |t: &Track| t.theta_rad.iter().map(|v| v.to_degrees()).collect::<Vec<f64>>();
+    let mut phase = Chart::new(format!("phase portrait θ(r), {model}"), "lateral offset r / mm", "inclination θ / deg")
+        .sized(640.0, 460.0);
+    phase.quadrants = true;
+    // One legend for the three panels (the same launches in the same colours), on r(t).
+    let line = |t: &Track, pts: Vec<(f64, f64)>, i: usize, legend: bool| Mark::Line {
+        name: label(t),
+        pts,
+        color: color(i),
+        dashed: false,
+        dots: false,
+        legend,
     };
-    let course = |title: &str, yl: &str, f: &dyn Fn(&Track) -> Vec<f64>| Panel {
-        title: title.into(),
-        x_label: "time t / s".into(),
-        y_label: yl.into(),
-        series: tracks.iter().map(|t| Series::line(label(t), t.t_s.clone(), f(t))).collect(),
-        hlines: vec![(0.0, String::new())],
-        ..Default::default()
+    for (i, t) in tracks.iter().enumerate() {
+        phase.marks.push(line(t, xy(&mm(t), &deg(t)), i, false));
+    }
+    let course = |title: &str, yl: &str, f: &dyn Fn(&Track) -> Vec<f64>, legend: bool| {
+        let mut c = Chart::new(title, "time t / s", yl).sized(640.0, 460.0).mark(Mark::hline(0.0, ""));
+        for (i, t) in tracks.iter().enumerate() {
+            c.marks.push(line(t, xy(&t.t_s, &f(t)), i, legend));
+        }
+        c
     };
-    Figure::new(
+    Figure::grid(
         vec![
             phase,
-            course("lateral offset r(t)", "r / mm", &|t| t.r_m.iter().map(|v| v * 1e3).collect()),
-            course("inclination θ(t)", "θ / deg", &|t| t.theta_rad.iter().map(|v| v.to_degrees()).collect()),
+            course("lateral offset r(t)", "r / mm", &mm, true),
+            course("inclination θ(t)", "θ / deg", &deg, false),
         ],
         3,
     )

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use super::args::{StudyFlight, parse_range};
 use fitcoupling::io::table::write_table;
-use fitcoupling::plot::{Figure, Mark, Panel, Series, write_figure};
+use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};
 use fitcoupling::table::{ColumnData, Table};
@@ -99,31 +99,32 @@ fn table(p: &[SpinPoint]) -> anyhow::Result<Table> {
 fn figure(p: &[SpinPoint], duration_s: f64) -> Figure {
     let x: Vec<f64> = p.iter().map(|v| v.spin_rpm).collect();
     let col = |g: fn(&SpinPoint) -> f64| p.iter().map(g).collect::<Vec<f64>>();
-    Figure::new(
+    let line = |name: &str, y: Vec<f64>, c: usize| Mark::Line {
+        name: name.into(),
+        pts: xy(&x, &y),
+        color: color(c),
+        dashed: false,
+        dots: true,
+        legend: true,
+    };
+    let band = Mark::Band {
+        name: "min to max".into(),
+        x: x.clone(),
+        lo: col(|v| v.min_duration_s),
+        hi: col(|v| v.max_duration_s),
+        color: color(0),
+    };
+    Figure::grid(
         vec![
-            Panel {
-                title: "flight duration vs spin rate (hover craft)".into(),
-                x_label: "spin rate / rpm".into(),
-                y_label: "flight duration / s".into(),
-                series: vec![
-                    Series::line("mean", x.clone(), col(|v| v.mean_duration_s))
-                        .with_mark(Mark::LinePoints)
-                        .with_band(col(|v| v.min_duration_s), col(|v| v.max_duration_s)),
-                ],
-                hlines: vec![(duration_s, "simulated time".into())],
-                ..Default::default()
-            },
-            Panel {
-                title: "largest inclination and offset".into(),
-                x_label: "spin rate / rpm".into(),
-                y_label: "θ_max / deg, r_max / mm".into(),
-                series: vec![
-                    Series::line("θ_max / deg", x.clone(), col(|v| v.max_theta_rad.to_degrees()))
-                        .with_mark(Mark::LinePoints),
-                    Series::line("r_max / mm", x, col(|v| v.max_offset_m * 1e3)).with_mark(Mark::LinePoints),
-                ],
-                ..Default::default()
-            },
+            Chart::new("flight duration vs spin rate (hover craft)", "spin rate / rpm", "flight duration / s")
+                .sized(640.0, 460.0)
+                .mark(band)
+                .mark(line("mean", col(|v| v.mean_duration_s), 0))
+                .mark(Mark::hline(duration_s, "simulated time")),
+            Chart::new("largest inclination and offset", "spin rate / rpm", "θ_max / deg, r_max / mm")
+                .sized(640.0, 460.0)
+                .mark(line("θ_max / deg", col(|v| v.max_theta_rad.to_degrees()), 0))
+                .mark(line("r_max / mm", col(|v| v.max_offset_m * 1e3), 1)),
         ],
         2,
     )

@@ -172,7 +172,7 @@ mod tests {
         let s = StagedDir::new(&dest).unwrap();
         fs::write(s.path("report.md"), "two").unwrap();
         fs::create_dir(s.path("figures")).unwrap();
-        fs::write(s.path("figures").join("f.svg"), "<svg/>").unwrap();
+        fs::write(s.path("figures").join("f.svg"), "figure").unwrap();
         s.commit().unwrap();
         assert_eq!(names(&dest), ["figures", "notes.txt", "report.md"]);
         assert_eq!(fs::read_to_string(dest.join("report.md")).unwrap(), "two");

@@ -1,26 +1,20 @@
-//! Figures (SVG/PNG via plotters). Never computes physics.
+//! The chart module: one chart model, drawn as SVG text ([`svg::render`]) or
+//! as a PNG bitmap ([`raster`], plotters), for the report and the studies
+//! alike. Never computes physics: callers hand over plain data.
 //!
-//! The studies hand over plain data — [`Figure`]s of line/point [`Series`]
-//! with optional error bands, and [`HeatMap`]s — and this module draws them.
-//! The output format follows the extension: `.png` is a bitmap, anything else
-//! SVG. Files are written atomically (SVG through
-//! [`crate::io::write_atomic`], PNG to a sibling temporary file then renamed).
-//!
-//! There are no system fonts on CI machines, so DejaVu Sans (Bitstream Vera
-//! licence, `assets/fonts/DejaVuSans-LICENSE.txt`) is compiled in and
-//! registered with plotters' ab_glyph support as `sans-serif`.
+//! A [`Figure`] is panels ([`Chart`]s) on a grid; a chart holds [`Mark`]s in
+//! data coordinates (lines, points with error bars or coloured by a third
+//! value, bands, histograms, shaded regions, reference lines). A
+//! [`HeatMap`] is a colour-coded grid (the stability map). Tick positions
+//! and their labels come from [`ticks`], shared by both outputs. Files are
+//! written atomically by [`write_figure`] and [`write_heatmap`]: the
+//! extension picks the output, `.png` a bitmap, anything else SVG.
+
+pub mod raster;
+pub mod svg;
+pub mod ticks;
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
-
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use plotters::style::FontStyle;
-
-/// The bundled font, DejaVu Sans.
-static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-const FONT: &str = "sans-serif";
-static REGISTER: Once = Once::new();
 
 /// Why a figure could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
@@ -33,53 +27,59 @@ pub enum PlotError {
     Io(#[from] crate::io::IoError),
 }
 
-fn register_font() {
-    REGISTER.call_once(|| {
-        // The bytes are a valid TrueType font compiled into the binary; a
-        // failure here would be a build defect, reported at draw time.
-        let _ = plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES);
-    });
+/// A qualitative palette (Tableau 10), readable on white.
+pub const PALETTE: [(u8, u8, u8); 10] = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+];
+
+/// Palette colour `i` (modulo its length) as `#rrggbb`.
+pub fn color(i: usize) -> String {
+    hex(PALETTE[i % PALETTE.len()])
 }
 
-/// How a series is drawn.
+/// An RGB triple as `#rrggbb`.
+pub fn hex((r, g, b): (u8, u8, u8)) -> String {
+    format!("#{r:02x}{g:02x}{b:02x}")
+}
+
+/// Viridis control points (perceptually uniform, colour-blind safe).
+const VIRIDIS: [(u8, u8, u8); 9] = [
+    (68, 1, 84),
+    (71, 44, 122),
+    (59, 81, 139),
+    (44, 113, 142),
+    (33, 144, 141),
+    (39, 173, 129),
+    (92, 200, 99),
+    (170, 220, 50),
+    (253, 231, 37),
+];
+
+/// The viridis colour at u ∈ [0, 1] (clamped; NaN is the low end).
+pub fn viridis(u: f64) -> (u8, u8, u8) {
+    let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 };
+    let pos = u * (VIRIDIS.len() - 1) as f64;
+    let i = (pos.floor() as usize).min(VIRIDIS.len() - 2);
+    let f = pos - i as f64;
+    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
+    let mix = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f).round() as u8;
+    (mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// How a point is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mark {
-    Line,
-    Points,
-    LinePoints,
-    /// A dashed line (reference curves such as closed forms).
-    Dashed,
-}
-
-/// One curve.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Series {
-    pub label: String,
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    pub mark: Mark,
-    /// Lower and upper edges of an error band at each x.
-    pub band: Option<(Vec<f64>, Vec<f64>)>,
-    /// Palette index; `None` takes the series' position.
-    pub color: Option<usize>,
-}
-
-impl Series {
-    pub fn line(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Self {
-        Series { label: label.into(), x, y, mark: Mark::Line, band: None, color: None }
-    }
-    pub fn with_mark(mut self, mark: Mark) -> Self {
-        self.mark = mark;
-        self
-    }
-    pub fn with_band(mut self, lo: Vec<f64>, hi: Vec<f64>) -> Self {
-        self.band = Some((lo, hi));
-        self
-    }
-    pub fn with_color(mut self, i: usize) -> Self {
-        self.color = Some(i);
-        self
-    }
+pub enum Shape {
+    Dot,
+    Cross,
 }
 
 /// Axis scaling.
@@ -91,34 +91,246 @@ pub enum Scale {
     Log,
 }
 
-/// One panel of a figure.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Panel {
+/// Where a chart's legend goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LegendPlace {
+    /// Inside the plot box, top right.
+    #[default]
+    UpperRight,
+    /// Inside the plot box, top left.
+    UpperLeft,
+    /// Inside the plot box, bottom left.
+    LowerLeft,
+    /// Right of the plot box, which narrows to make room: nothing drawn
+    /// over the data.
+    Outside,
+}
+
+/// One thing drawn in a chart, in data coordinates. Colours are `#rrggbb`
+/// (or `#rgb`); `legend` puts the mark's name in the chart's legend.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mark {
+    /// A polyline through the points, in order; `dots` marks every vertex.
+    Line { name: String, pts: Vec<(f64, f64)>, color: String, dashed: bool, dots: bool, legend: bool },
+    /// Points, with optional 1σ error bars in y.
+    Points { name: String, pts: Vec<(f64, f64)>, y_err: Option<Vec<f64>>, color: String, shape: Shape, legend: bool },
+    /// Points coloured by `values` on the viridis scale over `range`, with
+    /// a colour bar titled `scale_label` beside the plot box, and optional
+    /// 1σ error bars in y (grey).
+    Colored {
+        name: String,
+        pts: Vec<(f64, f64)>,
+        values: Vec<f64>,
+        range: (f64, f64),
+        scale_label: String,
+        y_err: Option<Vec<f64>>,
+    },
+    /// A shaded band between `lo` and `hi` at each `x`.
+    Band { name: String, x: Vec<f64>, lo: Vec<f64>, hi: Vec<f64>, color: String },
+    /// A histogram: bin edges (n + 1) and counts (n).
+    Bars { name: String, edges: Vec<f64>, counts: Vec<f64>, color: String },
+    /// A shaded rectangle, labelled with its name; infinite edges extend to the axes.
+    Region { name: String, x: (f64, f64), y: (f64, f64), color: String },
+    /// A vertical reference line (dashed).
+    VLine { x: f64, label: String, color: String, legend: bool },
+    /// A horizontal reference line (dashed).
+    HLine { y: f64, label: String, color: String, legend: bool },
+}
+
+impl Mark {
+    /// A solid line in the legend.
+    pub fn line(name: impl Into<String>, pts: Vec<(f64, f64)>, color: String) -> Self {
+        Mark::Line { name: name.into(), pts, color, dashed: false, dots: false, legend: true }
+    }
+
+    /// Dots without error bars, not in the legend.
+    pub fn dots(name: impl Into<String>, pts: Vec<(f64, f64)>, color: String) -> Self {
+        Mark::Points { name: name.into(), pts, y_err: None, color, shape: Shape::Dot, legend: false }
+    }
+
+    /// A dashed grey horizontal line, in the legend when `label` is not empty.
+    pub fn hline(y: f64, label: impl Into<String>) -> Self {
+        let label = label.into();
+        Mark::HLine { y, legend: !label.is_empty(), label, color: GREY.into() }
+    }
+
+    /// The name shown in the legend and written as `data-series`.
+    pub fn name(&self) -> &str {
+        match self {
+            Mark::Line { name, .. }
+            | Mark::Points { name, .. }
+            | Mark::Colored { name, .. }
+            | Mark::Band { name, .. }
+            | Mark::Bars { name, .. }
+            | Mark::Region { name, .. } => name,
+            Mark::VLine { label, .. } | Mark::HLine { label, .. } => label,
+        }
+    }
+}
+
+/// The palette's grey, for reference lines.
+pub const GREY: &str = "#7f7f7f";
+
+/// `x` and `y` zipped into points.
+pub fn xy(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    x.iter().copied().zip(y.iter().copied()).collect()
+}
+
+/// One panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chart {
     pub title: String,
     pub x_label: String,
     pub y_label: String,
+    /// A second line under the title (e.g. the paper's units).
+    pub note: String,
+    pub marks: Vec<Mark>,
+    /// Axes through the origin, symmetric ranges, quadrant labels I–IV (Fig. 1).
+    pub quadrants: bool,
+    /// Fixed ranges; `None` takes the data's, padded by 4%.
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
     pub x_scale: Scale,
     pub y_scale: Scale,
-    pub series: Vec<Series>,
-    /// Draw the axes through the origin and mark quadrants I–IV (Fig. 1/2).
-    pub quadrants: bool,
-    /// Horizontal reference lines (value, label).
-    pub hlines: Vec<(f64, String)>,
-    /// Vertical reference lines (value, label).
-    pub vlines: Vec<(f64, String)>,
+    /// Width and height, px.
+    pub size_px: (f64, f64),
+    pub legend: LegendPlace,
 }
 
-/// Panels on a grid.
+impl Chart {
+    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+        Chart {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            note: String::new(),
+            marks: Vec::new(),
+            quadrants: false,
+            x_range: None,
+            y_range: None,
+            x_scale: Scale::Linear,
+            y_scale: Scale::Linear,
+            size_px: (460.0, 340.0),
+            legend: LegendPlace::UpperRight,
+        }
+    }
+
+    pub fn mark(mut self, m: Mark) -> Self {
+        self.marks.push(m);
+        self
+    }
+
+    pub fn sized(mut self, w: f64, h: f64) -> Self {
+        self.size_px = (w, h);
+        self
+    }
+}
+
+/// `v` in plotted coordinates: itself, or log10 on a log axis (NaN where
+/// not positive, so that it is not drawn).
+pub fn tr(scale: Scale, v: f64) -> f64 {
+    match scale {
+        Scale::Linear => v,
+        Scale::Log if v > 0.0 => v.log10(),
+        Scale::Log => f64::NAN,
+    }
+}
+
+fn finite_span(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in v.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+fn pad((lo, hi): (f64, f64)) -> (f64, f64) {
+    if hi > lo {
+        let d = 0.04 * (hi - lo);
+        (lo - d, hi + d)
+    } else {
+        let d = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
+        (lo - d, hi + d)
+    }
+}
+
+impl Chart {
+    /// The plotted ranges (log10 on a log axis): the fixed ones, or the
+    /// data's padded by 4%; symmetric about 0 with quadrants.
+    pub fn ranges(&self) -> ((f64, f64), (f64, f64)) {
+        let (sx, sy) = (self.x_scale, self.y_scale);
+        let mut xs = Vec::new();
+        let mut ys = Vec::new();
+        let with_err = |pts: &[(f64, f64)], err: &Option<Vec<f64>>, xs: &mut Vec<f64>, ys: &mut Vec<f64>| {
+            xs.extend(pts.iter().map(|p| tr(sx, p.0)));
+            match err {
+                Some(e) => ys.extend(
+                    pts.iter().zip(e).flat_map(|(p, e)| [tr(sy, p.1 - e.abs()), tr(sy, p.1 + e.abs()), tr(sy, p.1)]),
+                ),
+                None => ys.extend(pts.iter().map(|p| tr(sy, p.1))),
+            }
+        };
+        for m in &self.marks {
+            match m {
+                Mark::Line { pts, .. } => with_err(pts, &None, &mut xs, &mut ys),
+                Mark::Points { pts, y_err, .. } | Mark::Colored { pts, y_err, .. } => {
+                    with_err(pts, y_err, &mut xs, &mut ys)
+                }
+                Mark::Band { x, lo, hi, .. } => {
+                    xs.extend(x.iter().map(|v| tr(sx, *v)));
+                    ys.extend(lo.iter().chain(hi).map(|v| tr(sy, *v)));
+                }
+                Mark::Bars { edges, counts, .. } => {
+                    xs.extend(edges.iter().map(|v| tr(sx, *v)));
+                    ys.push(tr(sy, 0.0));
+                    ys.extend(counts.iter().map(|v| tr(sy, *v)));
+                }
+                Mark::Region { .. } => {}
+                Mark::VLine { x, .. } => xs.push(tr(sx, *x)),
+                Mark::HLine { y, .. } => ys.push(tr(sy, *y)),
+            }
+        }
+        let x = self.x_range.unwrap_or_else(|| pad(finite_span(xs.into_iter()).unwrap_or((0.0, 1.0))));
+        let y = self.y_range.unwrap_or_else(|| pad(finite_span(ys.into_iter()).unwrap_or((0.0, 1.0))));
+        if self.quadrants {
+            let ax = x.0.abs().max(x.1.abs());
+            let ay = y.0.abs().max(y.1.abs());
+            ((-ax, ax), (-ay, ay))
+        } else {
+            (x, y)
+        }
+    }
+}
+
+/// Panels on a grid, drawn as one picture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Figure {
-    pub panels: Vec<Panel>,
+    /// File stem (the report's `figures/<name>.svg`, and its element id in the HTML).
+    pub name: String,
+    pub caption: String,
+    pub charts: Vec<Chart>,
     pub cols: usize,
-    pub panel_size_px: (u32, u32),
 }
 
 impl Figure {
-    pub fn new(panels: Vec<Panel>, cols: usize) -> Self {
-        Figure { panels, cols: cols.max(1), panel_size_px: (640, 460) }
+    /// A figure without a name or caption (a study's plot file).
+    pub fn grid(charts: Vec<Chart>, cols: usize) -> Self {
+        Figure { name: String::new(), caption: String::new(), charts, cols: cols.max(1) }
+    }
+
+    /// Columns and rows of the grid.
+    pub fn shape(&self) -> (usize, usize) {
+        let cols = self.cols.max(1).min(self.charts.len().max(1));
+        (cols, self.charts.len().div_ceil(cols).max(1))
+    }
+
+    /// Cell size (the largest chart) and the whole figure's size, px.
+    pub fn size_px(&self) -> ((f64, f64), (f64, f64)) {
+        let (cols, rows) = self.shape();
+        let cw = self.charts.iter().map(|c| c.size_px.0).fold(0.0, f64::max);
+        let ch = self.charts.iter().map(|c| c.size_px.1).fold(0.0, f64::max);
+        ((cw, ch), (cw * cols as f64, ch * rows as f64))
     }
 }
 
@@ -137,81 +349,42 @@ pub struct HeatMap {
     pub range: Option<(f64, f64)>,
 }
 
-/// A qualitative palette (Tableau 10), readable on white.
-pub const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
+impl HeatMap {
+    /// The colour range: [`HeatMap::range`], or the finite min..max.
+    pub fn color_range(&self) -> (f64, f64) {
+        self.range.unwrap_or_else(|| {
+            let fin = self.values.iter().copied().filter(|v| v.is_finite());
+            let (lo, hi) = fin.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+            if lo.is_finite() { (lo, if hi > lo { hi } else { lo + 1.0 }) } else { (0.0, 1.0) }
+        })
+    }
 
-/// Viridis control points (perceptually uniform, colour-blind safe).
-const VIRIDIS: [(u8, u8, u8); 9] = [
-    (68, 1, 84),
-    (71, 44, 122),
-    (59, 81, 139),
-    (44, 113, 142),
-    (33, 144, 141),
-    (39, 173, 129),
-    (92, 200, 99),
-    (170, 220, 50),
-    (253, 231, 37),
-];
-
-/// The viridis colour at u ∈ [0, 1] (clamped).
-pub fn viridis(u: f64) -> RGBColor {
-    let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 };
-    let pos = u * (VIRIDIS.len() - 1) as f64;
-    let i = (pos.floor() as usize).min(VIRIDIS.len() - 2);
-    let f = pos - i as f64;
-    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
-    let mix = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+    /// Half the cell size in x and y.
+    pub fn half_cell(&self) -> (f64, f64) {
+        let half = |v: &[f64]| if v.len() > 1 { 0.5 * (v[1] - v[0]) } else { 0.5 };
+        (half(&self.x), half(&self.y))
+    }
 }
 
 fn is_png(path: &Path) -> bool {
     path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("png"))
 }
 
-/// Write a figure to `path` (SVG, or PNG for `.png`).
+/// Write a figure to `path`: PNG for `.png`, else SVG ([`svg::render`]).
 pub fn write_figure(path: &Path, fig: &Figure) -> Result<(), PlotError> {
-    register_font();
-    if fig.panels.is_empty() {
+    if fig.charts.is_empty() {
         return Err(PlotError::Empty { path: path.to_path_buf(), why: "no panels".into() });
     }
-    let rows = fig.panels.len().div_ceil(fig.cols);
-    let cols = fig.cols.min(fig.panels.len());
-    let size = (fig.panel_size_px.0 * cols as u32, fig.panel_size_px.1 * rows as u32);
-    let derr = |message: String| PlotError::Draw { path: path.to_path_buf(), message };
     if is_png(path) {
-        let tmp = tmp_png(path);
-        let res = (|| {
-            let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-            draw_figure(&root, fig, rows, cols)?;
-            root.present().map_err(|e| e.to_string())
-        })();
-        finish_png(path, &tmp, res.map_err(derr))
+        raster::write_png(path, fig)
     } else {
-        let mut s = String::new();
-        {
-            let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
-            draw_figure(&root, fig, rows, cols).map_err(derr)?;
-            root.present().map_err(|e| derr(e.to_string()))?;
-        }
-        crate::io::write_atomic(path, s.as_bytes())?;
+        crate::io::write_atomic(path, svg::render(fig).as_bytes())?;
         Ok(())
     }
 }
 
-/// Write a heat map to `path` (SVG, or PNG for `.png`).
+/// Write heat maps side by side to `path`: PNG for `.png`, else SVG.
 pub fn write_heatmap(path: &Path, maps: &[HeatMap]) -> Result<(), PlotError> {
-    register_font();
     if maps.is_empty() || maps.iter().any(|m| m.x.is_empty() || m.y.is_empty()) {
         return Err(PlotError::Empty { path: path.to_path_buf(), why: "empty grid".into() });
     }
@@ -221,316 +394,12 @@ pub fn write_heatmap(path: &Path, maps: &[HeatMap]) -> Result<(), PlotError> {
             message: format!("{}: {} values for a {}×{} grid", m.title, m.values.len(), m.x.len(), m.y.len()),
         });
     }
-    let size = (760 * maps.len() as u32, 640);
-    let derr = |message: String| PlotError::Draw { path: path.to_path_buf(), message };
     if is_png(path) {
-        let tmp = tmp_png(path);
-        let res = (|| {
-            let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-            draw_heatmaps(&root, maps)?;
-            root.present().map_err(|e| e.to_string())
-        })();
-        finish_png(path, &tmp, res.map_err(derr))
+        raster::write_heatmap_png(path, maps)
     } else {
-        let mut s = String::new();
-        {
-            let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
-            draw_heatmaps(&root, maps).map_err(derr)?;
-            root.present().map_err(|e| derr(e.to_string()))?;
-        }
-        crate::io::write_atomic(path, s.as_bytes())?;
+        crate::io::write_atomic(path, svg::render_heatmaps(maps).as_bytes())?;
         Ok(())
     }
-}
-
-fn tmp_png(path: &Path) -> PathBuf {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    dir.join(format!(".{name}.tmp{}.png", std::process::id()))
-}
-
-fn finish_png(path: &Path, tmp: &Path, res: Result<(), PlotError>) -> Result<(), PlotError> {
-    match res {
-        Ok(()) => std::fs::rename(tmp, path).map_err(|source| {
-            let _ = std::fs::remove_file(tmp);
-            PlotError::Io(crate::io::IoError::Io { path: path.to_path_buf(), source })
-        }),
-        Err(e) => {
-            let _ = std::fs::remove_file(tmp);
-            Err(e)
-        }
-    }
-}
-
-fn tr(scale: Scale, v: f64) -> Option<f64> {
-    match scale {
-        Scale::Linear => v.is_finite().then_some(v),
-        Scale::Log => (v.is_finite() && v > 0.0).then(|| v.log10()),
-    }
-}
-
-/// Data range with a 5% margin (and a unit span for constant data).
-fn span(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in vals {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return None;
-    }
-    if hi - lo <= 1e-300_f64.max(1e-12 * hi.abs()) {
-        let w = if hi == 0.0 { 1.0 } else { 0.1 * hi.abs() };
-        return Some((lo - w, hi + w));
-    }
-    let m = 0.05 * (hi - lo);
-    Some((lo - m, hi + m))
-}
-
-/// A tick label; `span` is the axis range, so that rounding residue at zero
-/// (e.g. 7e-18 on a ±0.05 axis) prints as 0.
-fn tick_label(scale: Scale, v: f64, span: f64) -> String {
-    match scale {
-        Scale::Linear => {
-            let v = if v.abs() <= 1e-9 * span { 0.0 } else { v };
-            let a = v.abs();
-            if a != 0.0 && !(1e-3..1e4).contains(&a) { format!("{v:.1e}") } else { trim_num(v) }
-        }
-        Scale::Log => {
-            let r = v.round();
-            if (v - r).abs() < 1e-6 { format!("1e{}", r as i64) } else { format!("{:.2e}", 10f64.powf(v)) }
-        }
-    }
-}
-
-fn trim_num(v: f64) -> String {
-    let s = format!("{v:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.into() }
-}
-
-fn draw_figure<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    fig: &Figure,
-    rows: usize,
-    cols: usize,
-) -> Result<(), String> {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let areas = root.split_evenly((rows, cols));
-    for (panel, area) in fig.panels.iter().zip(areas.iter()) {
-        draw_panel(area, panel)?;
-    }
-    Ok(())
-}
-
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let pts = |s: &Series| -> Vec<(f64, f64)> {
-        s.x.iter().zip(&s.y).filter_map(|(x, y)| Some((tr(p.x_scale, *x)?, tr(p.y_scale, *y)?))).collect()
-    };
-    let mut xs: Vec<f64> = Vec::new();
-    let mut ys: Vec<f64> = Vec::new();
-    for s in &p.series {
-        for (x, y) in pts(s) {
-            xs.push(x);
-            ys.push(y);
-        }
-        if let Some((lo, hi)) = &s.band {
-            ys.extend(lo.iter().chain(hi).filter_map(|v| tr(p.y_scale, *v)));
-        }
-    }
-    ys.extend(p.hlines.iter().filter_map(|(v, _)| tr(p.y_scale, *v)));
-    xs.extend(p.vlines.iter().filter_map(|(v, _)| tr(p.x_scale, *v)));
-    if p.quadrants {
-        xs.push(0.0);
-        ys.push(0.0);
-    }
-    let (Some(xr), Some(yr)) = (span(xs.into_iter()), span(ys.into_iter())) else {
-        // An empty panel: caption only.
-        area.titled(&p.title, (FONT, 18)).map_err(e)?;
-        return Ok(());
-    };
-    let (xr, yr) = if p.quadrants {
-        // Symmetric about the origin so all four quadrants show.
-        let ax = xr.0.abs().max(xr.1.abs());
-        let ay = yr.0.abs().max(yr.1.abs());
-        ((-ax, ax), (-ay, ay))
-    } else {
-        (xr, yr)
-    };
-    let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FONT, 17))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(72)
-        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-        .map_err(e)?;
-    let (xs, ys) = (p.x_scale, p.y_scale);
-    chart
-        .configure_mesh()
-        .x_desc(&p.x_label)
-        .y_desc(&p.y_label)
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 15))
-        .x_label_formatter(&|v| tick_label(xs, *v, xr.1 - xr.0))
-        .y_label_formatter(&|v| tick_label(ys, *v, yr.1 - yr.0))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(e)?;
-    if p.quadrants {
-        let axis = BLACK.mix(0.6).stroke_width(1);
-        chart.draw_series(std::iter::once(PathElement::new(vec![(xr.0, 0.0), (xr.1, 0.0)], axis))).map_err(e)?;
-        chart.draw_series(std::iter::once(PathElement::new(vec![(0.0, yr.0), (0.0, yr.1)], axis))).map_err(e)?;
-        let grey = BLACK.mix(0.55);
-        let style = TextStyle::from((FONT, 22).into_font()).color(&grey);
-        for (name, fx, fy) in [("I", 0.85, 0.85), ("II", -0.85, 0.85), ("III", -0.85, -0.85), ("IV", 0.85, -0.85)] {
-            chart
-                .draw_series(std::iter::once(Text::new(name.to_string(), (fx * xr.1, fy * yr.1), style.clone())))
-                .map_err(e)?;
-        }
-    }
-    for (v, label) in &p.hlines {
-        if let Some(v) = tr(p.y_scale, *v) {
-            let st = BLACK.mix(0.5).stroke_width(1);
-            let a = chart.draw_series(DashedLineSeries::new(vec![(xr.0, v), (xr.1, v)], 6, 4, st)).map_err(e)?;
-            if !label.is_empty() {
-                a.label(label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], st));
-            }
-        }
-    }
-    for (v, label) in &p.vlines {
-        if let Some(v) = tr(p.x_scale, *v) {
-            let st = BLACK.mix(0.5).stroke_width(1);
-            let a = chart.draw_series(DashedLineSeries::new(vec![(v, yr.0), (v, yr.1)], 6, 4, st)).map_err(e)?;
-            if !label.is_empty() {
-                a.label(label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], st));
-            }
-        }
-    }
-    let mut any_label = p.hlines.iter().chain(&p.vlines).any(|(_, l)| !l.is_empty());
-    for (i, s) in p.series.iter().enumerate() {
-        let c = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
-        if let Some((lo, hi)) = &s.band {
-            let mut poly: Vec<(f64, f64)> = Vec::new();
-            for (x, l) in s.x.iter().zip(lo) {
-                if let (Some(x), Some(l)) = (tr(p.x_scale, *x), tr(p.y_scale, *l)) {
-                    poly.push((x, l));
-                }
-            }
-            for (x, h) in s.x.iter().zip(hi).rev() {
-                if let (Some(x), Some(h)) = (tr(p.x_scale, *x), tr(p.y_scale, *h)) {
-                    poly.push((x, h));
-                }
-            }
-            if poly.len() >= 3 {
-                chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled()))).map_err(e)?;
-            }
-        }
-        let data = pts(s);
-        let st = c.stroke_width(2);
-        let anno = match s.mark {
-            Mark::Line => chart.draw_series(LineSeries::new(data, st)).map_err(e)?,
-            Mark::Dashed => chart.draw_series(DashedLineSeries::new(data, 8, 5, st)).map_err(e)?,
-            Mark::Points => chart.draw_series(data.into_iter().map(|q| Circle::new(q, 3, c.filled()))).map_err(e)?,
-            Mark::LinePoints => {
-                chart.draw_series(LineSeries::new(data.clone(), st)).map_err(e)?;
-                chart.draw_series(data.into_iter().map(|q| Circle::new(q, 3, c.filled()))).map_err(e)?
-            }
-        };
-        if !s.label.is_empty() {
-            any_label = true;
-            anno.label(s.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], st));
-        }
-    }
-    if any_label {
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            // Phase portraits keep the quadrant labels in the corners free.
-            .position(if p.quadrants { SeriesLabelPosition::LowerMiddle } else { SeriesLabelPosition::UpperLeft })
-            .draw()
-            .map_err(e)?;
-    }
-    Ok(())
-}
-
-fn draw_heatmaps<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, maps: &[HeatMap]) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    root.fill(&WHITE).map_err(e)?;
-    let areas = root.split_evenly((1, maps.len()));
-    for (m, area) in maps.iter().zip(areas.iter()) {
-        let (plot_area, bar_area) = area.split_horizontally(area.dim_in_pixel().0 - 120);
-        let (vmin, vmax) = m.range.unwrap_or_else(|| {
-            let fin = m.values.iter().copied().filter(|v| v.is_finite());
-            let (lo, hi) = fin.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-            if lo.is_finite() { (lo, if hi > lo { hi } else { lo + 1.0 }) } else { (0.0, 1.0) }
-        });
-        let half = |v: &[f64]| if v.len() > 1 { 0.5 * (v[1] - v[0]) } else { 0.5 };
-        let (hx, hy) = (half(&m.x), half(&m.y));
-        let (nx, ny) = (m.x.len(), m.y.len());
-        let xr = (m.x[0] - hx, m.x[nx - 1] + hx);
-        let yr = (m.y[0] - hy, m.y[ny - 1] + hy);
-        let mut chart = ChartBuilder::on(&plot_area)
-            .caption(&m.title, (FONT, 17))
-            .margin(12)
-            .x_label_area_size(46)
-            .y_label_area_size(64)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(&m.x_label)
-            .y_desc(&m.y_label)
-            .label_style((FONT, 13))
-            .axis_desc_style((FONT, 15))
-            .x_label_formatter(&|v| trim_num(*v))
-            .y_label_formatter(&|v| trim_num(*v))
-            .draw()
-            .map_err(e)?;
-        let span = vmax - vmin;
-        chart
-            .draw_series((0..ny).flat_map(|iy| {
-                (0..nx).map(move |ix| {
-                    let v = m.values[iy * nx + ix];
-                    let c = if v.is_finite() { viridis((v - vmin) / span) } else { RGBColor(190, 190, 190) };
-                    Rectangle::new([(m.x[ix] - hx, m.y[iy] - hy), (m.x[ix] + hx, m.y[iy] + hy)], c.filled())
-                })
-            }))
-            .map_err(e)?;
-        // Colour bar.
-        let mut bar = ChartBuilder::on(&bar_area)
-            .margin_top(40)
-            .margin_bottom(58)
-            .margin_right(8)
-            .y_label_area_size(56)
-            .set_label_area_size(LabelAreaPosition::Left, 0)
-            .set_label_area_size(LabelAreaPosition::Right, 56)
-            .build_cartesian_2d(0.0..1.0, vmin..vmax)
-            .map_err(e)?;
-        bar.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_desc(&m.colorbar_label)
-            .label_style((FONT, 12))
-            .axis_desc_style((FONT, 13))
-            .y_label_formatter(&|v| trim_num(*v))
-            .draw()
-            .map_err(e)?;
-        let steps = 128;
-        bar.draw_series((0..steps).map(|i| {
-            let a = vmin + span * i as f64 / steps as f64;
-            let b = vmin + span * (i + 1) as f64 / steps as f64;
-            Rectangle::new([(0.0, a), (1.0, b)], viridis((i as f64 + 0.5) / steps as f64).filled())
-        }))
-        .map_err(e)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -539,28 +408,35 @@ mod tests {
 
     #[test]
     fn viridis_ends_and_clamps() {
-        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
-        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(0.0), (68, 1, 84));
+        assert_eq!(viridis(1.0), (253, 231, 37));
         assert_eq!(viridis(2.0), viridis(1.0));
         assert_eq!(viridis(f64::NAN), viridis(0.0));
+        assert_eq!(color(10), "#1f77b4");
     }
 
     #[test]
     fn svg_and_png_are_written_with_text() {
         let dir = tempfile::tempdir().unwrap();
-        let panel = Panel {
-            title: "θ(r)".into(),
-            x_label: "r / mm".into(),
-            y_label: "θ / deg".into(),
-            series: vec![Series::line("a", vec![-1.0, 0.0, 2.0], vec![0.5, -0.2, 0.1])],
-            quadrants: true,
-            ..Default::default()
-        };
-        let fig = Figure::new(vec![panel.clone(), Panel { y_scale: Scale::Log, ..panel }], 2);
+        let mut chart = Chart::new("θ(r)", "r / mm", "θ / deg")
+            .mark(Mark::line("a", vec![(-1.0, 0.5), (0.0, -0.2), (2.0, 0.1)], color(0)))
+            .mark(Mark::Band {
+                name: "band".into(),
+                x: vec![0.0, 1.0],
+                lo: vec![0.0, 0.1],
+                hi: vec![0.2, 0.3],
+                color: color(1),
+            })
+            .mark(Mark::hline(0.3, "limit"));
+        chart.quadrants = true;
+        let mut log = chart.clone();
+        log.quadrants = false;
+        log.y_scale = Scale::Log;
+        let fig = Figure::grid(vec![chart, log], 2);
         let svg = dir.path().join("f.svg");
         write_figure(&svg, &fig).unwrap();
         let text = std::fs::read_to_string(&svg).unwrap();
-        assert!(text.contains("<svg") && text.contains("r / mm") && text.contains("\nII\n</text>"));
+        assert!(text.starts_with("<svg") && text.contains("r / mm") && text.contains(">II</text>"));
         let png = dir.path().join("f.png");
         write_figure(&png, &fig).unwrap();
         assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");

@@ -3,8 +3,8 @@
 //! per-flight time series from the poses, the fitted fields (Eqs. 18, 21 and
 //! the axial model) over their data with residuals and Q–Q plots, the camera
 //! residuals, and the Monte Carlo cloud of the criteria δ (Eq. 8) and ε
-//! (Eq. 15). Each builder returns a [`Figure`] (plain data), drawn by
-//! [`super::svg`]. Nothing here fits or decides anything; the only numbers
+//! (Eq. 15). Each builder returns a [`Figure`] of the chart model
+//! ([`crate::plot`]), drawn by [`crate::plot::svg::render`]. Nothing here fits or decides anything; the only numbers
 //! computed are for display (model curves, normalised residuals, the
 //! reprojection of the fitted poses); the Monte Carlo cloud plots the draws
 //! of [`crate::stability::uncertainty::draws`].
@@ -14,7 +14,6 @@ use std::collections::{BTreeMap, HashMap};
 use nalgebra::{Rotation3, Vector3};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use super::svg::{Chart, Figure, Mark, Shape, color};
 use crate::camera::Rig;
 use crate::craft::Craft;
 use crate::fit::coupling_fit::{FieldData, FieldReport};
@@ -22,12 +21,12 @@ use crate::fit::models::ModelKind;
 use crate::geometry::Attitude;
 use crate::ingest::ExcludedPulse;
 use crate::ingest::tracks::Tracks;
+use crate::plot::{Chart, Figure, GREY, LegendPlace, Mark, Shape, color, hex, viridis};
 use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
 use crate::stability::uncertainty::Draw;
 
 const RED: &str = "#d62728";
-const GREY: &str = "#7f7f7f";
 
 /// The kept pulses of one flight, in time order.
 pub fn flight_pulses(pulses: &[MeasuredPulse], flight: u32) -> Vec<&MeasuredPulse> {
@@ -75,6 +74,7 @@ pub fn portrait(pulses: &[MeasuredPulse], flights: &[u32]) -> Figure {
                 pts: pts.clone(),
                 color: col.clone(),
                 dashed: false,
+                dots: false,
                 legend: false,
             });
             c.marks.push(Mark::Points {
@@ -136,6 +136,7 @@ pub fn flight_time_series(
         pts,
         color: color(c),
         dashed: false,
+        dots: false,
         legend: true,
     };
     let dots = |name: &str, pts: Vec<(f64, f64)>, c: usize| Mark::Points {
@@ -171,6 +172,7 @@ pub fn flight_time_series(
                 x: e.t_s,
                 label: format!("excluded pulse {}: {}", e.pulse, e.reason),
                 color: RED.into(),
+                legend: false,
             });
         }
     }
@@ -259,8 +261,9 @@ pub(super) fn field_unit(field: &str) -> &'static str {
 
 /// A field's figures: the data with error bars against θ and against r (the
 /// model drawn through slices of the other coordinate at its 10%, 50% and
-/// 90% quantiles, the rest at their medians); the normalised residuals
-/// against the fitted value and each coordinate; their normal Q–Q plot.
+/// 90% quantiles, the rest at their medians), the points coloured by that
+/// other coordinate; the normalised residuals against the fitted value, each
+/// coordinate and the pulse (the fit's row order); their normal Q–Q plot.
 pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
     let d = &data.design;
     let kind = d.kind;
@@ -275,17 +278,20 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
         let (ln, lu) = labels[axis];
         let (on, ou) = labels[other];
         let mut c = Chart::new(format!("{f} against {ln}"), format!("{ln} [{lu}]"), format!("{f} [{unit}]"));
-        c.note = format!("model through slices of {on}; other coordinates at their medians");
-        c.marks.push(Mark::Points {
+        c.note = format!("colour: {on}; lines: the model at three values of {on}, the rest at medians");
+        let others = &d.width_coords[other];
+        let range = (quantile(others, 0.0), quantile(others, 1.0));
+        let shade = |v: f64| hex(viridis((v - range.0) / (range.1 - range.0)));
+        c.marks.push(Mark::Colored {
             name: "data ±1σ".into(),
             pts: xs.iter().copied().zip(d.y.iter().copied()).collect(),
+            values: others.clone(),
+            range,
+            scale_label: format!("{on} [{ou}]"),
             y_err: d.y_err.clone(),
-            color: GREY.into(),
-            shape: Shape::Dot,
-            legend: true,
         });
-        for (k, q) in [0.1, 0.5, 0.9].iter().enumerate() {
-            let s = quantile(&d.width_coords[other], *q);
+        for q in [0.1, 0.5, 0.9] {
+            let s = quantile(others, q);
             let pts: Vec<(f64, f64)> = (0..=120)
                 .map(|i| {
                     let v = lo + (hi - lo) * i as f64 / 120.0;
@@ -298,8 +304,9 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
             c.marks.push(Mark::Line {
                 name: format!("{on} = {s:.3e} {ou}"),
                 pts,
-                color: color([0, 1, 3][k]),
+                color: shade(s),
                 dashed: false,
+                dots: false,
                 legend: true,
             });
         }
@@ -308,9 +315,9 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
     let (fitted, norm) = normalised_residuals(rep, data);
     let resid_chart = |title: String, xl: String, xs: &[f64]| {
         let mut c = Chart::new(title, xl, "(c − model)/σ")
-            .mark(Mark::HLine { y: 0.0, label: "0".into(), color: GREY.into() })
-            .mark(Mark::HLine { y: 2.0, label: "+2".into(), color: GREY.into() })
-            .mark(Mark::HLine { y: -2.0, label: "−2".into(), color: GREY.into() })
+            .mark(Mark::HLine { y: 0.0, label: "0".into(), color: GREY.into(), legend: false })
+            .mark(Mark::HLine { y: 2.0, label: "+2".into(), color: GREY.into(), legend: false })
+            .mark(Mark::HLine { y: -2.0, label: "−2".into(), color: GREY.into(), legend: false })
             .mark(Mark::Points {
                 name: "normalised residual".into(),
                 pts: xs.iter().copied().zip(norm.iter().copied()).collect(),
@@ -326,6 +333,9 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
     for (j, (n, u)) in labels.iter().enumerate() {
         res.push(resid_chart(format!("{f}: residuals against {n}"), format!("{n} [{u}]"), &d.width_coords[j]));
     }
+    // The fit's rows are the pulse table's kept rows, in the table's order.
+    let row: Vec<f64> = (0..norm.len()).map(|i| i as f64).collect();
+    res.push(resid_chart(format!("{f}: residuals against pulse"), "pulse, in pulse-table order".into(), &row));
     let mut sorted: Vec<f64> = norm.iter().copied().filter(|x| x.is_finite()).collect();
     sorted.sort_by(f64::total_cmp);
     let n = sorted.len();
@@ -339,6 +349,7 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
             pts: vec![(-lim, -lim), (lim, lim)],
             color: GREY.into(),
             dashed: true,
+            dots: false,
             legend: true,
         })
         .mark(Mark::Points {
@@ -359,7 +370,7 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
         },
         Figure {
             name: format!("field_{f}_residuals"),
-            caption: format!("{f}: normalised residuals against the fitted value and each coordinate"),
+            caption: format!("{f}: normalised residuals against the fitted value, each coordinate and the pulse"),
             cols: res.len().min(3),
             charts: res,
         },
@@ -526,19 +537,19 @@ pub fn criteria_figures(draws: &[Draw], delta: f64, epsilon: f64, max_points: us
     let mut cloud =
         Chart::new("Monte Carlo cloud of (δ, ε)", "δ [J⁻²s⁻²] (Eq. 8)", "ε [J⁻¹s⁻¹] (Eq. 15; a + d for δ < 0)")
             .mark(Mark::Region {
-                name: "unstable-oscillatory".into(),
+                name: "unstable-oscillatory (δ < 0)".into(),
                 x: (f64::NEG_INFINITY, 0.0),
                 y: (f64::NEG_INFINITY, f64::INFINITY),
                 color: "#ff7f0e".into(),
             })
             .mark(Mark::Region {
-                name: "unstable-divergent".into(),
+                name: "unstable-divergent (δ > 0, ε > 0)".into(),
                 x: (0.0, f64::INFINITY),
                 y: (0.0, f64::INFINITY),
                 color: RED.into(),
             })
             .mark(Mark::Region {
-                name: "beam-riding".into(),
+                name: "beam-riding (δ > 0, ε < 0)".into(),
                 x: (0.0, f64::INFINITY),
                 y: (f64::NEG_INFINITY, 0.0),
                 color: "#2ca02c".into(),
@@ -565,20 +576,20 @@ pub fn criteria_figures(draws: &[Draw], delta: f64, epsilon: f64, max_points: us
         shape: Shape::Cross,
         legend: true,
     });
-    cloud.marks.push(Mark::VLine { x: 0.0, label: "δ = 0".into(), color: "#000".into() });
-    cloud.marks.push(Mark::HLine { y: 0.0, label: "ε = 0".into(), color: "#000".into() });
+    cloud.marks.push(Mark::VLine { x: 0.0, label: "δ = 0".into(), color: "#000".into(), legend: false });
+    cloud.marks.push(Mark::HLine { y: 0.0, label: "ε = 0".into(), color: "#000".into(), legend: false });
     cloud.x_range = Some(xr);
     cloud.y_range = Some(yr);
     cloud.note = format!("{} of {} draws shown", draws.len().min(max_points), draws.len());
-    cloud.size_px = (560.0, 440.0);
-    cloud.legend_lower_left = true;
+    cloud.size_px = (820.0, 460.0);
+    cloud.legend = LegendPlace::Outside;
     let (edges, counts) = histogram(&ds, xr.0, xr.1, 60);
     let mut hist = Chart::new("Marginal distribution of δ", "δ [J⁻²s⁻²]", "draws")
         .mark(Mark::Bars { name: "δ draws".into(), edges, counts, color: color(0) })
-        .mark(Mark::VLine { x: 0.0, label: "δ = 0".into(), color: "#000".into() })
-        .mark(Mark::VLine { x: delta, label: "point estimate".into(), color: RED.into() });
+        .mark(Mark::VLine { x: 0.0, label: "δ = 0".into(), color: "#000".into(), legend: false })
+        .mark(Mark::VLine { x: delta, label: "point estimate".into(), color: RED.into(), legend: false });
     hist.note = "black: δ = 0 (beam-riding needs δ ≥ 0); red: the point estimate".into();
-    hist.size_px = (560.0, 440.0);
+    hist.size_px = (820.0, 400.0);
     vec![
         Figure {
             name: "criteria_mc_cloud".into(),

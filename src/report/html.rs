@@ -4,6 +4,12 @@
 //! inline. The verdict's numbers carry `data-json` (their path in
 //! `report.json`) and `data-value` (the same f64, shortest round-trip
 //! form), so that a test can check the one against the other.
+//!
+//! The figures fill the page's width (one panel alone up to 900 px). A
+//! link to a section (`report.html#fields`) shows that section alone, at
+//! the top of the page (CSS `:target`), so that it is on screen even where
+//! a browser does not paint far down a long page; without a fragment the
+//! page shows every section.
 
 use std::fmt::Write as _;
 use std::io::Read as _;
@@ -14,18 +20,15 @@ use sha2::{Digest, Sha256};
 use super::figures::{self, flight_pulses, flights};
 use super::fit_text::render_report;
 use super::stability_text::render_table;
-use super::svg::{Figure, figure_svg};
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
 use crate::fit::coupling_fit::{FieldReport, field_data};
 use crate::fit::joint::JointSection;
+use crate::plot::Figure;
+pub use crate::plot::svg::esc;
+use crate::plot::svg::render as figure_svg;
 use crate::pose::Pose;
 use crate::stability::uncertainty::{self, UncertaintyOptions};
 use crate::units;
-
-/// HTML-escape text.
-pub fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
 
 /// sha256 of a file, hex, and its size in bytes.
 pub fn sha256_file(path: &Path) -> Result<(String, u64), ReportError> {
@@ -59,7 +62,9 @@ th{background:#f0f4f8}td.l,th.l{text-align:left}
 .v-beam-riding{background:#dff3df;color:#1b5e20}.v-unstable-oscillatory{background:#ffe9d2;color:#8a4b00}
 .v-unstable-divergent{background:#fde0e0;color:#8b1a1a}.v-marginal{background:#eee;color:#333}
 .warn{background:#fff7e0;border-left:4px solid #ff9800;padding:4px 10px;margin:4px 0}
-figure{margin:12px 0;overflow-x:auto}figcaption{font-size:.9em;color:#444}
+figure{margin:12px 0}figcaption{font-size:.9em;color:#444}
+svg.figure{display:block;width:100%;height:auto}figure.single svg.figure{max-width:900px}
+body:has(:target)>section:not(:target):not(:has(:target)){display:none}
 pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.85em}
 details{margin:6px 0}summary{cursor:pointer;font-weight:bold}
 .na{color:#777;font-style:italic}dl.nums{display:grid;grid-template-columns:max-content auto;gap:2px 16px}
@@ -67,7 +72,9 @@ dl.nums dt{font-weight:bold}dl.nums dd{margin:0}
 ";
 
 fn figure_html(o: &mut String, fig: &Figure, figs: &mut Vec<(String, String)>) {
-    let _ = writeln!(o, r#"<figure id="fig-{}">"#, esc(&fig.name));
+    // One panel keeps a readable size; a row of panels fills the page's width.
+    let class = if fig.shape().0 == 1 { r#" class="single""# } else { "" };
+    let _ = writeln!(o, r#"<figure id="fig-{}"{class}>"#, esc(&fig.name));
     let svg = figure_svg(fig);
     // Inline: no namespace attribute needed (and no URL in the page).
     o.push_str(&svg.replacen(r#" xmlns="http://www.w3.org/2000/svg""#, "", 1));
@@ -106,6 +113,19 @@ fn opt_rows(o: &mut String, title: &str, rows: &super::Optional) {
 
 fn opt_num(v: Option<f64>) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.4e}"))
+}
+
+/// Five significant digits, plain where 10⁻³ ≤ |v| < 10⁵ (`11.588`), else
+/// scientific (`1.2346e-5`): the paper's units, which are chosen to make
+/// the numbers plain.
+fn paper_num(v: Option<f64>) -> String {
+    match v {
+        Some(v) if v != 0.0 && (1e-3..1e5).contains(&v.abs()) => {
+            let dec = (4 - v.abs().log10().floor() as i32).max(0) as usize;
+            format!("{v:.dec$}")
+        }
+        _ => opt_num(v),
+    }
 }
 
 /// The joint plane fit's section (`<section id="joint">`): the rows, the
@@ -500,7 +520,7 @@ fn field_html(
             p.value.map_or_else(|| "undamped".into(), |v| format!("{v:.4e}")),
             opt_num(p.stderr),
             p.unit,
-            opt_num(p.paper.value),
+            paper_num(p.paper.value),
             p.paper.unit
         );
     }

@@ -3,7 +3,7 @@
 //! Fig. 1 from the data, every fitted field (Eqs. 18, 21 and the axial
 //! model) over its data with residuals, the cameras, the criteria δ (Eq. 8)
 //! and ε (Eq. 15) with their Monte Carlo cloud, and the inputs with their
-//! sha256. Figures are inline SVG ([`svg`]), built from the typed results
+//! sha256. Figures are inline SVG ([`crate::plot::svg`]), built from the typed results
 //! ([`figures`]); [`html`] assembles the page. No scripts, no external
 //! URLs or fonts; `<details>` folds the long parts without JavaScript.
 //!
@@ -29,7 +29,6 @@ pub mod joint_text;
 pub mod json;
 pub mod markdown;
 pub mod stability_text;
-pub mod svg;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

@@ -12,6 +12,7 @@
 //!   `ingest` and `fit` meet only in the pulse-table contract (`pulses`),
 //!   nothing imports `cli`, and clap and anyhow live only in the CLI.
 //! * No `src/` file over 800 lines.
+//! * One chart module: no file outside `src/plot/` writes SVG.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -522,4 +523,24 @@ fn module_map() {
         let list: Vec<String> = to.iter().map(|s| format!("`{s}`")).collect();
         println!("| `{m}` | {} |", if list.is_empty() { "—".into() } else { list.join(", ") });
     }
+}
+
+/// One chart module: SVG is written only under `src/plot/` (the report
+/// inlines what `plot::svg::render` writes; the studies write it).
+#[test]
+fn only_plot_writes_svg() {
+    let t = tree();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut writers: Vec<String> = t
+        .files
+        .values()
+        .filter(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            text.contains("<svg") || text.contains("SVGBackend")
+        })
+        .map(|p| p.strip_prefix(&root).unwrap().to_string_lossy().into_owned())
+        .filter(|rel| !rel.starts_with("plot/"))
+        .collect();
+    writers.sort();
+    assert!(writers.is_empty(), "SVG written outside src/plot/: {writers:?}");
 }

@@ -74,7 +74,7 @@ fn simulate_quasi_several_launches() {
     assert_eq!((ts[0], r[0], th[0]), (0.0, 0.001, 0.0));
     // The paper's craft is unstable (δ < 0): every launch drops off within 4 s.
     assert!(out.matches("off-beam").count() + out.matches("tilted").count() == 3, "{out}");
-    assert_svg(&svg, &["phase portrait", "\nII\n</text>", "\nIV\n</text>", "lateral offset r(t)"]);
+    assert_svg(&svg, &["phase portrait", ">II</text>", ">IV</text>", "lateral offset r(t)"]);
 }
 
 #[test]
