@@ -159,6 +159,7 @@ fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Chart) -> R
         .axis_desc_style((FONT, 15))
         .x_label_formatter(&|v| xt.label_at(*v))
         .y_label_formatter(&|v| yt.label_at(*v))
+        .bold_line_style(RGBColor(225, 225, 225))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(e)?;
