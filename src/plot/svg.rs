@@ -630,6 +630,37 @@ mod tests {
     }
 
     use super::*;
+    use crate::plot::{color, xy};
+
+    #[test]
+    fn coloured_points_have_a_colour_bar_and_an_outside_legend_sits_beside_the_box() {
+        let mut c = Chart::new("t", "x", "y")
+            .mark(Mark::Colored {
+                name: "data".into(),
+                pts: xy(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0]),
+                values: vec![0.0, 0.5, 1.0],
+                range: (0.0, 1.0),
+                scale_label: "θ [rad]".into(),
+                y_err: Some(vec![0.1, 0.1, 0.1]),
+            })
+            .mark(Mark::line("model", xy(&[0.0, 2.0], &[1.0, 3.0]), color(1)));
+        c.legend = LegendPlace::Outside;
+        let svg = render(&Figure { name: "n".into(), caption: "c".into(), charts: vec![c.clone()], cols: 1 });
+        assert!(svg.contains(r#"class="colorbar""#) && svg.contains("θ [rad]") && svg.contains(r#"data-figure="n""#));
+        assert!(!svg.contains(" id=\"n\""));
+        // Three colour steps: the low, middle and high ends of viridis.
+        assert_eq!(svg.matches(r#"<path class="marks""#).count(), 3);
+        let (l, bw) = (MARGIN.0, c.size_px.0 - MARGIN.0 - MARGIN.2 - COLORBAR_W - legend_width(&["model"]));
+        let legend_x: f64 = svg
+            .split(r#"text-anchor="start""#)
+            .next()
+            .and_then(|s| s.rsplit("<text x=\"").next())
+            .and_then(|s| s.split('"').next())
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(legend_x > l + bw, "legend at {legend_x}, plot box ends at {}", l + bw);
+    }
 
     #[test]
     fn frame_round_trips() {

@@ -71,6 +71,10 @@ fn report_html_has_every_section_figure_and_no_external_reference() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     let els = elements(&html);
     let ids: Vec<&str> = els.iter().filter_map(|(_, a)| a.get("id").map(String::as_str)).collect();
+    // Every id once (a figure's is on its <figure>, not also on its inline SVG).
+    let mut seen = std::collections::BTreeSet::new();
+    let twice: Vec<&&str> = ids.iter().filter(|id| !seen.insert(**id)).collect();
+    assert!(twice.is_empty(), "ids used more than once: {twice:?}");
 
     // Sections, in the order of the issue: verdict first.
     let sections: Vec<&str> = els
