@@ -131,22 +131,8 @@ pub fn flight_time_series(
     type State = (Vector3<f64>, Attitude);
     let series =
         |f: &dyn Fn(&State) -> f64| -> Vec<(f64, f64)> { t.iter().zip(&state).map(|(t, p)| (*t, f(p))).collect() };
-    let line = |name: &str, pts: Vec<(f64, f64)>, c: usize| Mark::Line {
-        name: name.into(),
-        pts,
-        color: color(c),
-        dashed: false,
-        dots: false,
-        legend: true,
-    };
-    let dots = |name: &str, pts: Vec<(f64, f64)>, c: usize| Mark::Points {
-        name: name.into(),
-        pts,
-        y_err: None,
-        color: color(c),
-        shape: Shape::Dot,
-        legend: false,
-    };
+    let line = |name: &str, pts: Vec<(f64, f64)>, c: usize| Mark::line(name, pts, color(c));
+    let dots = |name: &str, pts: Vec<(f64, f64)>, c: usize| Mark::dots(name, pts, color(c));
     let pt =
         |f: &dyn Fn(&MeasuredPulse) -> f64| -> Vec<(f64, f64)> { pulses.iter().map(|p| (p.t_s.value, f(p))).collect() };
     let mut r = Chart::new(format!("flight {label}: r(t)"), "t [s]", "r [m]")
