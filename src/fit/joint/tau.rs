@@ -5,12 +5,19 @@
 //! marginal likelihood of τ, with every state integrated out by Laplace's
 //! method, is −2 log L(τ) = χ²(τ) + log det V(τ) + log det H(τ) + const, H
 //! the Hessian of all the states (log det H = Σ log det A + log det S). It is
-//! minimised over each τ in turn by Brent's method (argmin), two sweeps (a
-//! group is minimised again only where the other group's τ has moved).
-//! Maximising jointly over τ and the states would drive τ to 0; integrating
-//! them out does not. The 68% profile interval of each τ is where −2 log L
-//! rises by 1 over its minimum, the other τ held at its estimate (a root by
-//! Brent on each side; the lower end is 0 when τ = 0 is inside).
+//! minimised over each τ in turn, two sweeps (a group is minimised again only
+//! where the other group's τ has moved): from a moment estimate (the
+//! lateral rows' mean squared residual at the start values less their mean
+//! measurement variance), the minimum is bracketed by geometric steps and
+//! then located by Brent's method (argmin). Every fit is warm-started from
+//! the last one, so that the states stay near their optimum and no fit is
+//! made at a τ far from the data's (at τ = 0 with a real scatter the fit is
+//! badly misspecified and needs ~10× the iterations). τ = 0 is tried only
+//! where the steps descend to it. Maximising jointly over τ and the states
+//! would drive τ to 0; integrating them out does not. The 68% profile
+//! interval of each τ is where −2 log L rises by 1 over its minimum, the
+//! other τ held at its estimate (bracketed by geometric steps, then a root by
+//! Brent; the lower end is 0 when τ = 0 is inside).
 
 use std::cell::{Cell, RefCell};
 
@@ -81,39 +88,101 @@ impl CostFunction for ByRef<'_, '_> {
     }
 }
 
-/// The rms of each group's residuals (unwhitened) at a solution: the scale
-/// of τ's search range.
-fn residual_rms(data: &JointData, sol: &Solution) -> [f64; 2] {
+/// Per group: the mean squared lateral residual at `st` and the mean
+/// measurement variance of those rows.
+fn residual_moments(data: &JointData, st: &State) -> ([f64; 2], [f64; 2]) {
     let mut sum = [0.0; 2];
+    let mut var = [0.0; 2];
     let mut n = 0.0;
     for (c, chain) in data.chains.iter().enumerate() {
         for (j, p) in chain.pulses.iter().enumerate() {
-            let ev = super::model::eval(&sol.state.xi[c][j], &sol.state.g);
+            let ev = super::model::eval(&st.xi[c][j], &st.g);
             for r in 4..N_JOINT {
-                let fr: f64 = (0..4).map(|q| p.frame[r][q] * sol.state.g[super::model::FRAME0 + q]).sum();
+                let fr: f64 = (0..4).map(|q| p.frame[r][q] * st.g[super::model::FRAME0 + q]).sum();
                 let e = p.m[r] - ev.m[r] - fr;
                 sum[(r - 4) / 2] += e * e;
+                var[(r - 4) / 2] += p.cov[r][r];
             }
             n += 2.0;
         }
     }
-    [(sum[0] / n).sqrt(), (sum[1] / n).sqrt()]
+    let n = f64::max(n, 1.0);
+    (sum.map(|v| v / n), var.map(|v| v / n))
 }
 
-/// Estimate τ from `start` (the τ = 0 optimum is computed first).
+/// Geometric step of the bracketing in the first and the second sweep.
+const STEP: [f64; 2] = [1.25, 1.1];
+/// A group is minimised again in the second sweep only where the other
+/// group's τ has moved by more than this fraction.
+const MOVED: f64 = 0.01;
+
+/// Minimise the marginal over `m.group`'s τ from `t0`; returns τ̂.
+fn minimise(m: &Marginal<'_>, t0: f64, scale: f64, step: f64) -> f64 {
+    let floor = 1e-3 * scale;
+    let t0 = if t0 > floor { t0 } else { 0.25 * scale };
+    let f0 = m.at(t0);
+    let (up, down) = (m.at(t0 * step), m.at(t0 / step));
+    // The bracket (lo, hi), or the lowest point where the steps descend to τ = 0.
+    let (lo, hi) = if f0 <= up && f0 <= down {
+        (t0 / step, t0 * step)
+    } else if up < down {
+        // The step grows (squared, up to ×4) as the descent goes on.
+        let (mut a, mut b, mut fb, mut r) = (t0, t0 * step, up, step);
+        loop {
+            r = (r * r).min(4.0);
+            let c = b * r;
+            let fc = m.at(c);
+            if fc >= fb || c > 1e6 * scale {
+                break (a, c);
+            }
+            (a, b, fb) = (b, c, fc);
+        }
+    } else {
+        let (mut a, mut b, mut fb, mut r) = (t0, t0 / step, down, step);
+        loop {
+            r = (r * r).min(4.0);
+            let c = b / r;
+            if c < floor {
+                // τ = 0 sits on the bound: the minimum is there unless the
+                // marginal rises from the lowest point down to it.
+                if m.at(0.0) <= fb {
+                    return 0.0;
+                }
+                break (0.0, a);
+            }
+            let fc = m.at(c);
+            if fc >= fb {
+                break (c, a);
+            }
+            (a, b, fb) = (b, c, fc);
+        }
+    };
+    let solver = BrentOpt::new(lo, hi).set_tolerance(3e-3, 1e-4 * scale);
+    let res = Executor::new(ByRef(m), solver).configure(|s| s.max_iters(60)).run();
+    res.ok().and_then(|r| r.state.best_param).unwrap_or(t0)
+}
+
+/// Estimate τ from `start`, beginning at the moment estimate.
 pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, JointError> {
-    let sol0 = solve(data, &factors(data, [0.0, 0.0])?, start, setup)?;
-    let hi = residual_rms(data, &sol0).map(|v| 1.5 * v + f64::MIN_POSITIVE);
-    let mut tau = [0.0; 2];
+    let (msr, var) = residual_moments(data, &start);
+    let tau0 = [0, 1].map(|i| (msr[i] - var[i]).max(0.0).sqrt());
+    let sol0 = match solve(data, &factors(data, tau0)?, start.clone(), setup) {
+        Ok(s) => s,
+        Err(_) => solve(data, &factors(data, [0.0, 0.0])?, start, setup)?,
+    };
+    // The scale of each τ: the residual rms, measurement noise included.
+    let scale = residual_moments(data, &sol0.state).0.map(|v| v.sqrt() + f64::MIN_POSITIVE);
+    let mut tau = tau0;
     let mut evaluations = 1;
     let mut best: Option<(f64, [f64; 2], Solution)> = Some((sol0.neg2_log_marginal(), tau, sol0.clone()));
     let mut warm = sol0.state.clone();
     // The τ each group was last minimised at, with the other group's τ then:
     // a group is minimised again only where the other one has moved since.
     let mut other_at: [Option<f64>; 2] = [None, None];
-    for _sweep in 0..2 {
+    for step in STEP {
         for group in 0..2 {
-            if other_at[group] == Some(tau[1 - group]) {
+            let o = tau[1 - group];
+            if other_at[group].is_some_and(|p| (p - o).abs() <= MOVED * o.max(p)) {
                 continue;
             }
             other_at[group] = Some(tau[1 - group]);
@@ -127,14 +196,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
                 evaluations: Cell::new(0),
                 offset: 0.0,
             };
-            let solver = BrentOpt::new(0.0, hi[group]).set_tolerance(1e-3, 1e-4 * hi[group]);
-            let res = Executor::new(ByRef(&m), solver).configure(|s| s.max_iters(60)).run();
-            let t_hat = res.ok().and_then(|r| r.state.best_param).unwrap_or(tau[group]);
-            // τ = 0 sits on the bound, where Brent only approaches it.
-            let at_hat = m.at(t_hat);
-            let at_zero = m.at(0.0);
-            tau[group] = if at_zero <= at_hat { 0.0 } else { t_hat };
-
+            tau[group] = minimise(&m, tau[group], scale[group], step);
             evaluations += m.evaluations.get();
             if let Some(b) = m.best.into_inner()
                 && best.as_ref().is_none_or(|x| b.0 <= x.0)
@@ -144,7 +206,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
             }
         }
     }
-    let (n_min, tau_hat, solution) = best.expect("the τ = 0 fit is kept");
+    let (n_min, tau_hat, solution) = best.expect("the first fit is kept");
     let mut interval_68 = [[0.0, f64::INFINITY]; 2];
     for group in 0..2 {
         let m = Marginal {
@@ -159,27 +221,51 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
         };
         let t = tau_hat[group];
         let root = |lo: f64, hi: f64| -> Option<f64> {
-            let solver = BrentRoot::new(lo, hi, 1e-4 * hi.max(1e-300));
+            let solver = BrentRoot::new(lo, hi, 2e-3 * hi.max(1e-300));
             Executor::new(ByRef(&m), solver)
                 .configure(|s| s.param(0.5 * (lo + hi)).max_iters(60))
                 .run()
                 .ok()
                 .and_then(|r| r.state.best_param)
         };
-        if t > 0.0 && m.at(0.0) > n_min + 1.0 {
-            interval_68[group][0] = root(0.0, t).unwrap_or(0.0);
+        let above = |x: f64| m.at(x) > n_min + 1.0;
+        // Lower end: geometric steps down from τ̂, then τ = 0.
+        if t > 0.0 {
+            let (mut hi, mut r) = (t, STEP[1]);
+            let mut lo = t / r;
+            let mut found = false;
+            while lo > 1e-3 * scale[group] {
+                if above(lo) {
+                    found = true;
+                    break;
+                }
+                hi = lo;
+                r = (r * r).min(4.0);
+                lo /= r;
+            }
+            if !found && above(0.0) {
+                lo = 0.0;
+                found = true;
+            }
+            if found {
+                interval_68[group][0] = root(lo, hi).unwrap_or(0.0);
+            }
         }
-        let mut upper = (2.0 * t).max(0.25 * hi[group]);
+        let t_up = if t > 0.0 { t } else { 0.05 * scale[group] };
+        let (mut lo, mut r) = (t, STEP[1]);
+        let mut upper = t_up * r;
         let mut found = false;
-        for _ in 0..12 {
-            if m.at(upper) > n_min + 1.0 {
+        while upper < 1e6 * scale[group] {
+            if above(upper) {
                 found = true;
                 break;
             }
-            upper *= 2.0;
+            lo = upper;
+            r = (r * r).min(4.0);
+            upper *= r;
         }
         if found {
-            interval_68[group][1] = root(t, upper).unwrap_or(f64::INFINITY);
+            interval_68[group][1] = root(lo, upper).unwrap_or(f64::INFINITY);
         }
         evaluations += m.evaluations.get();
     }
