@@ -117,8 +117,8 @@ def run(
     frame), ``gravity_magnitude`` (m/s²), ``fit_gravity_magnitude``,
     ``beam_point_m`` with ``beam_direction``, ``mc_samples`` (20000) and
     ``seed`` (20111) of the Monte Carlo, ``measurement_only`` (no scatter τ),
-    ``linear`` (undamped Eq. 17) and ``estimator`` ("per-field", the default,
-    or "joint": docs/fitting.md). ``keep_markers`` keeps the triangulated
+    ``linear`` (undamped Eq. 17) and ``estimator`` ("joint", the default,
+    or "per-field": docs/fitting.md). ``keep_markers`` keeps the triangulated
     markers, so that :meth:`Campaign.write` with ``replay=`` has their topics.
 
     ``progress(stage, done, total)`` is called as the campaign goes (see

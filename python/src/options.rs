@@ -71,7 +71,7 @@ pub struct RunOptions {
     pub measurement_only: bool,
     #[serde(default)]
     pub linear: bool,
-    /// The plane fields' estimator: "per-field" (default) or "joint".
+    /// The plane fields' estimator: "joint" (default) or "per-field".
     pub estimator: Option<String>,
     /// Keep the triangulated markers for a Foxglove replay (`Campaign.write(replay=…)`).
     #[serde(default)]
@@ -134,8 +134,8 @@ impl RunOptions {
             _ => return Err(invalid("beam_point_m", "beam_point_m and beam_direction go together")),
         };
         let estimator = match self.estimator.as_deref() {
-            None | Some("per-field") => Estimator::PerField,
-            Some("joint") => Estimator::Joint,
+            None | Some("joint") => Estimator::Joint,
+            Some("per-field") => Estimator::PerField,
             Some(other) => {
                 return Err(invalid("estimator", format!("expected \"per-field\" or \"joint\", found {other:?}")));
             }

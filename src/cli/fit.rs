@@ -15,6 +15,7 @@ use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
 use fitcoupling::io::pulses::read_pulses;
+use fitcoupling::pulses::JOINT_COLUMNS;
 use fitcoupling::report::fit_text::render_report;
 use fitcoupling::report::json::FitJson;
 
@@ -93,11 +94,11 @@ pub struct Args {
     /// refit (by default their effect is added to each point's variance).
     #[arg(long)]
     pub exact_geometry: bool,
-    /// With `--estimator joint`: the prior sd of the frame tilt per axis,
+    /// With the joint estimator: the prior sd of the frame tilt per axis,
     /// rad (the vertical estimate's error; 0 holds the tilt fixed).
     #[arg(long, default_value_t = 1e-3)]
     pub frame_tilt_sd_rad: f64,
-    /// With `--estimator joint`: the prior sd of the beam offset per axis, m
+    /// With the joint estimator: the prior sd of the beam offset per axis, m
     /// (0 holds it fixed).
     #[arg(long, default_value_t = 2e-3)]
     pub beam_offset_sd_m: f64,
@@ -109,21 +110,24 @@ pub struct Args {
 #[derive(Debug, Clone, Copy, clap::Args)]
 pub struct ErrorModelArgs {
     /// Measurement errors only: no pulse-to-pulse scatter τ (by default τ is
-    /// estimated per field, Paule–Mandel, and added to every point's
-    /// variance; see docs/fitting.md).
+    /// estimated, per group of plane fields by the joint estimator's marginal
+    /// likelihood and per field (Paule–Mandel) in the per-field fits, and
+    /// added to every point's variance; see docs/fitting.md).
     #[arg(long)]
     pub measurement_only: bool,
     /// Fixed (undamped) widths: the linear Eq. 17 instead of Eq. 18's
     /// fitted Lorentz widths; the fallback for flights of few pulses.
     #[arg(long)]
     pub linear: bool,
-    /// The estimator of the Eq. 18 plane fields: `per-field` (each field
-    /// by its own generalised least squares) or `joint` (the four fields
-    /// together as lab-frame vectors, with latent regressors and the frame
-    /// tilt and beam offset as unknowns; docs/fitting.md). The x/y and axial
-    /// models are always fitted per field.
-    #[arg(long, value_enum, default_value_t = EstimatorArg::PerField)]
-    pub estimator: EstimatorArg,
+    /// The estimator of the Eq. 18 plane fields: `joint` (the default: the
+    /// four fields together as lab-frame vectors, with latent regressors and
+    /// the frame tilt and beam offset as unknowns; docs/fitting.md) or
+    /// `per-field` (each field by its own generalised least squares). By
+    /// default `fit` falls back to `per-field` for a pulse table without the
+    /// lab-frame columns (theta_x_rad, …, c_L_y), and says so. The x/y and
+    /// axial models are always fitted per field.
+    #[arg(long, value_enum)]
+    pub estimator: Option<EstimatorArg>,
 }
 
 impl ErrorModelArgs {
@@ -133,8 +137,8 @@ impl ErrorModelArgs {
             scatter: !self.measurement_only,
             linear: self.linear,
             estimator: match self.estimator {
-                EstimatorArg::PerField => Estimator::PerField,
-                EstimatorArg::Joint => Estimator::Joint,
+                Some(EstimatorArg::PerField) => Estimator::PerField,
+                Some(EstimatorArg::Joint) | None => Estimator::Joint,
             },
             ..Default::default()
         }
@@ -191,7 +195,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         ModelArg::Axial => Selection::Model(ModelKind::Axial),
         ModelArg::All => Selection::All,
     };
-    let opts = CouplingFitOptions {
+    let mut opts = CouplingFitOptions {
         sigma: match a.sigma_mode {
             SigmaArg::Auto => SigmaChoice::Auto,
             SigmaArg::Absolute => SigmaChoice::Absolute,
@@ -202,6 +206,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         errors_in_variables: !a.exact_geometry,
         ..a.model_opts.options()
     };
+    let lab_frame = JOINT_COLUMNS.iter().all(|c| table.has(c));
+    if a.model_opts.estimator.is_none() && !lab_frame {
+        opts.estimator = Estimator::PerField;
+        notes.push(format!(
+            "plane fields fitted per field: the table has not every lab-frame column the joint estimator needs ({})",
+            JOINT_COLUMNS.join(", ")
+        ));
+    }
     let mut fitted = fit_table(&table, selection, &opts).map_err(|e| match e {
         CouplingFitError::NeedsErrColumn { .. } => anyhow::Error::new(e).context("--sigma-mode absolute"),
         e => e.into(),
@@ -222,7 +234,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             ..Default::default()
         };
         let inputs = FrameInputs { mass_kg: craft.as_ref().map(|c| c.mass_kg), g_m_s2: fitcoupling::units::G0_M_S2 };
-        fit_table_joint(&table, &mut fitted, None, inputs, &joint).context("--estimator joint")?;
+        fit_table_joint(&table, &mut fitted, None, inputs, &joint).context("the joint plane fit")?;
     }
     let file = fitted.coefficient_file(craft.clone(), laser.clone());
     file.validate().context("internal: the fitted coefficient file does not validate")?;

@@ -1,5 +1,5 @@
 //! Assembles `report.html`: sections `verdict`, `campaign`, `fig1`, `fields`,
-//! `joint` (with `--estimator joint`), `cameras`, `criteria` (δ, Eq. 8; ε, Eq. 15) and `inputs`, each a
+//! `joint` (with the joint estimator, the default), `cameras`, `criteria` (δ, Eq. 8; ε, Eq. 15) and `inputs`, each a
 //! `<section id=…>`; figures are `<figure id="fig-<name>">` with the SVG
 //! inline. The verdict's numbers carry `data-json` (their path in
 //! `report.json`) and `data-value` (the same f64, shortest round-trip

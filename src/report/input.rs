@@ -58,7 +58,7 @@ pub struct ReportInput<'a> {
     /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
     /// estimated. Fill from the typed result once it lands.
     pub lab_tilt: Optional,
-    /// The joint plane fit (`--estimator joint`), with the vertical
+    /// The joint plane fit (the default estimator), with the vertical
     /// estimate of the tilt beside its frame; `None`: the section is left out.
     pub joint: Option<JointSection>,
     /// Flight number → label (a campaign folder's trial names); empty: flights go by number.

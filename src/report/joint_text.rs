@@ -130,6 +130,7 @@ mod tests {
                 unit: "N·s/J",
                 tau: 0.0,
                 interval_68: [Some(0.0), None],
+                interval_95: [Some(0.0), None],
                 share: 0.0,
             }]),
             correlation_threshold: 0.3,

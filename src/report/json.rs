@@ -32,7 +32,7 @@ pub struct ReportJson<'a> {
     pub uncertainty: Option<&'a Uncertainty>,
     /// What it would take to ride the beam (`docs/design.md`).
     pub design: Option<&'a Design>,
-    /// The joint plane fit (`--estimator joint`); absent otherwise.
+    /// The joint plane fit (the default estimator); absent with `--estimator per-field`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint: Option<JointSection>,
 }

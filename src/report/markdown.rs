@@ -1,6 +1,6 @@
 //! report.md: the campaign for a physicist reading a terminal or a
 //! repository — the verdict with its probability, the lab frame, the joint
-//! plane fit (`--estimator joint`), the
+//! plane fit (the default estimator), the
 //! criteria table (paper §2), the design margins (§4), every fit (Eqs. 18, 21 and the axial model)
 //! and the data quality.
 

@@ -17,7 +17,7 @@
 //! the `--json` documents of `fit` and `stability`); [`fit_text`] and
 //! [`stability_text`] are the text reports that `fitcoupling fit` and
 //! `fitcoupling stability` print and the reports quote; [`joint_text`] is the
-//! joint plane fit's section (`--estimator joint`) of report.md and report.html. Renderers compute
+//! joint plane fit's section (the default estimator) of report.md and report.html. Renderers compute
 //! nothing; this module imports no stage above the results it renders.
 
 pub mod design_text;

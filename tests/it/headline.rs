@@ -10,7 +10,7 @@ use crate::support::chain;
 use std::path::Path;
 
 use fitcoupling::campaign::{self, Campaign, CampaignInputs, CampaignOptions};
-use fitcoupling::fit::coupling_fit::{FieldReport, ParamStatus};
+use fitcoupling::fit::coupling_fit::{Estimator, FieldReport, ParamStatus};
 use fitcoupling::report::{self, RenderOptions};
 use fitcoupling::stability::headline::{
     CameraNoise, LINEAR_SHIFT, NEAR_CANCELLATION, VERIFIED_MEDIAN_RMS_PX, VERIFIED_MEDIAN_RMS_WITH_SCATTER_PX,
@@ -20,9 +20,13 @@ use fitcoupling::stability::{Analysis, Drive, PlaneSlopes};
 
 use chain::{root, truth_analysis};
 
+/// The main job with the per-field estimator: these tests check the
+/// headline's logic on conditions (widths at the bound, τ > 0 on hover_a)
+/// that the per-field fits of the fixtures show.
 fn run(tracks: &str, linear: bool) -> Campaign {
     let mut options = CampaignOptions::default();
     options.fit.linear = linear;
+    options.fit.estimator = Estimator::PerField;
     campaign::run(&CampaignInputs::beside(root().join(tracks)), &options).unwrap()
 }
 
@@ -82,7 +86,7 @@ fn widths_at_the_bound_are_named_with_the_linear_result() {
 /// inside both.
 #[test]
 fn camera_noise_outside_the_verified_range_is_said() {
-    let c = campaign_support::run(&root().join(HOVER_A));
+    let c = run(HOVER_A, false);
     let n = c.headline.noise.expect("pixel tracks have a noise check");
     assert!(n.within && n.median_reprojection_px <= VERIFIED_MEDIAN_RMS_PX, "{n:?}");
     assert!(!c.headline.line().contains("reprojection"), "{}", c.headline.line());

@@ -132,8 +132,9 @@ fn the_joint_section_shows_the_joint_fit_beside_the_vertical_estimate() {
 }
 
 #[test]
-fn no_joint_section_with_the_default_estimator() {
-    let c = run(Estimator::default());
+fn no_joint_section_with_the_per_field_estimator() {
+    assert_eq!(Estimator::default(), Estimator::Joint);
+    let c = run(Estimator::PerField);
     assert!(c.fits.joint.is_none());
     let (_, report) = campaign_support::documents(&c, Path::new("out"));
     assert!(report.get("joint").is_none(), "{}", report["joint"]);

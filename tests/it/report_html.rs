@@ -83,7 +83,7 @@ fn report_html_has_every_section_figure_and_no_external_reference() {
         .filter_map(|(_, a)| a.get("id").map(String::as_str))
         .filter(|id| !id.starts_with("field-"))
         .collect();
-    assert_eq!(sections, ["verdict", "campaign", "fig1", "fields", "cameras", "criteria", "inputs"]);
+    assert_eq!(sections, ["verdict", "campaign", "fig1", "fields", "joint", "cameras", "criteria", "inputs"]);
     for id in [
         "verdict-numbers",
         "warnings",
@@ -310,7 +310,8 @@ fn no_figures_writes_the_report_without_figures() {
     assert!(html.contains("figures off (--no-figures)"));
     let els = elements(&html);
     let n_sections = els.iter().filter(|(t, a)| t == "section" && !a["id"].starts_with("field-")).count();
-    assert_eq!(n_sections, 7);
+    // verdict, campaign, fig1, fields, joint, cameras, criteria, inputs.
+    assert_eq!(n_sections, 8);
     // The same verdict numbers with and without figures.
     let with = std::fs::read_to_string(run_dir().join("report.json")).unwrap();
     let without = std::fs::read_to_string(d.path().join("report.json")).unwrap();
@@ -337,10 +338,16 @@ fn normalised_residuals_match_the_fits_reduced_chi2() {
         let rms = (z.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
         // The plotted residuals are pointwise (not whitened for the neighbour
         // correlations), so their mean square matches the fit's reduced χ²
-        // only to ~15% on hover_a (c_L_x: 0.86 against 1.00).
+        // only to ~15% on hover_a (c_L_x: 0.86 against 1.00). A plane field
+        // of the joint fit is plotted at the measured regressors with its
+        // per-field effective variance, while its reduced χ² is the joint
+        // fit's, of all four fields' lab-frame vectors with latent
+        // regressors: they agree to ~25% (c_L_k: 0.78 against 1.00).
+        let joint = c.fits.joint.is_some() && r.stats.model == fitcoupling::fit::models::ModelKind::Plane;
         let ratio = rms * rms / r.stats.reduced_chi2;
+        let range = if joint { 0.7..1.3 } else { 0.8..1.2 };
         assert!(
-            (0.8..1.2).contains(&ratio),
+            range.contains(&ratio),
             "{}: rms² {:.3} against reduced χ² {:.3}",
             r.field,
             rms * rms,

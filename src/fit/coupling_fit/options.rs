@@ -24,11 +24,11 @@ pub enum SigmaChoice {
 #[serde(rename_all = "kebab-case")]
 pub enum Estimator {
     /// Each field by its own generalised least squares (this module).
-    #[default]
     PerField,
     /// The four fields together as lab-frame vectors, with latent regressors
     /// and the frame as unknowns ([`crate::fit::joint`]), started from the
     /// per-field fits.
+    #[default]
     Joint,
 }
 

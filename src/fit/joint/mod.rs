@@ -115,6 +115,8 @@ pub struct TauGroup {
     pub tau: f64,
     /// 68% profile interval; an upper end of `null` is unbounded.
     pub interval_68: [Option<f64>; 2],
+    /// 95% profile interval (a rise of 3.84); likewise.
+    pub interval_95: [Option<f64>; 2],
     /// τ²/(τ² + mean measurement variance of the group's components).
     pub share: f64,
 }
@@ -235,6 +237,7 @@ pub fn fit_joint(data: &JointData, start: &[f64], opts: &JointOptions) -> Result
             unit,
             tau: t.tau[i],
             interval_68: [Some(t.interval_68[i][0]), t.interval_68[i][1].is_finite().then_some(t.interval_68[i][1])],
+            interval_95: [Some(t.interval_95[i][0]), t.interval_95[i][1].is_finite().then_some(t.interval_95[i][1])],
             share: t.tau[i] * t.tau[i] / (t.tau[i] * t.tau[i] + var[i]),
         });
         (t.solution, Some(groups), t.evaluations)

@@ -104,7 +104,7 @@ impl JointFit {
         Some(ScatterReport {
             tau: g.tau,
             tau_interval_68: [g.interval_68[0].unwrap_or(0.0), g.interval_68[1].unwrap_or(f64::INFINITY)],
-            tau_interval_95: [f64::NAN, f64::NAN],
+            tau_interval_95: [g.interval_95[0].unwrap_or(0.0), g.interval_95[1].unwrap_or(f64::INFINITY)],
             share: g.share,
             reduced_chi2_measurement_only: f64::NAN,
             iterations: self.tau_evaluations,

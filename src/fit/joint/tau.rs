@@ -15,7 +15,8 @@
 //! badly misspecified and needs ~10× the iterations). τ = 0 is tried only
 //! where the steps descend to it. Maximising jointly over τ and the states
 //! would drive τ to 0; integrating them out does not. The 68% profile
-//! interval of each τ is where −2 log L rises by 1 over its minimum, the
+//! interval of each τ is where −2 log L rises by 1 over its minimum (the 95%
+//! interval: by 3.84), the
 //! other τ held at its estimate (bracketed by geometric steps, then a root by
 //! Brent; the lower end is 0 when τ = 0 is inside).
 
@@ -37,6 +38,8 @@ pub struct TauFit {
     /// 68% profile intervals [lower, upper]; an upper end of ∞ where the
     /// profile does not rise by 1 within the search range.
     pub interval_68: [[f64; 2]; 2],
+    /// 95% profile intervals (a rise of 3.84).
+    pub interval_95: [[f64; 2]; 2],
     /// Joint fits made for τ.
     pub evaluations: usize,
     /// The optimum at τ̂.
@@ -208,66 +211,77 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
     }
     let (n_min, tau_hat, solution) = best.expect("the first fit is kept");
     let mut interval_68 = [[0.0, f64::INFINITY]; 2];
+    let mut interval_95 = [[0.0, f64::INFINITY]; 2];
     for group in 0..2 {
-        let m = Marginal {
-            data,
-            setup,
-            tau: Cell::new(tau_hat),
-            group,
-            warm: RefCell::new(solution.state.clone()),
-            best: RefCell::new(None),
-            evaluations: Cell::new(0),
-            offset: n_min + 1.0,
-        };
-        let t = tau_hat[group];
-        let root = |lo: f64, hi: f64| -> Option<f64> {
-            let solver = BrentRoot::new(lo, hi, 2e-3 * hi.max(1e-300));
-            Executor::new(ByRef(&m), solver)
-                .configure(|s| s.param(0.5 * (lo + hi)).max_iters(60))
-                .run()
-                .ok()
-                .and_then(|r| r.state.best_param)
-        };
-        let above = |x: f64| m.at(x) > n_min + 1.0;
-        // Lower end: geometric steps down from τ̂, then τ = 0.
-        if t > 0.0 {
-            let (mut hi, mut r) = (t, STEP[1]);
-            let mut lo = t / r;
-            let mut found = false;
-            while lo > 1e-3 * scale[group] {
-                if above(lo) {
-                    found = true;
-                    break;
-                }
-                hi = lo;
-                r = (r * r).min(4.0);
-                lo /= r;
-            }
-            if !found && above(0.0) {
-                lo = 0.0;
-                found = true;
-            }
-            if found {
-                interval_68[group][0] = root(lo, hi).unwrap_or(0.0);
-            }
+        for (rise, out) in [(1.0, &mut interval_68[group]), (RISE_95, &mut interval_95[group])] {
+            let m = Marginal {
+                data,
+                setup,
+                tau: Cell::new(tau_hat),
+                group,
+                warm: RefCell::new(solution.state.clone()),
+                best: RefCell::new(None),
+                evaluations: Cell::new(0),
+                offset: n_min + rise,
+            };
+            *out = profile_interval(&m, tau_hat[group], n_min + rise, scale[group]);
+            evaluations += m.evaluations.get();
         }
-        let t_up = if t > 0.0 { t } else { 0.05 * scale[group] };
-        let (mut lo, mut r) = (t, STEP[1]);
-        let mut upper = t_up * r;
+    }
+    Ok(TauFit { tau: tau_hat, interval_68, interval_95, evaluations, solution })
+}
+
+/// The rise of −2 log L over its minimum at the ends of the 95% profile
+/// interval (χ²₁ quantile).
+const RISE_95: f64 = 3.841_458_820_694_124;
+
+/// Where the profile −2 log L of `m.group`'s τ crosses `level` on each side
+/// of its minimum `t` (bracketed by growing geometric steps, then a root by
+/// Brent); the lower end is 0 when the profile stays below `level` down to τ
+/// = 0, the upper end ∞ when it never reaches it.
+fn profile_interval(m: &Marginal<'_>, t: f64, level: f64, scale: f64) -> [f64; 2] {
+    let mut out = [0.0, f64::INFINITY];
+    let root = |lo: f64, hi: f64| -> Option<f64> {
+        let solver = BrentRoot::new(lo, hi, 2e-3 * hi.max(1e-300));
+        Executor::new(ByRef(m), solver)
+            .configure(|s| s.param(0.5 * (lo + hi)).max_iters(60))
+            .run()
+            .ok()
+            .and_then(|r| r.state.best_param)
+    };
+    let above = |x: f64| m.at(x) > level;
+    if t > 0.0 {
+        let (mut hi, mut r) = (t, STEP[1]);
+        let mut lo = t / r;
         let mut found = false;
-        while upper < 1e6 * scale[group] {
-            if above(upper) {
+        while lo > 1e-3 * scale {
+            if above(lo) {
                 found = true;
                 break;
             }
-            lo = upper;
+            hi = lo;
             r = (r * r).min(4.0);
-            upper *= r;
+            lo /= r;
+        }
+        if !found && above(0.0) {
+            lo = 0.0;
+            found = true;
         }
         if found {
-            interval_68[group][1] = root(lo, upper).unwrap_or(f64::INFINITY);
+            out[0] = root(lo, hi).unwrap_or(0.0);
         }
-        evaluations += m.evaluations.get();
     }
-    Ok(TauFit { tau: tau_hat, interval_68, evaluations, solution })
+    let t_up = if t > 0.0 { t } else { 0.05 * scale };
+    let (mut lo, mut r) = (t, STEP[1]);
+    let mut upper = t_up * r;
+    while upper < 1e6 * scale {
+        if above(upper) {
+            out[1] = root(lo, upper).unwrap_or(f64::INFINITY);
+            break;
+        }
+        lo = upper;
+        r = (r * r).min(4.0);
+        upper *= r;
+    }
+    out
 }
