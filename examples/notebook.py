@@ -12,9 +12,12 @@
 # It runs the main job on the shipped hover fixture, plots the per-pulse
 # c_m_s against r_s with the fitted Eq. 18 model, and fits the same table
 # with lmfit (plain weighted least squares on the `_err` columns, pulses
-# independent) to compare the slopes with fitcoupling's (generalised least
-# squares over neighbouring pulses, geometry errors, scatter τ: see
-# docs/fitting.md). All values are SI (c_m in N·s/J, r in m, θ in rad).
+# independent, at the measured θ and r) to compare the slopes with
+# fitcoupling's (the joint estimator: the four plane fields together, latent
+# regressors, the frame, scatter τ: see docs/fitting.md). lmfit's fit takes
+# θ and r as exact (on average that attenuates the slopes) and the pulses as
+# independent, so its values and error bars are not fitcoupling's. All
+# values are SI (c_m in N·s/J, r in m, θ in rad).
 
 # %%
 import argparse

@@ -292,6 +292,9 @@ def fit(
     exact_geometry: bool = False,
     measurement_only: bool = False,
     linear: bool = False,
+    estimator: str | None = None,
+    frame_tilt_sd_rad: float | None = None,
+    beam_offset_sd_m: float | None = None,
     full: bool = False,
 ) -> dict[str, Any]:
     """Fit a coupling model to a pulse table: ``fitcoupling fit --model MODEL``.
@@ -301,7 +304,10 @@ def fit(
     the coefficients (c_m_*, c_L_*) and optionally their ``_err`` and
     ``_corr_prev`` columns. ``model`` is "plane" (Eq. 18: c_m_s, c_L_s,
     c_m_k, c_L_k), "xy" (Eq. 21), "axial" or "all". The options are
-    ``fitcoupling fit``'s flags. Returns the model's section of
+    ``fitcoupling fit``'s flags: ``estimator`` is "joint" (the default where
+    the table has the lab-frame columns theta_x_rad, …, c_L_y; then the frame
+    prior is ``frame_tilt_sd_rad``, default 1e-3, and ``beam_offset_sd_m``,
+    default 2e-3) or "per-field". Returns the model's section of
     coefficients.json (for "all", the whole file without craft and laser);
     with ``full=True``, ``{"coefficients": file, "fields": [per-field
     reports], "skipped": [...]}``. The GIL is released during the fit.

@@ -19,7 +19,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use fitcoupling::coeffs::CoefficientFile;
-use fitcoupling::fit::coupling_fit::fit_table;
+use fitcoupling::fit::coupling_fit::{Estimator, fit_table};
+use fitcoupling::fit::joint::{FrameInputs, JointOptions, fit_table_joint, has_lab_frame};
 use fitcoupling::io::json::parse_coefficients;
 use fitcoupling::io::table::read_parquet_bytes;
 use fitcoupling::pulses::PulseTable;
@@ -65,12 +66,22 @@ pub(crate) fn json<T: serde::Serialize>(value: &T) -> String {
 fn fit(py: Python<'_>, parquet: &[u8], name: String, options_json: &str) -> PyResult<String> {
     let opts: options::FitOptions =
         serde_json::from_str(options_json).map_err(|e| error(options::OptionError::from(e)))?;
-    let (selection, fit_options) = opts.resolve().map_err(error)?;
+    let (selection, mut fit_options) = opts.resolve().map_err(error)?;
+    let (estimator, frame) = opts.joint().map_err(error)?;
     py.allow_threads(move || {
         let path = PathBuf::from(&name);
         let t = read_parquet_bytes(&path, parquet).map_err(error)?;
         let table = PulseTable::from_table(name, &t).map_err(error)?;
-        let fitted = fit_table(&table, selection, &fit_options).map_err(error)?;
+        // As `fitcoupling fit`: joint by default where the table has the lab-frame columns.
+        fit_options.estimator =
+            estimator.unwrap_or(if has_lab_frame(&table) { Estimator::Joint } else { Estimator::PerField });
+        let mut fitted = fit_table(&table, selection, &fit_options).map_err(error)?;
+        if fit_options.estimator == Estimator::Joint && fitted.plane.is_some() {
+            let joint =
+                JointOptions { scatter: fit_options.scatter, linear: fit_options.linear, frame, ..Default::default() };
+            let inputs = FrameInputs { mass_kg: None, g_m_s2: fitcoupling::units::G0_M_S2 };
+            fit_table_joint(&table, &mut fitted, None, inputs, &joint).map_err(error)?;
+        }
         let file = fitted.coefficient_file(None, None);
         file.validate().map_err(error)?;
         let out = serde_json::json!({

@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use fitcoupling::campaign::{CampaignInputs, CampaignOptions, LabOptions};
 use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, SigmaChoice};
+use fitcoupling::fit::joint::{FramePrior, table_frame_prior};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::ingest::IngestConfig;
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
@@ -176,9 +177,35 @@ pub struct FitOptions {
     pub measurement_only: bool,
     #[serde(default)]
     pub linear: bool,
+    /// "joint" or "per-field"; by default joint where the table has the
+    /// lab-frame columns (as `fitcoupling fit`).
+    pub estimator: Option<String>,
+    pub frame_tilt_sd_rad: Option<f64>,
+    pub beam_offset_sd_m: Option<f64>,
 }
 
 impl FitOptions {
+    /// The estimator asked for (`None`: the default) and the joint fit's
+    /// frame prior (`fitcoupling fit`'s defaults: 1 mrad, 2 mm).
+    pub fn joint(&self) -> Result<(Option<Estimator>, FramePrior), OptionError> {
+        let estimator = match self.estimator.as_deref() {
+            None => None,
+            Some("joint") => Some(Estimator::Joint),
+            Some("per-field") => Some(Estimator::PerField),
+            Some(other) => {
+                return Err(invalid("estimator", format!("expected \"joint\" or \"per-field\", found {other:?}")));
+            }
+        };
+        let (tilt, offset) = (self.frame_tilt_sd_rad.unwrap_or(1e-3), self.beam_offset_sd_m.unwrap_or(2e-3));
+        let frame = table_frame_prior(tilt, offset).ok_or_else(|| {
+            invalid(
+                "frame_tilt_sd_rad",
+                format!("frame_tilt_sd_rad and beam_offset_sd_m: expected finite numbers ≥ 0, found {tilt}, {offset}"),
+            )
+        })?;
+        Ok((estimator, frame))
+    }
+
     /// The models to fit and the fit options.
     pub fn resolve(&self) -> Result<(Selection, CouplingFitOptions), OptionError> {
         let selection = match self.model.as_deref().unwrap_or("plane") {

@@ -106,13 +106,30 @@ def test_poses_have_units_from_the_metadata(hover: Both):
 
 
 def test_fit_of_the_dataframe_equals_the_campaign_fit(hover: Both):
-    coeffs = hover.py.coefficients
-    fitted = fitcoupling.fit(hover.py.pulses, "all")
+    # Per field, the campaign's fits are those of its pulse table.
+    per_field = fitcoupling.run(hover.tracks, estimator="per-field", mc_samples=200)
+    coeffs = per_field.coefficients
+    fitted = fitcoupling.fit(per_field.pulses, "all", estimator="per-field")
     assert_close(fitted, {k: v for k, v in coeffs.items() if k not in ("craft", "laser")})
-    plane = fitcoupling.fit(hover.py.pulses, "plane")
+    plane = fitcoupling.fit(per_field.pulses, "plane", estimator="per-field")
     assert_close(plane, coeffs["plane"])
     # The same table read from the CLI's file.
-    assert_close(fitcoupling.fit(hover.cli_out / "pulses.parquet", "plane"), coeffs["plane"])
+    assert_close(fitcoupling.fit(hover.cli_out / "pulses.parquet", "plane", estimator="per-field"), coeffs["plane"])
+
+
+def test_fit_is_joint_by_default_as_the_cli(tmp_path, hover: Both):
+    """`fit` of a pulse table with the lab-frame columns is the joint fit, as
+    `fitcoupling fit` (same frame prior defaults); without them, per field."""
+    table = hover.cli_out / "pulses.parquet"
+    out = tmp_path / "coefficients.json"
+    run_cli("fit", str(table), "--out", str(out))
+    cli = json.loads(out.read_text())
+    plane = fitcoupling.fit(table, "plane")
+    assert_close(plane, cli["plane"])
+    assert plane != fitcoupling.fit(table, "plane", estimator="per-field")
+    assert "joint_covariance" in fitcoupling.fit(table, "all")
+    with pytest.raises(fitcoupling.FitcouplingError, match="estimator"):
+        fitcoupling.fit(table, "plane", estimator="both")
 
 
 def test_stability_equals_the_cli(hover: Both):

@@ -68,9 +68,12 @@ def test_broken_documents_do_not_validate(hover: Both):
 
 
 def test_joint_section_validates(tmp_path, hover: Both):
-    """`--estimator joint` adds report.json's `joint` (one flight of hover_a);
-    the default estimator leaves it out."""
-    assert "joint" not in hover.cli_json("report.json")
+    """The joint estimator (the default) adds report.json's `joint` (one
+    flight of hover_a); `--estimator per-field` leaves it out."""
+    assert hover.cli_json("report.json")["joint"]["estimator"] == "joint"
+    flat = tmp_path / "per-field"
+    run_cli(str(hover.tracks), "--out-dir", str(flat), "--quiet", "--no-figures", "--estimator", "per-field")
+    assert "joint" not in json.loads((flat / "report.json").read_text())
     shutil.copytree(ROOT / "fixtures" / "hover_a_flight1", tmp_path / "c")
     out = tmp_path / "out"
     run_cli(str(tmp_path / "c" / "tracks.csv"), "--out-dir", str(out), "--quiet", "--estimator", "joint")

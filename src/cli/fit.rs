@@ -10,7 +10,7 @@ use fitcoupling::coeffs::{CraftSection, LaserSection};
 use fitcoupling::fit::coupling_fit::{
     CouplingFitError, CouplingFitOptions, Estimator, Selection, SigmaChoice, fit_table,
 };
-use fitcoupling::fit::joint::{FrameInputs, FramePrior, JointOptions, fit_table_joint};
+use fitcoupling::fit::joint::{FrameInputs, JointOptions, fit_table_joint, has_lab_frame, table_frame_prior};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
@@ -206,8 +206,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         errors_in_variables: !a.exact_geometry,
         ..a.model_opts.options()
     };
-    let lab_frame = JOINT_COLUMNS.iter().all(|c| table.has(c));
-    if a.model_opts.estimator.is_none() && !lab_frame {
+    if a.model_opts.estimator.is_none() && !has_lab_frame(&table) {
         opts.estimator = Estimator::PerField;
         notes.push(format!(
             "plane fields fitted per field: the table has not every lab-frame column the joint estimator needs ({})",
@@ -219,20 +218,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         e => e.into(),
     })?;
     if opts.estimator == Estimator::Joint && fitted.plane.is_some() {
-        let tilt = a.frame_tilt_sd_rad;
-        let offset = a.beam_offset_sd_m;
-        if !(tilt >= 0.0 && tilt.is_finite() && offset >= 0.0 && offset.is_finite()) {
+        let (tilt, offset) = (a.frame_tilt_sd_rad, a.beam_offset_sd_m);
+        let Some(frame) = table_frame_prior(tilt, offset) else {
             bail!("--frame-tilt-sd-rad, --beam-offset-sd-m: expected finite numbers ≥ 0, found {tilt}, {offset}");
-        }
-        let joint = JointOptions {
-            scatter: opts.scatter,
-            linear: opts.linear,
-            frame: FramePrior::Gaussian {
-                tilt_cov_rad2: [[tilt * tilt, 0.0], [0.0, tilt * tilt]],
-                offset_sd_m: offset,
-            },
-            ..Default::default()
         };
+        let joint = JointOptions { scatter: opts.scatter, linear: opts.linear, frame, ..Default::default() };
         let inputs = FrameInputs { mass_kg: craft.as_ref().map(|c| c.mass_kg), g_m_s2: fitcoupling::units::G0_M_S2 };
         fit_table_joint(&table, &mut fitted, None, inputs, &joint).context("the joint plane fit")?;
     }

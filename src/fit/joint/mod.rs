@@ -281,6 +281,24 @@ pub fn fit_joint(data: &JointData, start: &[f64], opts: &JointOptions) -> Result
     })
 }
 
+/// Whether a pulse table has every lab-frame column the joint fit needs
+/// ([`crate::pulses::JOINT_COLUMNS`]).
+pub fn has_lab_frame(t: &PulseTable) -> bool {
+    crate::pulses::JOINT_COLUMNS.iter().all(|c| t.has(c))
+}
+
+/// The frame prior of a pulse table fitted on its own (no lab summary): the
+/// frame tilt and the beam offset zero-mean with sd `tilt_sd_rad` and
+/// `offset_sd_m` per axis (0 holds one fixed); `None` unless both are finite
+/// and ≥ 0.
+pub fn table_frame_prior(tilt_sd_rad: f64, offset_sd_m: f64) -> Option<FramePrior> {
+    let ok = |v: f64| v >= 0.0 && v.is_finite();
+    (ok(tilt_sd_rad) && ok(offset_sd_m)).then(|| {
+        let v = tilt_sd_rad * tilt_sd_rad;
+        FramePrior::Gaussian { tilt_cov_rad2: [[v, 0.0], [0.0, v]], offset_sd_m }
+    })
+}
+
 /// Put a joint fit in place of the per-field plane section and reports.
 pub fn replace_plane(fits: &mut TableFit, joint: JointFit) {
     fits.plane = Some(joint.plane_section());
