@@ -14,6 +14,7 @@ mod convention;
 mod error_model;
 mod fit_models;
 mod flights_stream;
+mod foreign;
 mod foxglove;
 mod headline;
 mod ingest_core;
