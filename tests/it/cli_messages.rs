@@ -232,3 +232,24 @@ fn a_broken_pipe_ends_quietly() {
         assert!(out.status.success() || out.status.signal() == Some(13), "{:?}", out.status);
     }
 }
+
+/// `fit` of a plane-frame table (no lab-frame columns): by default the plane
+/// fields are fitted per field with a note (on stdout, with the report)
+/// naming the columns; an explicit
+/// `--estimator joint` is an error naming the file once and the column.
+#[test]
+fn fit_without_lab_frame_columns_falls_back_or_names_the_column() {
+    let d = tempfile::tempdir().unwrap();
+    let table = root().join("tests/data/golden/plane_pulses.csv");
+    let out = d.path().join("coefficients.json");
+    let ok = bin().args(["fit"]).arg(&table).arg("--out").arg(&out).assert().success();
+    let stdout = String::from_utf8_lossy(&ok.get_output().stdout).to_string();
+    assert!(stdout.contains("note: plane fields fitted per field") && stdout.contains("theta_x_rad"), "{stdout}");
+    assert!(out.exists());
+    let out2 = d.path().join("joint.json");
+    let bad = bin().args(["fit"]).arg(&table).arg("--out").arg(&out2).args(["--estimator", "joint"]).assert().failure();
+    let stderr = String::from_utf8_lossy(&bad.get_output().stderr).to_string();
+    assert!(stderr.contains("missing column \"theta_x_rad\""), "{stderr}");
+    assert_eq!(stderr.matches("plane_pulses.csv").count(), 1, "{stderr}");
+    assert!(!out2.exists());
+}

@@ -88,8 +88,7 @@ impl JointData {
 }
 
 fn col<'a>(t: &'a PulseTable, name: &str) -> Result<&'a [f64], JointError> {
-    t.column(name, "the joint plane fit")
-        .map_err(|e| JointError::Table { source_name: t.source().to_string(), message: e.to_string() })
+    t.column(name, "the joint plane fit").map_err(JointError::from)
 }
 
 /// The joint fit's data of a pulse table; `frame` gives each row's frame

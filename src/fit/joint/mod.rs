@@ -46,6 +46,9 @@ use crate::pulses::PulseTable;
 pub enum JointError {
     #[error("{source_name}: {message}")]
     Table { source_name: String, message: String },
+    /// A column the joint fit needs (the error names the table).
+    #[error(transparent)]
+    Column(#[from] crate::pulses::PulseTableError),
     #[error("{source_name}: row {row}: {message}")]
     Covariance { source_name: String, row: usize, message: String },
     #[error("{source_name}: undetermined: {reason}")]
