@@ -46,31 +46,31 @@ type V4 = SVector<f64, N_LATENT>;
 
 /// The factored augmented system of one chain.
 #[derive(Debug, Clone)]
-pub struct ChainKkt {
+pub struct ChainKkt<'a> {
     a: Vec<Cholesky<f64, Const<N_JOINT>>>,
     s: Vec<Cholesky<f64, Const<N_LATENT>>>,
     /// A_k⁻¹J_k.
     aj: Vec<LatentJacobian>,
-    j: Vec<LatentJacobian>,
+    j: &'a [LatentJacobian],
     /// E_k (index k; e[0] unused).
-    e: Vec<Block>,
+    e: &'a [Block],
     /// Σ log det A_k + Σ log det S_k.
     pub log_det_pivots: f64,
 }
 
-impl ChainKkt {
+impl<'a> ChainKkt<'a> {
     /// Factor the chain with noise blocks `d` (Cov(m_k)), `e` (Cov(m_k,
     /// m_{k−1}); e[0] ignored), latent Jacobians `j` and damping μ ≥ 0.
     /// `None` where a pivot is not positive definite (a latent Jacobian
     /// without full rank, or non-finite values).
-    pub fn new(d: &[Block], e: &[Block], j: &[LatentJacobian], mu: f64) -> Option<Self> {
+    pub fn new(d: &[Block], e: &'a [Block], j: &'a [LatentJacobian], mu: f64) -> Option<Self> {
         let k = d.len();
         let mut out = ChainKkt {
             a: Vec::with_capacity(k),
             s: Vec::with_capacity(k),
             aj: Vec::with_capacity(k),
-            j: j.to_vec(),
-            e: e.to_vec(),
+            j,
+            e,
             log_det_pivots: 0.0,
         };
         let mut w_prev = Block::zeros();

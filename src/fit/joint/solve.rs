@@ -131,7 +131,7 @@ pub fn factors(data: &JointData, tau: [f64; 2]) -> Result<Vec<BlockCholesky>, Jo
 }
 
 /// Residual m − prediction of one chain (8K).
-fn residual(chain: &Chain, xi: &[[f64; N_LATENT]], g: &[f64]) -> DVector<f64> {
+pub(super) fn residual(chain: &Chain, xi: &[[f64; N_LATENT]], g: &[f64]) -> DVector<f64> {
     let mut e = DVector::zeros(N_JOINT * chain.pulses.len());
     for (j, p) in chain.pulses.iter().enumerate() {
         let ev = eval(&xi[j], g);

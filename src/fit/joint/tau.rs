@@ -27,7 +27,7 @@ use argmin::solver::brent::{BrentOpt, BrentRoot};
 
 use super::JointError;
 use super::data::JointData;
-use super::solve::{Setup, Solution, State, factors, solve};
+use super::solve::{Setup, Solution, State, factors, residual, solve};
 use crate::pulses::N_JOINT;
 
 /// The scatter estimate.
@@ -97,13 +97,11 @@ fn residual_moments(data: &JointData, st: &State) -> ([f64; 2], [f64; 2]) {
     let mut sum = [0.0; 2];
     let mut var = [0.0; 2];
     let mut n = 0.0;
-    for (c, chain) in data.chains.iter().enumerate() {
+    for (chain, xi) in data.chains.iter().zip(&st.xi) {
+        let e = residual(chain, xi, &st.g);
         for (j, p) in chain.pulses.iter().enumerate() {
-            let ev = super::model::eval(&st.xi[c][j], &st.g);
             for r in 4..N_JOINT {
-                let fr: f64 = (0..4).map(|q| p.frame[r][q] * st.g[super::model::FRAME0 + q]).sum();
-                let e = p.m[r] - ev.m[r] - fr;
-                sum[(r - 4) / 2] += e * e;
+                sum[(r - 4) / 2] += e[N_JOINT * j + r].powi(2);
                 var[(r - 4) / 2] += p.cov[r][r];
             }
             n += 2.0;
