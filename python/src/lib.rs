@@ -20,7 +20,7 @@ use pyo3::types::{PyBytes, PyDict};
 
 use fitcoupling::coeffs::CoefficientFile;
 use fitcoupling::fit::coupling_fit::{Estimator, fit_table};
-use fitcoupling::fit::joint::{FrameInputs, JointOptions, fit_table_joint, has_lab_frame};
+use fitcoupling::fit::joint::{FrameInputs, JointOptions, estimator_for, fit_table_joint};
 use fitcoupling::io::json::parse_coefficients;
 use fitcoupling::io::table::read_parquet_bytes;
 use fitcoupling::pulses::PulseTable;
@@ -73,8 +73,7 @@ fn fit(py: Python<'_>, parquet: &[u8], name: String, options_json: &str) -> PyRe
         let t = read_parquet_bytes(&path, parquet).map_err(error)?;
         let table = PulseTable::from_table(name, &t).map_err(error)?;
         // As `fitcoupling fit`: joint by default where the table has the lab-frame columns.
-        fit_options.estimator =
-            estimator.unwrap_or(if has_lab_frame(&table) { Estimator::Joint } else { Estimator::PerField });
+        fit_options.estimator = estimator_for(estimator, &table);
         let mut fitted = fit_table(&table, selection, &fit_options).map_err(error)?;
         if fit_options.estimator == Estimator::Joint && fitted.plane.is_some() {
             let joint =

@@ -10,7 +10,7 @@ use fitcoupling::coeffs::{CraftSection, LaserSection};
 use fitcoupling::fit::coupling_fit::{
     CouplingFitError, CouplingFitOptions, Estimator, Selection, SigmaChoice, fit_table,
 };
-use fitcoupling::fit::joint::{FrameInputs, JointOptions, fit_table_joint, has_lab_frame, table_frame_prior};
+use fitcoupling::fit::joint::{FrameInputs, JointOptions, estimator_for, fit_table_joint, table_frame_prior};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
@@ -38,6 +38,15 @@ pub enum EstimatorArg {
     /// The four plane fields together as lab-frame vectors, latent regressors
     /// and the frame (tilt, beam offset) fitted, τ by marginal likelihood.
     Joint,
+}
+
+impl From<EstimatorArg> for Estimator {
+    fn from(a: EstimatorArg) -> Self {
+        match a {
+            EstimatorArg::PerField => Estimator::PerField,
+            EstimatorArg::Joint => Estimator::Joint,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -136,10 +145,7 @@ impl ErrorModelArgs {
         CouplingFitOptions {
             scatter: !self.measurement_only,
             linear: self.linear,
-            estimator: match self.estimator {
-                Some(EstimatorArg::PerField) => Estimator::PerField,
-                Some(EstimatorArg::Joint) | None => Estimator::Joint,
-            },
+            estimator: self.estimator.map_or(Estimator::Joint, Estimator::from),
             ..Default::default()
         }
     }
@@ -206,8 +212,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         errors_in_variables: !a.exact_geometry,
         ..a.model_opts.options()
     };
-    if a.model_opts.estimator.is_none() && !has_lab_frame(&table) {
-        opts.estimator = Estimator::PerField;
+    opts.estimator = estimator_for(a.model_opts.estimator.map(Estimator::from), &table);
+    if a.model_opts.estimator.is_none() && opts.estimator == Estimator::PerField {
         notes.push(format!(
             "plane fields fitted per field: the table has not every lab-frame column the joint estimator needs ({})",
             JOINT_COLUMNS.join(", ")

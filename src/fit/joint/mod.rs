@@ -38,7 +38,7 @@ pub use section::{JointSection, VerticalTilt};
 use solve::{Setup, State, factors};
 
 use crate::coeffs::PlaneSection;
-use crate::fit::coupling_fit::TableFit;
+use crate::fit::coupling_fit::{Estimator, TableFit};
 use crate::pulses::PulseTable;
 
 /// Why a joint fit could not be made, or has no answer.
@@ -288,6 +288,13 @@ pub fn fit_joint(data: &JointData, start: &[f64], opts: &JointOptions) -> Result
 /// ([`crate::pulses::JOINT_COLUMNS`]).
 pub fn has_lab_frame(t: &PulseTable) -> bool {
     crate::pulses::JOINT_COLUMNS.iter().all(|c| t.has(c))
+}
+
+/// The estimator of a pulse table's plane fields: the one `requested`, else
+/// joint where the table has the lab-frame columns ([`has_lab_frame`]) and
+/// per-field where it has not.
+pub fn estimator_for(requested: Option<Estimator>, t: &PulseTable) -> Estimator {
+    requested.unwrap_or(if has_lab_frame(t) { Estimator::Joint } else { Estimator::PerField })
 }
 
 /// The frame prior of a pulse table fitted on its own (no lab summary): the
