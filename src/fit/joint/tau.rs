@@ -46,8 +46,15 @@ pub struct TauFit {
     pub solution: Solution,
 }
 
+/// The values of −2 log L(τ) already computed in one [`fit_tau`], by the
+/// bits of τ: the bracketing walks of the minimisation and of the 68% and 95%
+/// intervals step through the same points from the same start, so a point is
+/// solved once.
+type Memo = RefCell<Vec<([u64; 2], f64)>>;
+
 struct Marginal<'a> {
     data: &'a JointData,
+    memo: &'a Memo,
     setup: &'a Setup,
     tau: Cell<[f64; 2]>,
     group: usize,
@@ -61,6 +68,17 @@ impl Marginal<'_> {
     fn at(&self, t: f64) -> f64 {
         let mut tau = self.tau.get();
         tau[self.group] = t.max(0.0);
+        let key = tau.map(f64::to_bits);
+        if let Some(&(_, v)) = self.memo.borrow().iter().find(|(k, _)| *k == key) {
+            return v;
+        }
+        let v = self.solve_at(tau);
+        self.memo.borrow_mut().push((key, v));
+        v
+    }
+
+    /// −2 log L at `tau`, from a fit warm-started at the last one.
+    fn solve_at(&self, tau: [f64; 2]) -> f64 {
         self.evaluations.set(self.evaluations.get() + 1);
         let Ok(fac) = factors(self.data, tau) else { return f64::INFINITY };
         let start = self.warm.borrow().clone();
@@ -175,6 +193,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
     let scale = residual_moments(data, &sol0.state).0.map(|v| v.sqrt() + f64::MIN_POSITIVE);
     let mut tau = tau0;
     let mut evaluations = 1;
+    let memo = Memo::default();
     let mut best: Option<(f64, [f64; 2], Solution)> = Some((sol0.neg2_log_marginal(), tau, sol0.clone()));
     let mut warm = sol0.state.clone();
     // The τ each group was last minimised at, with the other group's τ then:
@@ -189,6 +208,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
             other_at[group] = Some(tau[1 - group]);
             let m = Marginal {
                 data,
+                memo: &memo,
                 setup,
                 tau: Cell::new(tau),
                 group,
@@ -214,6 +234,7 @@ pub fn fit_tau(data: &JointData, setup: &Setup, start: State) -> Result<TauFit, 
         for (rise, out) in [(1.0, &mut interval_68[group]), (RISE_95, &mut interval_95[group])] {
             let m = Marginal {
                 data,
+                memo: &memo,
                 setup,
                 tau: Cell::new(tau_hat),
                 group,
