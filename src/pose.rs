@@ -54,6 +54,23 @@ pub struct Pose {
 }
 
 impl Pose {
+    /// An upright pose (identity rotation, axis ẑ) with its centre of mass at
+    /// `com_m`, fitted exactly to 8 markers.
+    pub fn upright(flight: u32, frame: i64, t_s: f64, com_m: Vector3<f64>) -> Pose {
+        Pose {
+            flight,
+            frame,
+            t_s,
+            com_m,
+            rotation: Rotation3::identity(),
+            axis: Vector3::z(),
+            attitude: Attitude::from_axis(&Vector3::z()),
+            rms_residual_m: 0.0,
+            n_markers: 8,
+            repairs: Repairs::default(),
+        }
+    }
+
     /// A pose from a rigid fit and the body-frame centre of mass.
     pub fn from_fit(
         flight: u32,

@@ -13,7 +13,8 @@ use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, S
 use fitcoupling::fit::joint::{FramePrior, table_frame_prior};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::ingest::IngestConfig;
-use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat};
+use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser};
+use fitcoupling::io::track_formats::TrackFormat;
 use fitcoupling::io::tracks::parse_marker_map;
 use fitcoupling::lab::{BeamAxis, gravity_vector};
 use fitcoupling::stability::UncertaintyOptions;
@@ -82,15 +83,8 @@ pub struct RunOptions {
 impl RunOptions {
     /// The campaign's inputs (sidecars named here, the rest found beside `tracks`) and options.
     pub fn resolve(self, tracks: PathBuf) -> Result<(CampaignInputs, CampaignOptions), OptionError> {
-        let format = match self.format.as_deref() {
-            None => None,
-            Some("tidy") => Some(TrackFormat::Tidy),
-            Some("dltdv") => Some(TrackFormat::Dltdv),
-            Some("mcap") => Some(TrackFormat::Mcap),
-            Some(other) => {
-                return Err(invalid("format", format!("expected \"tidy\", \"dltdv\" or \"mcap\", found {other:?}")));
-            }
-        };
+        let format =
+            self.format.as_deref().map(str::parse::<TrackFormat>).transpose().map_err(|e| invalid("format", e))?;
         let fixed_laser = match (self.rep_rate, self.energy) {
             (Some(rep_rate_hz), Some(energy_j)) => Some(FixedLaser { rep_rate_hz, energy_j }),
             (None, None) => None,

@@ -17,24 +17,19 @@ use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::foxglove::{Replay, is_replay_path, replay_beam, write_replay};
 use fitcoupling::io::mcap::McapLogError;
 use fitcoupling::io::sidecar::SidecarError;
-use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser, TrackFormat};
+use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser};
 use fitcoupling::io::table::write_table;
+use fitcoupling::io::track_formats::{TRACK_READERS, TrackFormat};
 use fitcoupling::io::tracks::{TracksError, parse_marker_map};
 use fitcoupling::io::trials::TrialsError;
 use fitcoupling::lab::{BeamAxis, gravity_vector};
 use fitcoupling::units::G0_M_S2 as G0;
 
-/// The layout of the tracks file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// Tidy CSV or Parquet, one observation per row.
-    Tidy,
-    /// DLTdv/Argus xypts.csv (needs --fps).
-    Dltdv,
-    /// MCAP log with JSON messages.
-    Mcap,
-    /// A campaign folder: one subfolder per flight with its xypts.csv (docs/formats.md).
-    Trials,
+/// `--format`: the names of [`TRACK_READERS`], with their aliases and descriptions.
+fn format_parser() -> impl clap::builder::TypedValueParser<Value = TrackFormat> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    let values = TRACK_READERS.iter().map(|r| PossibleValue::new(r.name()).aliases(&r.names[1..]).help(r.description));
+    PossibleValuesParser::new(values).map(|s| s.parse::<TrackFormat>().expect("a name of the table"))
 }
 
 /// The experiment's inputs besides the tracks (shared with the main job).
@@ -50,8 +45,8 @@ pub struct InputArgs {
     #[arg(long, conflicts_with = "rep_rate")]
     pub laser: Option<PathBuf>,
     /// Tracks layout (default: from the extension, magic bytes or header).
-    #[arg(long, value_enum)]
-    pub format: Option<Format>,
+    #[arg(long, value_parser = format_parser())]
+    pub format: Option<TrackFormat>,
     /// Frame rate, Hz: for tracks without a frame or t_s column, and for xypts.csv.
     #[arg(long)]
     pub fps: Option<f64>,
@@ -118,12 +113,7 @@ impl InputArgs {
         };
         let experiment = ExperimentSpec {
             tracks: tracks.to_path_buf(),
-            format: self.format.map(|f| match f {
-                Format::Tidy => TrackFormat::Tidy,
-                Format::Dltdv => TrackFormat::Dltdv,
-                Format::Mcap => TrackFormat::Mcap,
-                Format::Trials => TrackFormat::Trials,
-            }),
+            format: self.format,
             craft: self.craft.clone(),
             dlt: self.dlt.clone(),
             laser: self.laser.clone(),

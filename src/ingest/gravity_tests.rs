@@ -1,26 +1,13 @@
 //! Tests of the gravity estimate.
 
 use super::*;
-use crate::geometry::Attitude;
 use crate::pose::Pose;
-use crate::pose::Repairs;
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
 fn pose(t: f64, p: Vector3<f64>) -> Pose {
-    Pose {
-        flight: 1,
-        frame: 0,
-        t_s: t,
-        com_m: p,
-        rotation: Rotation3::identity(),
-        axis: Vector3::z(),
-        attitude: Attitude::from_axis(&Vector3::z()),
-        rms_residual_m: 0.0,
-        n_markers: 8,
-        repairs: Repairs::default(),
-    }
+    Pose::upright(1, 0, t, p)
 }
 
 /// 200 segments of 18 frames at 500 fps (hover_a's), each with its own

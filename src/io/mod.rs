@@ -23,6 +23,7 @@ pub mod sidecar;
 pub mod staged;
 pub mod table;
 pub mod tidy_csv;
+pub mod track_formats;
 pub mod tracks;
 pub mod trials;
 

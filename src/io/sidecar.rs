@@ -17,20 +17,19 @@
 //! under the marker map given explicitly.
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
 use crate::camera::Rig;
 use crate::craft::Craft;
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
-use crate::io::dltdv::{DltdvError, SkippedPoint, looks_like_xypts, looks_like_xyzpts, read_dlt, read_xypts};
-use crate::io::flights::{FlightReader, open_mcap_flights, read_tidy_flights};
+use crate::io::dltdv::{DltdvError, SkippedPoint, read_dlt};
+use crate::io::flights::FlightReader;
 use crate::io::json::{JsonError, read_craft};
 use crate::io::lab_json::{LabJsonError, read_lab};
 use crate::io::laser::{FlightLabels, LaserError, read_laser, read_laser_labelled};
-use crate::io::mcap::{McapLogError, is_mcap};
-use crate::io::trials::{TrialsDir, TrialsError, read_trials, scan};
+use crate::io::mcap::McapLogError;
+use crate::io::track_formats::{OpenedTracks, TrackFormat, TrackFormatError, detect_format, open_tracks};
+use crate::io::trials::{TrialsDir, TrialsError, scan};
 use crate::lab::LabFile;
 use crate::tracks::LaserSource;
 
@@ -41,49 +40,6 @@ pub const LASER_SIDECAR: &str = "laser.csv";
 pub const LAB_SIDECAR: &str = "lab.json";
 /// The lens profiles beside the tracks (`cameras.json`, docs/formats.md).
 pub const CAMERAS_SIDECAR: &str = "cameras.json";
-
-/// The layout of a tracks file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TrackFormat {
-    /// Tidy CSV or Parquet, one observation per row.
-    Tidy,
-    /// A DLTdv/Argus `xypts.csv`, or DLTdv's `xyzpts.csv` (3D).
-    Dltdv,
-    /// An MCAP log with JSON messages.
-    Mcap,
-    /// A campaign folder of DLTdv/Argus trials ([`crate::io::trials`]).
-    Trials,
-}
-
-impl TrackFormat {
-    /// Whether the rows carry no time and take the DLTdv time base (row N at (N − 1)/fps + t0).
-    pub fn has_dltdv_time_base(self) -> bool {
-        matches!(self, TrackFormat::Dltdv | TrackFormat::Trials)
-    }
-
-    /// The format's name, as `--format` spells it.
-    pub fn name(self) -> &'static str {
-        match self {
-            TrackFormat::Tidy => "tidy",
-            TrackFormat::Dltdv => "dltdv",
-            TrackFormat::Mcap => "mcap",
-            TrackFormat::Trials => "trials",
-        }
-    }
-}
-
-impl FromStr for TrackFormat {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().as_str() {
-            "tidy" | "csv" | "parquet" => Ok(TrackFormat::Tidy),
-            "dltdv" | "argus" | "xypts" => Ok(TrackFormat::Dltdv),
-            "mcap" => Ok(TrackFormat::Mcap),
-            "trials" | "folder" => Ok(TrackFormat::Trials),
-            _ => Err(format!("unknown tracks format {s:?}; expected tidy, dltdv, mcap or trials")),
-        }
-    }
-}
 
 /// The track formats, as the errors about a missing tracks file list them.
 const TRACK_FORMATS: &str = "tidy CSV/Parquet, DLTdv/Argus xypts.csv or MCAP";
@@ -159,6 +115,18 @@ impl From<LaserError> for SidecarError {
     }
 }
 
+impl From<TrackFormatError> for SidecarError {
+    fn from(e: TrackFormatError) -> Self {
+        match e {
+            TrackFormatError::Read { path, source } => SidecarError::Read { path, source },
+            TrackFormatError::Tracks(e) => e.into(),
+            TrackFormatError::Dltdv(e) => e.into(),
+            TrackFormatError::Mcap(e) => e.into(),
+            TrackFormatError::Trials(e) => e.into(),
+        }
+    }
+}
+
 impl From<McapLogError> for SidecarError {
     fn from(e: McapLogError) -> Self {
         SidecarError::Mcap(Box::new(e))
@@ -227,30 +195,6 @@ fn same_file(a: &Path, b: &Path) -> bool {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
     }
-}
-
-/// Guess the format from the extension, the magic bytes and the header.
-pub fn detect_format(path: &Path) -> Result<TrackFormat, SidecarError> {
-    if path.is_dir() {
-        return Ok(TrackFormat::Trials);
-    }
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("mcap") => return Ok(TrackFormat::Mcap),
-        Some("parquet") | Some("pq") => return Ok(TrackFormat::Tidy),
-        _ => {}
-    }
-    let mut head = vec![0u8; 64 * 1024];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut head))
-        .map_err(|source| SidecarError::Read { path: path.into(), source })?;
-    head.truncate(n);
-    if is_mcap(&head) {
-        return Ok(TrackFormat::Mcap);
-    }
-    let text = String::from_utf8_lossy(&head);
-    let first = text.lines().next().unwrap_or("");
-    Ok(if looks_like_xypts(first) || looks_like_xyzpts(first) { TrackFormat::Dltdv } else { TrackFormat::Tidy })
 }
 
 /// The files an experiment was read from.
@@ -368,22 +312,8 @@ pub fn open_experiment(spec: &ExperimentSpec) -> Result<ExperimentFlights, Sidec
         dlt_path: dlt_path.clone(),
         marker_map,
     };
-    let mut skipped_points = Vec::new();
-    let (flights, mcap_pulses) = match (format, &trials) {
-        (TrackFormat::Trials, Some(t)) => {
-            let read = read_trials(t, &opts)?;
-            skipped_points = read.skipped;
-            (FlightReader::from_read(read.read), Vec::new())
-        }
-        (TrackFormat::Tidy, _) => (read_tidy_flights(&tracks_path, &opts)?, Vec::new()),
-        (TrackFormat::Dltdv, _) => {
-            let read = read_xypts(&tracks_path, &opts)?;
-            skipped_points = read.skipped;
-            (FlightReader::from_read(read.read), Vec::new())
-        }
-        (TrackFormat::Mcap, _) => open_mcap_flights(&tracks_path, &opts)?,
-        (TrackFormat::Trials, None) => unreachable!("a campaign folder is scanned above"),
-    };
+    let OpenedTracks { flights, pulses: mcap_pulses, skipped_points } =
+        open_tracks(&tracks_path, format, &opts, trials.as_ref())?;
     if flights.kind() == TrackKind::Image && rig.is_none() {
         return Err(SidecarError::NoDlt { tracks: tracks_path });
     }

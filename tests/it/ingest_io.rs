@@ -11,8 +11,9 @@ use fitcoupling::ingest::tracks::{LaserPulse, Observation3d, Tracks};
 use fitcoupling::io::dltdv::{format_dlt, parse_dlt, parse_xypts, read_dlt, write_dlt};
 use fitcoupling::io::json::write_json;
 use fitcoupling::io::mcap::{McapWriteOptions, mcap_bytes, parse_mcap, read_mcap, write_mcap};
-use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, TrackFormat, detect_format, load_experiment};
+use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, load_experiment};
 use fitcoupling::io::table::{TableFormat, write_table};
+use fitcoupling::io::track_formats::{TrackFormat, detect_format};
 use fitcoupling::io::tracks::{TrackOptions, parse_tidy, read_tidy};
 use fitcoupling::table::{ColumnData, Table};
 

@@ -18,7 +18,7 @@ use serde_json::Value;
 use campaign_support::{TOL_REL, compare, strip_fit};
 use chain::root;
 use fitcoupling::campaign::{self, CampaignInputs, CampaignOptions};
-use fitcoupling::io::sidecar::TrackFormat;
+use fitcoupling::io::track_formats::TrackFormat;
 
 /// One row of the fixture's tidy 2D tracks.
 struct Row {

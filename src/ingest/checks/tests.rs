@@ -8,10 +8,9 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::*;
 use crate::craft::Craft;
-use crate::geometry::Attitude;
 use crate::ingest::config::IngestConfig;
 use crate::ingest::triangulate::ImageGrid;
-use crate::pose::{Pose, Repairs};
+use crate::pose::Pose;
 use crate::units::G0_M_S2 as G0;
 
 const FPS: f64 = 500.0;
@@ -33,21 +32,6 @@ impl Noise {
     }
 }
 
-fn pose(flight: u32, frame: i64, t_s: f64, com_m: Vector3<f64>) -> Pose {
-    Pose {
-        flight,
-        frame,
-        t_s,
-        com_m,
-        rotation: Rotation3::identity(),
-        axis: Vector3::z(),
-        attitude: Attitude::from_axis(&Vector3::z()),
-        rms_residual_m: 0.0,
-        n_markers: 8,
-        repairs: Repairs::default(),
-    }
-}
-
 /// 0.34 s of a flight with pulses at 0.04 + k·P (Δv_z = g·P each, `pulsed`)
 /// or free fall; `time_scale` multiplies the times written (a wrong frame rate).
 fn flight(id: u32, pulsed: bool, time_scale: f64, seed: u64) -> (Vec<Pose>, Vec<f64>) {
@@ -63,7 +47,7 @@ fn flight(id: u32, pulsed: bool, time_scale: f64, seed: u64) -> (Vec<Pose>, Vec<
                 }
             }
             let n = Vector3::new(noise.normal(), noise.normal(), noise.normal()) * NOISE_M;
-            pose(id, i, t * time_scale, p + n)
+            Pose::upright(id, i, t * time_scale, p + n)
         })
         .collect();
     (poses, kicks)
