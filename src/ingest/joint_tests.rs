@@ -46,7 +46,7 @@ fn segment(t_ref_s: f64, seed: u64) -> SegmentSummary {
         good: true,
         state,
         rotation,
-        spin_rel_rad_s: 0.0,
+        spin_rel_rad_per_s: 0.0,
         residual_cov,
         residual_dof: 300,
         design_cov: Matrix2::new(1.0 / 19.0, 0.0, 0.0, 1.0 / 0.0023),

@@ -128,7 +128,7 @@ pub(super) fn pulse_record(
     // Impulses (Eqs. (1), (2)): both fits at the pulse time, in the beam frame.
     let dv = after.velocity(tp) - before.velocity(tp);
     let dp = frame.vector(&(dv * m));
-    let dw = after.omega_rad_s - before.omega_rad_s;
+    let dw = after.omega_rad_per_s - before.omega_rad_per_s;
     let dl = frame.vector(&(dw * jt));
     let dp_cov = frame.covariance(&(velocity_cov(after, &var_a.0) + velocity_cov(before, &var_b.0))) * (m * m);
     let dl_cov =
@@ -142,7 +142,7 @@ pub(super) fn pulse_record(
     let rot = before.rotation(tp);
     let n = rot * Vector3::z();
     let rot_var = before.rotation_var_unscaled(tp).component_mul(&var_b.1)
-        + before.omega_rad_s.component_mul(&before.omega_rad_s) * var_t;
+        + before.omega_rad_per_s.component_mul(&before.omega_rad_per_s) * var_t;
     // The angles are relative to the beam direction (θ, φ, θx, θy in the beam frame).
     let a0 = angles(&frame.vector(&n));
     let h = 1e-7;

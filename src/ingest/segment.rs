@@ -127,9 +127,9 @@ pub struct SegmentFit {
     /// Rotation-vector fits per lab axis: ρ_j = a_j + Ω_j·τ (rate = Ω_j, rad/s).
     pub att: [LineFit; 3],
     /// Ω = L/J_t in the lab, rad/s (the angular velocity for a non-spinning craft).
-    pub omega_rad_s: Vector3<f64>,
+    pub omega_rad_per_s: Vector3<f64>,
     /// Body spin relative to the precession, λ = (Ω·n)(J_t − J_a)/J_a, rad/s.
-    pub spin_rel_rad_s: f64,
+    pub spin_rel_rad_per_s: f64,
     /// RMS centre-of-mass residual, m (√(Σ residual²/n_frames), all axes).
     pub rms_m: f64,
     /// RMS rotation residual, rad.
@@ -160,7 +160,7 @@ impl SegmentFit {
         let rho = Vector3::new(self.att[0].at(tau), self.att[1].at(tau), self.att[2].at(tau));
         Rotation3::from_scaled_axis(rho)
             * self.rotation_ref
-            * Rotation3::from_axis_angle(&Vector3::z_axis(), self.spin_rel_rad_s * tau)
+            * Rotation3::from_axis_angle(&Vector3::z_axis(), self.spin_rel_rad_per_s * tau)
     }
 
     /// Symmetry axis n at `t_s`.
@@ -291,8 +291,8 @@ pub fn fit_segment(
         com,
         rotation_ref: r_ref,
         att,
-        omega_rad_s: omega,
-        spin_rel_rad_s: lambda,
+        omega_rad_per_s: omega,
+        spin_rel_rad_per_s: lambda,
         rms_m,
         rms_rad,
     })
@@ -317,8 +317,8 @@ fn fit_segment_com(poses: &[Pose], gravity_m_s2: &Vector3<f64>) -> Option<Segmen
         com,
         rotation_ref: Rotation3::identity(),
         att: [zero; 3],
-        omega_rad_s: Vector3::zeros(),
-        spin_rel_rad_s: 0.0,
+        omega_rad_per_s: Vector3::zeros(),
+        spin_rel_rad_per_s: 0.0,
         rms_m: ((com[0].rss + com[1].rss + com[2].rss) / n as f64).sqrt(),
         rms_rad: 0.0,
     })
@@ -643,8 +643,8 @@ mod tests {
         let f = fit_segment(&poses, &Vector3::new(0.0, 0.0, -g), 1e-4, 1.2e-4).unwrap();
         assert!((f.velocity(0.1) - v0).norm() < 1e-10);
         assert!((f.position(0.1) - x0).norm() < 1e-12);
-        assert!((f.omega_rad_s - w).norm() < 1e-9, "{}", f.omega_rad_s);
-        assert!(f.spin_rel_rad_s.abs() < 1e-9);
+        assert!((f.omega_rad_per_s - w).norm() < 1e-9, "{}", f.omega_rad_per_s);
+        assert!(f.spin_rel_rad_per_s.abs() < 1e-9);
         assert!(crate::ingest::rigid::rotation_angle_between(&f.rotation(0.1), &r0) < 1e-12);
         assert!(f.rms_m < 1e-12 && f.rms_rad < 1e-12);
     }
@@ -703,7 +703,7 @@ mod tests {
             wb = wn;
         }
         let f = fit_segment(&poses, &Vector3::new(0.0, 0.0, -9.81), jt, ja).unwrap();
-        let l_fit = f.omega_rad_s * jt;
+        let l_fit = f.omega_rad_per_s * jt;
         assert!((l_fit - l_lab).norm() < 1e-5 * l_lab.norm(), "{l_fit} vs {l_lab}");
         assert!(f.rms_rad < 1e-5, "{}", f.rms_rad);
     }

@@ -79,7 +79,7 @@ pub fn residuals(fit: &SegmentFit, poses: &[Pose]) -> Residuals {
         let tau = p.t_s - fit.t_ref_s;
         s2 += tau * tau;
         s3 += tau * tau * tau;
-        let derot = Rotation3::from_axis_angle(&Vector3::z_axis(), -fit.spin_rel_rad_s * tau);
+        let derot = Rotation3::from_axis_angle(&Vector3::z_axis(), -fit.spin_rel_rad_per_s * tau);
         let rho = log_rotation(&(p.rotation * derot * inv));
         let mut e = nalgebra::Vector6::zeros();
         for j in 0..3 {
@@ -120,7 +120,7 @@ pub struct SegmentSummary {
     pub state: [f64; N_STATE],
     /// The body → beam rotation at t_ref.
     pub rotation: Rotation3<f64>,
-    pub spin_rel_rad_s: f64,
+    pub spin_rel_rad_per_s: f64,
     /// The residual covariance Σ used (beam frame; CoM m², rotation rad²).
     pub residual_cov: Matrix6<f64>,
     /// Its degrees of freedom (pooled or the segment's own).
@@ -158,7 +158,7 @@ impl SegmentSummary {
         let rot_cal = Rotation3::from_scaled_axis(Vector3::from_fn(|j, _| fit.att[j].value)) * fit.rotation_ref;
         let rotation = frame.rotation * rot_cal;
         let rho = log_rotation(&rotation);
-        let w = frame.vector(&fit.omega_rad_s);
+        let w = frame.vector(&fit.omega_rad_per_s);
         let n = rotation * Vector3::z();
         let spin_map = Matrix3::identity() + (inertia_ratio - 1.0) * n * n.transpose();
         let mut big = Matrix6::zeros();
@@ -182,7 +182,7 @@ impl SegmentSummary {
             good,
             state,
             rotation,
-            spin_rel_rad_s: fit.spin_rel_rad_s,
+            spin_rel_rad_per_s: fit.spin_rel_rad_per_s,
             residual_cov: big * sigma * big.transpose(),
             residual_dof: dof,
             design_cov: fit.com[0].cov_unscaled,
@@ -252,7 +252,7 @@ pub fn segment_table(segments: &[SegmentSummary]) -> Table {
     for (j, name) in STATE_COLUMNS.iter().enumerate() {
         push(&mut t, name, col(&|s| s.state[j]));
     }
-    push(&mut t, "spin_rel_rad_s", col(&|s| s.spin_rel_rad_s));
+    push(&mut t, "spin_rel_rad_s", col(&|s| s.spin_rel_rad_per_s));
     for (j, name) in ["g_x_m_s2", "g_y_m_s2", "g_z_m_s2"].iter().enumerate() {
         push(&mut t, name, col(&|s| s.gravity_m_s2[j]));
     }
