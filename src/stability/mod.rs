@@ -24,6 +24,7 @@
 //! `a + d ≤ −√((a−d)² + 4bc)`. [`Criteria::beam_riding_eq16`] uses the
 //! correct form.
 
+pub mod control;
 pub mod design;
 pub mod headline;
 pub mod roots;
