@@ -5,7 +5,7 @@
 //!   propagation between pulses;
 //! * [`pulsed`]: the pulsed simulator ([`PulsedSim`]), its fast path
 //!   [`flight_summary`] for launch maps, beam control (schedule, closure,
-//!   feedback) and the per-pulse / per-frame tables;
+//!   feedback, the designed controller) and the per-pulse / per-frame tables;
 //! * [`quasi`]: Eq. (3) with the full Lorentz fields (RK45) and Eq. (4) in
 //!   closed form;
 //! * [`ode`]: the Dormand–Prince RK45 integrator.
@@ -21,8 +21,9 @@ pub mod synth;
 
 pub use ode::OdeError;
 pub use pulsed::{
-    BeamControl, BeamFeedback, BeamFn, BeamSchedule, DropReason, FixedBeam, Flight, FlightSummary, Frame, Launch,
-    PulseRecord, PulseState, PulsedConfig, PulsedSim, flight_summary, frames_table, pulses_table,
+    ActuatorLimits, BeamControl, BeamFeedback, BeamFn, BeamSchedule, DesignedBeam, DropReason, FixedBeam, Flight,
+    FlightSummary, Frame, Launch, Limited, MeasurementNoise, PulseRecord, PulseState, PulsedConfig, PulsedSim,
+    flight_summary, frames_table, pulses_table,
 };
 pub use quasi::{
     QuasiEnd, QuasiOptions, QuasiParams, QuasiSample, QuasiTrajectory, quasi_table, solve_linear, solve_nonlinear,

@@ -31,7 +31,8 @@
 //! given rate, with the full orientation (a quaternion) for marker rendering.
 //!
 //! The pieces: [`config`] (craft, laser and drop-off settings, the launch),
-//! [`beam`] (where the beam axis is at each pulse), `kernel` (the coupling
+//! [`beam`] (where the beam axis is at each pulse), [`control`] (the designed
+//! beam-positioning controller and actuator limits), `kernel` (the coupling
 //! fields of the inner loop), [`run`] (the simulator and its pulse loop) and
 //! [`record`] (the per-pulse and per-frame records and their tables).
 
@@ -39,12 +40,14 @@ use serde::Serialize;
 
 pub mod beam;
 pub mod config;
+pub mod control;
 mod kernel;
 pub mod record;
 pub mod run;
 
 pub use beam::{BeamControl, BeamFeedback, BeamFn, BeamSchedule, FixedBeam};
 pub use config::{Launch, PulsedConfig};
+pub use control::{ActuatorLimits, DesignedBeam, Limited, MeasurementNoise};
 pub use record::{Flight, Frame, PulseRecord, PulseState, frames_table, pulses_table};
 pub use run::{LANES, PulsedSim, flight_summary};
 

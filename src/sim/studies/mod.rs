@@ -1,6 +1,7 @@
 //! The paper's design studies (§3.B and §4): alignment accuracy (Fig. 3),
 //! payload and centre-of-mass position (Fig. 4), launch maps (Fig. 6), spin
-//! stabilisation (§4.4) and beam positioning (§4.5).
+//! stabilisation (§4.4) and beam positioning (§4.5), with a designed
+//! controller ([`beam_control`]).
 //!
 //! Every study reads a `fitcoupling-coefficients/1` file through
 //! [`StudySetup::from_file`], which fills the documented defaults for what a
@@ -15,6 +16,7 @@
 //! The studies return plain data; tables and figures are made in `src/cli/`.
 
 pub mod alignment;
+pub mod beam_control;
 pub mod beam_positioning;
 pub mod map;
 pub mod payload;
@@ -39,6 +41,8 @@ pub enum StudiesError {
     Coeffs(#[from] CoeffsError),
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Control(#[from] crate::stability::control::ControlError),
     #[error("{what}: expected {expected}, found {found}")]
     Invalid { what: String, expected: String, found: String },
     #[error("shard {index}/{count}: expected 0 ≤ i < n and n ≥ 1")]
