@@ -42,6 +42,13 @@ pub(crate) fn parse_list(name: &str, s: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
+/// A comma-separated list of pulse counts (`--FLAG 0,1,2`).
+pub fn parse_counts(flag: &str, s: &str) -> anyhow::Result<Vec<usize>> {
+    s.split(',')
+        .map(|v| v.trim().parse::<usize>().with_context(|| format!("--{flag}: {v:?} is not a pulse count")))
+        .collect()
+}
+
 /// The drop-off radius of the pulsed flights.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BeamRadius {

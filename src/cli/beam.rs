@@ -4,9 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
-
-use super::args::{StudyFlight, parse_list, parse_range};
+use super::args::{StudyFlight, parse_counts, parse_list, parse_range};
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure};
 use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
@@ -52,23 +50,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let setup = a.flight.inertia.load_setup(&a.coeffs)?;
     let (lo, hi, n) = parse_range("gain", &a.gain)?;
     let gains = Axis::new(lo, hi, n)?.values();
-    let latencies: Vec<usize> = a
-        .latency
-        .split(',')
-        .map(|s| s.trim().parse::<usize>().with_context(|| format!("--latency: {s:?} is not a pulse count")))
-        .collect::<anyhow::Result<_>>()?;
+    let latencies = parse_counts("latency", &a.latency)?;
     let spins = parse_list("spin-rpm", &a.spin_rpm)?;
-    let (base, launches) = super::simulate::hover_study_setup(
-        &setup,
-        &super::simulate::HoverStudyArgs {
-            coeffs: &a.coeffs,
-            r0: &a.r0,
-            theta0: &a.theta0,
-            flight: &a.flight,
-            out: &a.out,
-            plot: &a.plot,
-        },
-    )?;
+    let (base, launches) =
+        super::simulate::hover_study(&setup, &a.coeffs, (&a.r0, &a.theta0), &a.flight, (&a.out, &a.plot))?;
     let study = BeamStudy {
         gains: &gains,
         latencies: &latencies,
@@ -100,13 +85,25 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
 fn table(p: &[BeamPoint]) -> anyhow::Result<Table> {
     let mut t = Table::new();
-    t.push("spin_rpm", ColumnData::F64(p.iter().map(|x| x.spin_rpm).collect()))?;
-    t.push("latency_pulses", ColumnData::I64(p.iter().map(|x| x.latency_pulses as i64).collect()))?;
-    t.push("gain", ColumnData::F64(p.iter().map(|x| x.gain).collect()))?;
-    t.push("mean_duration_s", ColumnData::F64(p.iter().map(|x| x.mean_duration_s).collect()))?;
-    t.push("min_duration_s", ColumnData::F64(p.iter().map(|x| x.min_duration_s).collect()))?;
-    t.push("fraction_full_duration", ColumnData::F64(p.iter().map(|x| x.fraction_full_duration).collect()))?;
+    let rows: Vec<_> = p
+        .iter()
+        .map(|x| (x.spin_rpm, x.latency_pulses, x.gain, x.mean_duration_s, x.min_duration_s, x.fraction_full_duration))
+        .collect();
+    push_flight_columns(&mut t, &rows)?;
     Ok(t)
+}
+
+/// The columns `beam` and `beam-control` share: `spin_rpm`,
+/// `latency_pulses`, `gain`, `mean_duration_s`, `min_duration_s`,
+/// `fraction_full_duration`, from a row of those values per point.
+pub(crate) fn push_flight_columns(t: &mut Table, rows: &[(f64, usize, f64, f64, f64, f64)]) -> anyhow::Result<()> {
+    t.push("spin_rpm", ColumnData::F64(rows.iter().map(|x| x.0).collect()))?;
+    t.push("latency_pulses", ColumnData::I64(rows.iter().map(|x| x.1 as i64).collect()))?;
+    t.push("gain", ColumnData::F64(rows.iter().map(|x| x.2).collect()))?;
+    t.push("mean_duration_s", ColumnData::F64(rows.iter().map(|x| x.3).collect()))?;
+    t.push("min_duration_s", ColumnData::F64(rows.iter().map(|x| x.4).collect()))?;
+    t.push("fraction_full_duration", ColumnData::F64(rows.iter().map(|x| x.5).collect()))?;
+    Ok(())
 }
 
 fn figure(p: &[BeamPoint], spins: &[f64], latencies: &[usize], duration_s: f64) -> Figure {

@@ -6,6 +6,7 @@
 mod alignment;
 mod args;
 mod beam;
+mod beam_control;
 mod design;
 mod fit;
 mod ingest;
@@ -65,6 +66,8 @@ pub enum Command {
     Spin(spin::Args),
     /// Beam-positioning feedback: duration vs gain and latency (paper §4.5).
     Beam(beam::Args),
+    /// Closed-loop beam positioning: an LQR on offset and tilt vs the proportional follower, over latency and spin.
+    BeamControl(beam_control::Args),
 }
 
 /// The error and its causes on one line, `a: b: c`, each cause once: a
@@ -120,6 +123,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Merge(a) => merge::run(a),
         Command::Spin(a) => spin::run(a),
         Command::Beam(a) => beam::run(a),
+        Command::BeamControl(a) => beam_control::run(a),
     }
 }
 

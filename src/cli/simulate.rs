@@ -104,6 +104,18 @@ pub(crate) fn hover_study_setup(
     Ok((base, launches))
 }
 
+/// [`hover_study_setup`] from a hover study's flags (`spin`, `beam`,
+/// `beam-control`).
+pub(crate) fn hover_study(
+    setup: &fitcoupling::sim::studies::StudySetup,
+    coeffs: &std::path::Path,
+    (r0, theta0): (&str, &str),
+    flight: &StudyFlight,
+    (out, plot): (&std::path::Path, &std::path::Path),
+) -> anyhow::Result<(fitcoupling::sim::studies::pulsed::PulsedMapOptions, Vec<(f64, f64)>)> {
+    hover_study_setup(setup, &HoverStudyArgs { coeffs, r0, theta0, flight, out, plot })
+}
+
 /// The arguments [`hover_study_setup`] checks.
 pub(crate) struct HoverStudyArgs<'a> {
     pub coeffs: &'a std::path::Path,

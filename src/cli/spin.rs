@@ -41,17 +41,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let setup = a.flight.inertia.load_setup(&a.coeffs)?;
     let (lo, hi, n) = parse_range("spin-rpm", &a.spin_rpm)?;
     let spins = Axis::new(lo, hi, n)?.values();
-    let (base, launches) = super::simulate::hover_study_setup(
-        &setup,
-        &super::simulate::HoverStudyArgs {
-            coeffs: &a.coeffs,
-            r0: &a.r0,
-            theta0: &a.theta0,
-            flight: &a.flight,
-            out: &a.out,
-            plot: &a.plot,
-        },
-    )?;
+    let (base, launches) =
+        super::simulate::hover_study(&setup, &a.coeffs, (&a.r0, &a.theta0), &a.flight, (&a.out, &a.plot))?;
     let pts = spin_study(&setup, &base, &spins, &launches, a.flight.seed)?;
     write_table(&a.out, &table(&pts)?)?;
     write_figure(&a.plot, &figure(&pts, a.flight.duration_s))?;

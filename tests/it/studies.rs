@@ -7,29 +7,29 @@ use std::path::{Path, PathBuf};
 use assert_cmd::Command;
 use fitcoupling::io::table::read_table;
 
-fn bin() -> Command {
+pub(crate) fn bin() -> Command {
     Command::cargo_bin("fitcoupling").unwrap()
 }
 
-fn fixture() -> String {
+pub(crate) fn fixture() -> String {
     format!("{}/fixtures/paper_eq19.json", env!("CARGO_MANIFEST_DIR"))
 }
 
-fn run_ok(args: &[&str]) -> String {
+pub(crate) fn run_ok(args: &[&str]) -> String {
     let out = bin().args(args).output().unwrap();
     assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap()
 }
 
-fn p(dir: &Path, name: &str) -> PathBuf {
+pub(crate) fn p(dir: &Path, name: &str) -> PathBuf {
     dir.join(name)
 }
 
-fn s(p: &Path) -> &str {
+pub(crate) fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn assert_svg(path: &Path, needles: &[&str]) {
+pub(crate) fn assert_svg(path: &Path, needles: &[&str]) {
     let text = std::fs::read_to_string(path).unwrap();
     assert!(text.starts_with("<svg") || text.contains("<svg"), "{} is not SVG", path.display());
     for n in needles {
