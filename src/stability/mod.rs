@@ -24,6 +24,8 @@
 //! `a + d ≤ −√((a−d)² + 4bc)`. [`Criteria::beam_riding_eq16`] uses the
 //! correct form.
 
+pub mod array;
+pub mod array_scan;
 pub mod control;
 pub mod design;
 pub mod headline;
