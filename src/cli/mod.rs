@@ -5,6 +5,7 @@
 
 mod alignment;
 mod args;
+mod array;
 mod beam;
 mod beam_control;
 mod design;
@@ -44,6 +45,8 @@ pub enum Command {
     Stability(stability::Args),
     /// Design margins: the slope, mass, inertia and CoM values that ride the beam; the nearest such point.
     Design(design::Args),
+    /// Honeycomb nozzle array (Fig. 7): refitted coefficients, δ and ε vs outer inclination.
+    Array(array::Args),
     /// Fit the Eq. 18 / Eq. 21 / axial coupling models to a pulse table.
     Fit(fit::Args),
     /// Marker tracks → poses → laser pulses → the pulse table (Δp, ΔL, coupling coefficients).
@@ -112,6 +115,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match command {
         Command::Stability(a) => stability::run(a),
         Command::Design(a) => design::run(a),
+        Command::Array(a) => array::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Ingest(a) => ingest::run(a),
         Command::Synth(a) => synth::run(a),

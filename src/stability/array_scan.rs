@@ -177,6 +177,7 @@ pub struct ScanPoint {
     /// δ, ε of the composed field's local slopes.
     pub delta_local: f64,
     pub epsilon_local: f64,
+    pub verdict_local: Verdict,
     /// b_k^(m,k) of the refit, N·s/(J·m).
     pub b_k_m: f64,
     /// The largest relative RMS residual of the four refits.
@@ -246,6 +247,7 @@ fn scan_point(p: &ArrayPoint) -> ScanPoint {
         kappa_per_s: p.criteria.kappa_per_s,
         delta_local: p.criteria_local.delta,
         epsilon_local: p.criteria_local.epsilon,
+        verdict_local: p.criteria_local.verdict,
         b_k_m,
         rel_rms_residual: [&r.c_m_s, &r.c_L_s, &r.c_m_k, &r.c_L_k]
             .iter()

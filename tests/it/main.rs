@@ -6,6 +6,7 @@
 //! variables or change the working folder (give them to the child process).
 
 mod architecture;
+mod array;
 mod beam_control;
 mod campaign;
 mod cli_messages;
