@@ -70,7 +70,7 @@ pub struct Args {
     /// Array craft mass, kg (default (N+1)·m of the file).
     #[arg(long)]
     pub mass_kg: Option<f64>,
-    /// Array craft transverse inertia, kg·m² (default (N+1)·J + N·m·r²).
+    /// Array craft transverse inertia, kg·m² (default (N+1)·J + N·m·r²/2).
     #[arg(long)]
     pub inertia_kg_m2: Option<f64>,
     /// Print one JSON object instead of text.

@@ -583,6 +583,9 @@ pub struct ArrayCraft {
     pub mass_kg: f64,
     /// Transverse moment of inertia about the centre of mass, kg·m².
     pub inertia_transverse_kg_m2: f64,
+    /// Axial moment of inertia, kg·m² ((N+1)·J_a + N·m·ρ² where the file
+    /// has J_a; `null` otherwise, and the simulators take the transverse one).
+    pub inertia_axial_kg_m2: Option<f64>,
     #[serde(rename = "pulse_energy_J")]
     pub pulse_energy_j: f64,
     #[serde(rename = "rep_rate_Hz")]
@@ -591,11 +594,13 @@ pub struct ArrayCraft {
 
 impl ArrayCraft {
     /// N + 1 copies of the file's craft: mass (N+1)·m, transverse inertia
-    /// (N+1)·J + N·m·ρ² (each nozzle's own inertia about its centre of mass
-    /// plus the ring's parallel-axis term, the outer nozzles' tilt ignored),
+    /// (N+1)·J + N·m·ρ²/2 (each nozzle's own inertia about its centre of
+    /// mass plus the ring's parallel-axis term Σ m·(ρ·sin α_i)² = N·m·ρ²/2,
+    /// N ≥ 2; the outer nozzles' tilt ignored),
     /// the file's repetition rate, and the pulse energy adapted to hover the
     /// array (§3.A.1), E = m·g/(c_m_z·f) with the array's c_m_z at the
     /// aligned pose: (N+1)·E_L when c_m_z is the constant hover value.
+    /// The axial inertia is (N+1)·J_a + N·m·ρ² where the file has J_a.
     /// `mass_kg` and `inertia_kg_m2` replace the defaults.
     pub fn hover(
         file: &CoefficientFile,
@@ -623,7 +628,8 @@ impl ArrayCraft {
         }
         Ok(ArrayCraft {
             mass_kg,
-            inertia_transverse_kg_m2: inertia_kg_m2.unwrap_or(copies * craft.inertia_transverse_kg_m2 + ring),
+            inertia_transverse_kg_m2: inertia_kg_m2.unwrap_or(copies * craft.inertia_transverse_kg_m2 + 0.5 * ring),
+            inertia_axial_kg_m2: craft.inertia_axial_kg_m2.map(|ja| copies * ja + ring),
             pulse_energy_j: mass_kg * G0_M_S2 / (c_m_z * laser.rep_rate_hz),
             rep_rate_hz: laser.rep_rate_hz,
         })
@@ -657,7 +663,7 @@ pub fn coefficient_file(array: &Array, refit: &Refit, craft: &ArrayCraft) -> Coe
         craft: Some(CraftSection {
             mass_kg: craft.mass_kg,
             inertia_transverse_kg_m2: craft.inertia_transverse_kg_m2,
-            inertia_axial_kg_m2: None,
+            inertia_axial_kg_m2: craft.inertia_axial_kg_m2,
         }),
         laser: Some(LaserSection { pulse_energy_j: craft.pulse_energy_j, rep_rate_hz: craft.rep_rate_hz }),
         plane: Some(refit.plane_section()),

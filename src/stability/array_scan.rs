@@ -335,3 +335,43 @@ pub fn study(file: &CoefficientFile, opts: &ArrayOptions) -> Result<ArrayStudy, 
         .collect::<Result<Vec<_>, _>>()?;
     Ok(ArrayStudy { optimum: optimum(&scan), single, array: point, claim, spin, grid: opts.grid, scan })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(inclination_rad: f64, verdict: Verdict, epsilon: f64, kappa_per_s: f64) -> ScanPoint {
+        ScanPoint {
+            inclination_rad,
+            slopes: PlaneSlopes::from_array([0.0; 4]),
+            delta: 1.0,
+            epsilon,
+            verdict,
+            kappa_per_s,
+            delta_local: 1.0,
+            epsilon_local: epsilon,
+            verdict_local: verdict,
+            b_k_m: 0.0,
+            rel_rms_residual: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_optimum_is_the_most_negative_epsilon_that_rides_else_the_least_kappa() {
+        use Verdict::*;
+        let scan = [
+            point(-0.1, UnstableDivergent, 1.0, 3.0),
+            point(0.0, BeamRiding, -1.0, 0.0),
+            point(0.1, BeamRiding, -3.0, 0.0),
+            point(0.2, UnstableOscillatory, -5.0, 0.5),
+            point(0.3, BeamRiding, -2.0, 0.0),
+        ];
+        let o = optimum(&scan).unwrap();
+        assert_eq!((o.criterion, o.inclination_rad), ("max-negative-epsilon", 0.1));
+        assert_eq!(o.beam_riding_rad, vec![[0.0, 0.1], [0.3, 0.3]]);
+        let none = [point(0.0, UnstableDivergent, 1.0, 2.0), point(0.1, UnstableOscillatory, -1.0, 0.7)];
+        let o = optimum(&none).unwrap();
+        assert_eq!((o.criterion, o.inclination_rad, o.beam_riding_rad.len()), ("min-kappa", 0.1, 0));
+        assert!(optimum(&[]).is_none());
+    }
+}
