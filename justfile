@@ -67,7 +67,10 @@ figures:
         --duration-s 5 --quiet --out "$o/fig6_map.parquet" --plot "$o/fig6_map.png" | tee "$o/fig6_map.txt"
     "$f" spin "$c" --out "$o/spin.csv" --plot "$o/spin.svg" | tee "$o/spin.txt"
     "$f" beam "$c" --out "$o/beam.csv" --plot "$o/beam.svg" | tee "$o/beam.txt"
-    "$f" array "$c" --out "$o/fig7_array.csv" --plot "$o/fig7_array.svg" | tee "$o/fig7_array.txt"
+    "$f" array "$c" --out "$o/fig7_array.csv" --plot "$o/fig7_array.svg" --coeffs-out "$o/fig7_array_coeffs.json" \
+        | tee "$o/fig7_array.txt"
+    "$f" spin "$o/fig7_array_coeffs.json" --out "$o/fig7_array_spin.csv" --plot "$o/fig7_array_spin.svg" \
+        | tee "$o/fig7_array_spin.txt"
     "$f" array fixtures/truth_beam_riding.json --out "$o/fig7_array_truth.csv" --plot "$o/fig7_array_truth.svg" \
         | tee "$o/fig7_array_truth.txt"
     # The README's report screenshot (hover_a's report.html in headless Chromium).
