@@ -27,6 +27,12 @@ o=docs/figures
     --duration-s 5 --quiet --out "$o/fig6_map.parquet" --plot "$o/fig6_map.png" > "$o/fig6_map.txt"
 "$f" spin "$c" --out "$o/spin.csv" --plot "$o/spin.svg" > "$o/spin.txt"
 "$f" beam "$c" --out "$o/beam.csv" --plot "$o/beam.svg" > "$o/beam.txt"
+"$f" array "$c" --out "$o/fig7_array.csv" --plot "$o/fig7_array.svg" --coeffs-out "$o/fig7_array_coeffs.json" \
+    > "$o/fig7_array.txt"
+"$f" spin "$o/fig7_array_coeffs.json" --out "$o/fig7_array_spin.csv" --plot "$o/fig7_array_spin.svg" \
+    > "$o/fig7_array_spin.txt"
+"$f" array fixtures/truth_beam_riding.json --out "$o/fig7_array_truth.csv" --plot "$o/fig7_array_truth.svg" \
+    > "$o/fig7_array_truth.txt"
 # The main job on both fixtures. With a folder argument, its outputs are
 # compared with (or, the first time, saved to) that folder: run it once on
 # the base commit, then on the change.
