@@ -108,7 +108,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let s = study(&file, &opts).with_context(|| a.coeffs.display().to_string())?;
     if let Some(path) = &a.coeffs_out {
         let array = Array::new(NozzleFields::from_file(&file)?, geometry)?;
-        write_json(path, &coefficient_file(&array, &s.array.refit, &s.array.craft))?;
+        write_json(path, &coefficient_file(&array, &s.array.refit, Some(s.array_xy.xy_section()), &s.array.craft))?;
     }
     if let Some(path) = &a.out {
         write_table(path, &table(&s.scan)?)?;
@@ -287,6 +287,22 @@ pub fn render(s: &ArrayStudy) -> String {
         format!("σ_θ {} rad, σ_s {} m, σ_k {} m", v("sigma_theta"), v("sigma_s"), v("sigma_k"))
     };
     let _ = writeln!(o, "  widths: c_m_s {}; c_L_s {}", w(&s.array.refit.c_m_s), w(&s.array.refit.c_L_s));
+    let xy = &s.array_xy;
+    let b = |f: &fitcoupling::stability::array::RefitField, n: &str| f.params.get(n).copied().flatten().unwrap_or(0.0);
+    let _ = writeln!(
+        o,
+        "  x/y model (Eq. 21): c_m_x b_θx {:.4e}, b_x {:.4e}; c_m_y b_θy {:.4e}, b_y {:.4e}; \
+         c_L_x b_θx {:.4e}, b_x {:.4e}; c_L_y b_θy {:.4e}, b_y {:.4e} (relative RMS residuals ≤ {:.2e})",
+        b(&xy.c_m_x, "b_theta_x"),
+        b(&xy.c_m_x, "b_x"),
+        b(&xy.c_m_y, "b_theta_y"),
+        b(&xy.c_m_y, "b_y"),
+        b(&xy.c_L_x, "b_theta_x"),
+        b(&xy.c_L_x, "b_x"),
+        b(&xy.c_L_y, "b_theta_y"),
+        b(&xy.c_L_y, "b_y"),
+        [&xy.c_m_x, &xy.c_L_x, &xy.c_m_y, &xy.c_L_y].iter().map(|f| f.rel_rms_residual).fold(0.0, f64::max)
+    );
     let _ = writeln!(o, "\nBeam-riding criteria (Eqs. 8, 15)");
     criteria(&mut o, "single nozzle", &s.single.criteria);
     criteria(&mut o, "array (refit)", &s.array.criteria);

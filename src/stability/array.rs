@@ -64,7 +64,7 @@ use serde::Serialize;
 
 use super::{Analysis, Drive, PlaneSlopes};
 use crate::coeffs::{
-    AxialSection, CoefficientFile, CoeffsError, CraftSection, Field, LaserSection, PLANE_PARAMS, PlaneSection,
+    AxialSection, CoefficientFile, CoeffsError, CraftSection, Field, LaserSection, PlaneSection, XySection,
 };
 use crate::coupling::{AxialField, PlaneField, PlaneModel};
 use crate::fit::coupling_fit::{CouplingFitError, CouplingFitOptions, Exclusions, FieldData, fit_data};
@@ -354,10 +354,11 @@ impl Array {
         &self.nozzles
     }
 
-    /// The array's coefficients at `pose` (module docs).
-    pub fn eval(&self, pose: &Pose) -> PoseCoefficients {
-        let rot = Rotation3::from_axis_angle(&Vector3::y_axis(), -pose.theta_rad);
-        let r = Vector3::new(pose.r_s_m, pose.r_k_m, 0.0);
+    /// The array's impulse Δp/E and angular impulse ΔL/E about its centre
+    /// of mass (lab frame, per joule of pulse energy; the spin part ΔL·ẑ
+    /// included) with the body frame turned by `attitude` and the centre of
+    /// mass at the lateral offset `offset_m` from the beam axis.
+    pub fn impulses(&self, attitude: &Rotation3<f64>, offset_m: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let pm = &self.fields.plane;
         let (mut dp, mut dl) = (Vector3::zeros(), Vector3::zeros());
         for nz in &self.nozzles {
@@ -365,10 +366,10 @@ impl Array {
             if f == 0.0 {
                 continue;
             }
-            let arm = rot * nz.position_m();
-            let att = Attitude::from_axis(&(rot * nz.axis()));
+            let arm = attitude * nz.position_m();
+            let att = Attitude::from_axis(&(attitude * nz.axis()));
             let (s, k) = plane_basis(att.phi_rad);
-            let at = r + arm;
+            let at = offset_m + arm;
             let lateral = Vector3::new(at.x, at.y, 0.0);
             let (th, rs, rk) = (att.theta_rad, lateral.dot(&s), lateral.dot(&k));
             let c_m_z = self.fields.axial.eval(th, lateral.norm());
@@ -377,6 +378,13 @@ impl Array {
             dp += dpi;
             dl += own + arm.cross(&dpi);
         }
+        (dp, dl)
+    }
+
+    /// The array's coefficients at `pose` (module docs).
+    pub fn eval(&self, pose: &Pose) -> PoseCoefficients {
+        let rot = Rotation3::from_axis_angle(&Vector3::y_axis(), -pose.theta_rad);
+        let (dp, dl) = self.impulses(&rot, &Vector3::new(pose.r_s_m, pose.r_k_m, 0.0));
         PoseCoefficients {
             c_m_s: dp.x,
             c_L_s: dl.dot(&tilt_axis(&Vector3::x())),
@@ -510,33 +518,32 @@ impl Refit {
     }
 }
 
-/// Fit one column of samples with the project's Eq. (18) fit; widths fixed
-/// undamped when `linear`. A field that is zero on the whole grid is zero.
-fn refit_field(
-    poses: &[Pose],
+/// Fit one column of samples `y` at the model's coordinates `coords` (one
+/// vector per coordinate: θ, r_s, r_k for Eq. 18; θx, r_x, θy, r_y for
+/// Eq. 21) with the project's fit; widths fixed undamped when `linear`. A
+/// field that is zero on the whole grid is zero.
+pub(super) fn refit_field(
+    coords: Vec<Vec<f64>>,
     y: Vec<f64>,
     field: pulses::Field,
     linear: bool,
     inclination_rad: f64,
 ) -> Result<RefitField, ArrayError> {
+    let kind = ModelKind::of(field);
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let scale = rms(&y);
     if scale == 0.0 {
-        let params = PLANE_PARAMS
+        let params = kind
+            .param_names()
             .iter()
             .map(|p| (p.to_string(), if p.starts_with("sigma_") { None } else { Some(0.0) }))
             .collect();
         return Ok(RefitField { params, rel_rms_residual: 0.0 });
     }
-    let coords = vec![
-        poses.iter().map(|p| p.theta_rad).collect(),
-        poses.iter().map(|p| p.r_s_m).collect(),
-        poses.iter().map(|p| p.r_k_m).collect(),
-    ];
     let data = FieldData {
         field,
         source_name: "the composed array field".into(),
-        design: Design::new(ModelKind::Plane, coords, y.clone(), None),
+        design: Design::new(kind, coords.clone(), y.clone(), None),
         exclusions: Exclusions::default(),
     };
     let opts = CouplingFitOptions {
@@ -546,14 +553,16 @@ fn refit_field(
         pulse_correlations: false,
         ..Default::default()
     };
-    let column = field.column();
     let fit = fit_data(&data, &opts).map_err(|e| ArrayError::Fit {
-        field: PLANE_FIELDS.iter().copied().find(|n| *n == column).unwrap_or("plane field"),
+        field: field.column(),
         inclination_rad,
         source: Box::new(e),
     })?;
-    let model: PlaneField = fit.field.plane_field();
-    let resid: Vec<f64> = poses.iter().zip(&y).map(|(p, v)| model.eval(p.theta_rad, p.r_s_m, p.r_k_m) - v).collect();
+    let model = |i: usize| match kind {
+        ModelKind::Xy => fit.field.xy_field().eval(coords[0][i], coords[1][i], coords[2][i], coords[3][i]),
+        _ => fit.field.plane_field().eval(coords[0][i], coords[1][i], coords[2][i]),
+    };
+    let resid: Vec<f64> = y.iter().enumerate().map(|(i, v)| model(i) - v).collect();
     Ok(RefitField { params: fit.field.params, rel_rms_residual: rms(&resid) / scale })
 }
 
@@ -567,12 +576,19 @@ impl Array {
         let linear = self.fields.is_linear();
         let th = self.geometry.inclination_rad;
         let col = |i: usize| values.iter().map(|v| v[i]).collect::<Vec<f64>>();
+        let coords = || {
+            vec![
+                poses.iter().map(|p| p.theta_rad).collect(),
+                poses.iter().map(|p| p.r_s_m).collect(),
+                poses.iter().map(|p| p.r_k_m).collect(),
+            ]
+        };
         use pulses::Field as F;
         Ok(Refit {
-            c_m_s: refit_field(&poses, col(0), F::CmS, linear, th)?,
-            c_L_s: refit_field(&poses, col(1), F::ClS, linear, th)?,
-            c_m_k: refit_field(&poses, col(2), F::CmK, linear, th)?,
-            c_L_k: refit_field(&poses, col(3), F::ClK, linear, th)?,
+            c_m_s: refit_field(coords(), col(0), F::CmS, linear, th)?,
+            c_L_s: refit_field(coords(), col(1), F::ClS, linear, th)?,
+            c_m_k: refit_field(coords(), col(2), F::CmK, linear, th)?,
+            c_L_k: refit_field(coords(), col(3), F::ClK, linear, th)?,
         })
     }
 }
@@ -649,12 +665,12 @@ impl ArrayCraft {
     }
 }
 
-/// The array as a coefficient file: the refitted plane fields, the array
-/// craft and laser, and an axial field c_m_z = c0 (the composed c_m_z at
-/// the aligned pose, undamped) when the nozzle's file has one; without it
-/// the simulators take the hover value m·g/P of the array craft, as for any
-/// typed-in file.
-pub fn coefficient_file(array: &Array, refit: &Refit, craft: &ArrayCraft) -> CoefficientFile {
+/// The array as a coefficient file: the refitted plane fields (and the x/y
+/// section, when given: `array_xy::RefitXy::xy_section`), the array craft and laser, and an axial field
+/// c_m_z = c0 (the composed c_m_z at the aligned pose, undamped) when the
+/// nozzle's file has one; without it the simulators take the hover value
+/// m·g/P of the array craft, as for any typed-in file.
+pub fn coefficient_file(array: &Array, refit: &Refit, xy: Option<XySection>, craft: &ArrayCraft) -> CoefficientFile {
     let axial = array.fields.axial_from_file.then(|| {
         let c0 = array.eval(&Pose::ALIGNED).c_m_z;
         AxialSection { c_m_z: Some(Field::from_axial(&AxialField { c0, ..Default::default() })) }
@@ -667,6 +683,7 @@ pub fn coefficient_file(array: &Array, refit: &Refit, craft: &ArrayCraft) -> Coe
         }),
         laser: Some(LaserSection { pulse_energy_j: craft.pulse_energy_j, rep_rate_hz: craft.rep_rate_hz }),
         plane: Some(refit.plane_section()),
+        xy,
         axial,
         ..CoefficientFile::new()
     }

@@ -21,6 +21,7 @@
 use serde::Serialize;
 
 use super::array::{Array, ArrayCraft, ArrayError, ArrayGeometry, LocalSlopes, NozzleFields, Pose, Refit, RefitGrid};
+use super::array_xy::RefitXy;
 use super::{Analysis, PlaneSlopes, Verdict};
 use crate::coeffs::CoefficientFile;
 
@@ -204,6 +205,9 @@ pub struct Optimum {
 pub struct ArrayStudy {
     pub single: SingleNozzle,
     pub array: ArrayPoint,
+    /// The design point's composed field refitted with the x/y model of
+    /// Eq. (21) ([`super::array_xy`]).
+    pub array_xy: RefitXy,
     pub claim: Claim,
     pub spin: Spin,
     pub grid: RefitGrid,
@@ -304,6 +308,7 @@ pub fn study(file: &CoefficientFile, opts: &ArrayOptions) -> Result<ArrayStudy, 
         c_m_z: fields.axial.eval(0.0, 0.0),
     };
     let (array, point) = array_point(file, &fields, &opts.geometry, opts)?;
+    let array_xy = array.refit_xy(&opts.grid)?;
     let g = &opts.geometry;
     let p = &fields.plane.c_m_s;
     let outer = if g.n_outer > 0 { p.eval(g.inclination_rad, g.radius_m, 0.0) } else { 0.0 };
@@ -333,7 +338,7 @@ pub fn study(file: &CoefficientFile, opts: &ArrayOptions) -> Result<ArrayStudy, 
         .iter()
         .map(|&th| array_point(file, &fields, &g.with_inclination(th), opts).map(|(_, p)| scan_point(&p)))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(ArrayStudy { optimum: optimum(&scan), single, array: point, claim, spin, grid: opts.grid, scan })
+    Ok(ArrayStudy { optimum: optimum(&scan), single, array: point, array_xy, claim, spin, grid: opts.grid, scan })
 }
 
 #[cfg(test)]

@@ -26,6 +26,7 @@
 
 pub mod array;
 pub mod array_scan;
+pub mod array_xy;
 pub mod control;
 pub mod design;
 pub mod headline;

@@ -23,7 +23,7 @@ fn array_file(theta_o_rad: f64) -> (fitcoupling::coeffs::CoefficientFile, Verdic
     let opts =
         ArrayOptions { geometry: g, grid: Default::default(), mass_kg: None, inertia_kg_m2: None, scan_rad: vec![] };
     let (array, point) = array_point(&file, &fields, &g, &opts).unwrap();
-    let out = coefficient_file(&array, &point.refit, &point.craft);
+    let out = coefficient_file(&array, &point.refit, None, &point.craft);
     out.validate().unwrap();
     (out, point.criteria.verdict)
 }
@@ -78,6 +78,8 @@ fn the_command_writes_json_the_figure_the_table_and_the_array_file() {
     assert!(std::fs::read_to_string(p("a.csv")).unwrap().starts_with("inclination_rad,"));
     let c = fitcoupling::io::json::read_coefficients(std::path::Path::new(&p("c.json"))).unwrap();
     assert!((c.craft.unwrap().mass_kg - 7.0 * 0.07).abs() < 1e-15);
+    assert!(c.xy.unwrap().c_m_x.unwrap().params["b_x"].unwrap() < 0.0);
+    assert!(v["array_xy"]["c_L_y"]["params"]["b_theta_y"].is_number());
     // Text output names the claim and the optimum.
     let text = Command::cargo_bin("fitcoupling")
         .unwrap()
