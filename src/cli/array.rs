@@ -365,9 +365,10 @@ pub fn render(s: &ArrayStudy) -> String {
                 .join(", ")
         };
         let _ = writeln!(o, "  beam-riding inclinations in the scan: {runs}");
+        let margin = opt.margin.map_or(String::new(), |m| format!(", margin min(√δ, −ε) = {m:.4e} J⁻¹s⁻¹"));
         let _ = writeln!(
             o,
-            "  optimum ({}): θ_o = {:.4} rad ({:.2}°), δ = {:.4e}, ε = {:.4e}, κ = {:.4} s⁻¹, {}",
+            "  optimum ({}): θ_o = {:.4} rad ({:.2}°), δ = {:.4e}, ε = {:.4e}, κ = {:.4} s⁻¹, {}{margin}",
             opt.criterion,
             opt.inclination_rad,
             opt.inclination_rad.to_degrees(),

@@ -5,9 +5,12 @@
 //! outer inclination with its optimum.
 //!
 //! **Optimum.** Among the scanned inclinations whose refitted craft rides
-//! the beam (δ > 0, ε < 0), the one with the most negative ε (ε = (2/P)·μ₁,
-//! the stiffness of the weaker restoring mode); when none rides the beam,
-//! the one with the smallest growth rate κ = max Re λ. The beam-riding
+//! the beam (δ > 0, ε < 0), the one with the largest margin
+//! min(√δ, −ε) (J⁻¹s⁻¹): with ε = (2/P)·μ₁ and √δ = (2/P)·(μ₁ − μ₂) it is
+//! the distance of the two eigenvalues μ of Eq. (6) from both boundaries,
+//! μ₁ = 0 (ε = 0) and μ₁ = μ₂ (δ = 0, where a Jordan block grows like
+//! t·cos ωt), so it vanishes on either; −ε alone would favour δ → 0. When
+//! none rides the beam, the one with the smallest growth rate κ = max Re λ. The beam-riding
 //! inclinations are listed as the scan's runs of beam-riding points
 //! `[first, last]` (to the scan's resolution).
 //!
@@ -188,10 +191,12 @@ pub struct ScanPoint {
 /// The best inclination of the scan (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Optimum {
-    /// `max-negative-epsilon` (some inclination rides the beam) or
-    /// `min-kappa` (none does).
+    /// `max-margin` (some inclination rides the beam) or `min-kappa` (none
+    /// does).
     pub criterion: &'static str,
     pub inclination_rad: f64,
+    /// min(√δ, −ε), J⁻¹s⁻¹ (module docs); `null` unless it rides the beam.
+    pub margin: Option<f64>,
     pub delta: f64,
     pub epsilon: f64,
     pub kappa_per_s: f64,
@@ -260,6 +265,11 @@ fn scan_point(p: &ArrayPoint) -> ScanPoint {
     }
 }
 
+/// min(√δ, −ε) of a scan point (module docs).
+pub fn margin(p: &ScanPoint) -> f64 {
+    p.delta.max(0.0).sqrt().min(-p.epsilon)
+}
+
 /// The optimum of a scan (module docs); `None` when it is empty.
 pub fn optimum(scan: &[ScanPoint]) -> Option<Optimum> {
     let rides = |p: &ScanPoint| p.verdict == Verdict::BeamRiding;
@@ -278,13 +288,14 @@ pub fn optimum(scan: &[ScanPoint]) -> Option<Optimum> {
     }
     runs.extend(open);
     let (criterion, best) = if scan.iter().any(rides) {
-        ("max-negative-epsilon", scan.iter().filter(|p| rides(p)).min_by(|a, b| a.epsilon.total_cmp(&b.epsilon))?)
+        ("max-margin", scan.iter().filter(|p| rides(p)).max_by(|a, b| margin(a).total_cmp(&margin(b)))?)
     } else {
         ("min-kappa", scan.iter().min_by(|a, b| a.kappa_per_s.total_cmp(&b.kappa_per_s))?)
     };
     Some(Optimum {
         criterion,
         inclination_rad: best.inclination_rad,
+        margin: rides(best).then(|| margin(best)),
         delta: best.delta,
         epsilon: best.epsilon,
         kappa_per_s: best.kappa_per_s,
@@ -364,19 +375,26 @@ mod tests {
     #[test]
     fn the_optimum_is_the_most_negative_epsilon_that_rides_else_the_least_kappa() {
         use Verdict::*;
-        let scan = [
+        // δ = 1 in every point: √δ = 1 caps the margin.
+        let mut scan = [
             point(-0.1, UnstableDivergent, 1.0, 3.0),
-            point(0.0, BeamRiding, -1.0, 0.0),
-            point(0.1, BeamRiding, -3.0, 0.0),
+            point(0.0, BeamRiding, -0.5, 0.0),
+            point(0.1, BeamRiding, -0.8, 0.0),
             point(0.2, UnstableOscillatory, -5.0, 0.5),
-            point(0.3, BeamRiding, -2.0, 0.0),
+            point(0.3, BeamRiding, -0.6, 0.0),
         ];
         let o = optimum(&scan).unwrap();
-        assert_eq!((o.criterion, o.inclination_rad), ("max-negative-epsilon", 0.1));
+        assert_eq!((o.criterion, o.inclination_rad, o.margin), ("max-margin", 0.1, Some(0.8)));
+        // A more negative ε next to δ = 0 is not a better margin.
+        scan[4].epsilon = -3.0;
+        scan[4].delta = 0.01;
+        assert_eq!(optimum(&scan).unwrap().inclination_rad, 0.1);
+        scan[4].delta = 1.0;
+        assert_eq!(optimum(&scan).unwrap().margin, Some(1.0));
         assert_eq!(o.beam_riding_rad, vec![[0.0, 0.1], [0.3, 0.3]]);
         let none = [point(0.0, UnstableDivergent, 1.0, 2.0), point(0.1, UnstableOscillatory, -1.0, 0.7)];
         let o = optimum(&none).unwrap();
-        assert_eq!((o.criterion, o.inclination_rad, o.beam_riding_rad.len()), ("min-kappa", 0.1, 0));
+        assert_eq!((o.criterion, o.inclination_rad, o.beam_riding_rad.len(), o.margin), ("min-kappa", 0.1, 0, None));
         assert!(optimum(&[]).is_none());
     }
 }

@@ -70,7 +70,7 @@ fn the_command_writes_json_the_figure_the_table_and_the_array_file() {
     }
     assert_eq!(v["array"]["criteria"]["verdict"], "beam-riding");
     assert_eq!(v["scan"].as_array().unwrap().len(), 3);
-    assert_eq!(v["optimum"]["criterion"], "max-negative-epsilon");
+    assert_eq!(v["optimum"]["criterion"], "max-margin");
     assert!(v["claim"]["b_s_m_array"].as_f64().unwrap() > v["claim"]["b_s_m_single"].as_f64().unwrap());
     assert!(v["spin"]["array"]["restoring"].as_bool().unwrap());
     assert!(v["array"]["craft"]["pulse_energy_J"].as_f64().unwrap() > 0.0);
