@@ -36,10 +36,10 @@ pub use write::{
 use crate::coeffs::{CoefficientFile, CraftSection, LaserSection};
 use crate::fit::coupling_fit::{CouplingFitOptions, Estimator, Selection, TableFit, fit_table};
 use crate::fit::models::ModelKind;
+use crate::ingest::residuals::{MarkerResiduals, marker_residuals};
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
 use crate::pulses::{self, MeasuredPulse, PulseTable};
-use crate::report::figures::{MarkerResiduals, marker_residuals};
 use crate::stability::design::{self, Design};
 use crate::stability::headline::{CameraNoise, Headline, LinearAlternative, headline, probability_of};
 use crate::stability::{

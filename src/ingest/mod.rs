@@ -32,7 +32,9 @@ pub mod driver;
 pub mod gravity;
 mod group;
 pub mod joint;
+
 mod pulse;
+pub mod residuals;
 pub mod rigid;
 pub mod segment;
 pub mod segments;

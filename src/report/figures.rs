@@ -9,18 +9,17 @@
 //! reprojection of the fitted poses); the Monte Carlo cloud plots the draws
 //! of [`crate::stability::uncertainty::draws`].
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use nalgebra::{Rotation3, Vector3};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use crate::camera::Rig;
-use crate::craft::Craft;
+use crate::coeffs::Field;
 use crate::fit::coupling_fit::{FieldData, FieldReport};
 use crate::fit::models::ModelKind;
 use crate::geometry::Attitude;
 use crate::ingest::ExcludedPulse;
-use crate::ingest::tracks::Tracks;
+use crate::ingest::residuals::MarkerResiduals;
 use crate::plot::{Chart, Figure, GREY, LegendPlace, Mark, Shape, color, hex, viridis};
 use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
@@ -177,15 +176,16 @@ pub fn model_value(kind: ModelKind, rep: &FieldReport, x: &[f64]) -> f64 {
     model_at(kind, &|n: &str| rep.param(n).and_then(|p| p.value), x)
 }
 
-/// [`model_value`] with the parameters by name (`None`: absent b, or an undamped width).
+/// [`model_value`] with the parameters by name (`None`: absent b, or an
+/// undamped width): the field of [`crate::coupling`] that they describe,
+/// evaluated at `x` (the axial field without its altitude factor).
 pub fn model_at(kind: ModelKind, val: &dyn Fn(&str) -> Option<f64>, x: &[f64]) -> f64 {
-    let num: f64 = match kind {
-        ModelKind::Axial => val("c0").unwrap_or(0.0),
-        _ => kind.linear_names().iter().zip(x).map(|(n, x)| val(n).unwrap_or(0.0) * x).sum(),
-    };
-    let den: f64 =
-        kind.width_names().iter().zip(x).map(|(n, x)| val(n).map_or(1.0, |s| 1.0 + (x / s) * (x / s))).product();
-    num / den
+    let field = Field::from_params(kind.param_names().iter().map(|n| (*n, val(n))));
+    match kind {
+        ModelKind::Plane => field.plane_field().eval(x[0], x[1], x[2]),
+        ModelKind::Xy => field.xy_field().eval(x[0], x[1], x[2], x[3]),
+        ModelKind::Axial => field.axial_field().eval(x[0], x[1]),
+    }
 }
 
 /// Normalised residuals (c − model)/σ of a field's rows. σ is the row's
@@ -362,102 +362,6 @@ pub fn field_figures(rep: &FieldReport, data: &FieldData) -> Vec<Figure> {
         },
         Figure { name: format!("field_{f}_qq"), caption: format!("{f}: normal Q–Q plot"), charts: vec![qc], cols: 1 },
     ]
-}
-
-/// Residuals of the fitted rigid-body poses: each observed marker against the
-/// template placed by its frame's pose, reprojected into its camera (px) for
-/// 2D tracks, or in the lab (m) for 3D tracks.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct MarkerResiduals {
-    /// px for 2D tracks, m for 3D tracks.
-    pub unit: &'static str,
-    /// Residual lengths by camera (camera 0 for 3D tracks).
-    pub by_camera: BTreeMap<u32, Vec<f64>>,
-    /// (Σ residual², count) by (marker, camera).
-    pub by_marker: BTreeMap<(String, u32), (f64, usize)>,
-}
-
-/// The residuals of [`MarkerResiduals`]. Frames without a pose and markers
-/// not in the template are skipped. For cameras with an estimated time
-/// offset the observations are compared at the frame's pose time, so the
-/// residual includes the motion over the offset.
-pub fn marker_residuals(tracks: &Tracks, poses: &[Pose], rig: Option<&Rig>, craft: &Craft) -> MarkerResiduals {
-    let mut out = MarkerResiduals::default();
-    out.add(tracks, poses, rig, craft);
-    out
-}
-
-impl MarkerResiduals {
-    /// Add the residuals of `tracks` (e.g. one flight's, with its `poses`):
-    /// adding the flights one by one in order gives [`marker_residuals`] of
-    /// them all.
-    pub fn add(&mut self, tracks: &Tracks, poses: &[Pose], rig: Option<&Rig>, craft: &Craft) {
-        let out = self;
-        let index: HashMap<(u32, i64), &Pose> = poses.iter().map(|p| ((p.flight, p.frame), p)).collect();
-        let com = Vector3::from(craft.com_m);
-        // (template position, slot of the marker) by marker name.
-        let body: HashMap<&str, (Vector3<f64>, usize)> =
-            craft.markers_m.iter().enumerate().map(|(i, (k, v))| (k.as_str(), (Vector3::from(*v) - com, i))).collect();
-        // The (Σ r², count) of each (marker, camera) met in this call, carried
-        // on from `by_marker` and summed in the same order, written back at the
-        // end (no key allocated per observation).
-        let mut sums: Vec<(usize, &str, u32, f64, usize)> = Vec::new();
-        let by_marker = &out.by_marker;
-        let names: Vec<&str> = craft.markers_m.keys().map(String::as_str).collect();
-        let mut add = |slot: usize, cam: u32, r: f64, by_camera: &mut BTreeMap<u32, Vec<f64>>| {
-            by_camera.entry(cam).or_default().push(r);
-            let k = match sums.iter().position(|s| s.0 == slot && s.2 == cam) {
-                Some(k) => k,
-                None => {
-                    let (ss, n) = by_marker.get(&(names[slot].to_string(), cam)).copied().unwrap_or((0.0, 0));
-                    sums.push((slot, names[slot], cam, ss, n));
-                    sums.len() - 1
-                }
-            };
-            let e = &mut sums[k];
-            e.3 += r * r;
-            e.4 += 1;
-        };
-        let by_camera = &mut out.by_camera;
-        let unit = match tracks {
-            Tracks::Image(obs) => {
-                if let Some(rig) = rig {
-                    for o in obs {
-                        let (Some(p), Some((m, slot)), Some(cam)) =
-                            (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()), rig.camera(o.camera))
-                        else {
-                            continue;
-                        };
-                        let lab = p.rotation * m + p.com_m;
-                        let (u, v) = cam.project(&lab);
-                        let r = (u - o.u_px).hypot(v - o.v_px);
-                        if r.is_finite() {
-                            add(*slot, o.camera, r, by_camera);
-                        }
-                    }
-                }
-                "px"
-            }
-            Tracks::Lab(obs) => {
-                for o in obs {
-                    let (Some(p), Some((m, slot))) = (index.get(&(o.flight, o.frame)), body.get(o.marker.as_str()))
-                    else {
-                        continue;
-                    };
-                    let lab = p.rotation * m + p.com_m;
-                    let r = (lab - Vector3::new(o.x_m, o.y_m, o.z_m)).norm();
-                    if r.is_finite() {
-                        add(*slot, 0, r, by_camera);
-                    }
-                }
-                "m"
-            }
-        };
-        for (_, marker, cam, ss, n) in sums {
-            out.by_marker.insert((marker.to_string(), cam), (ss, n));
-        }
-        out.unit = unit;
-    }
 }
 
 /// Histogram counts of `v` over `bins` equal bins from 0 to the 99.5%

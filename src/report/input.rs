@@ -36,8 +36,8 @@ pub struct ReportInput<'a> {
     pub pulses: &'a [MeasuredPulse],
     pub poses: &'a [Pose],
     /// The residuals of the observed markers ([`super::figures::marker_residuals`],
-    /// or gathered flight by flight with [`super::figures::MarkerResiduals::add`]).
-    pub residuals: &'a super::figures::MarkerResiduals,
+    /// or gathered flight by flight with [`crate::ingest::residuals::MarkerResiduals::add`]).
+    pub residuals: &'a crate::ingest::residuals::MarkerResiduals,
     pub rig: Option<&'a Rig>,
     pub craft: &'a Craft,
     /// The poses' frame → the pulse table's (beam) frame, for the time series.
