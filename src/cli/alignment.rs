@@ -4,20 +4,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
-use serde::Serialize;
-
 use super::args::{BeamRadius, parse_range};
+use anyhow::Context;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, Scale, color, write_figure, xy};
-use fitcoupling::sim::studies::alignment::{
-    AlignmentPoint, Sweep, gain_per_decade, linear_theory_gain, logspace, quasi_sweep,
-};
-use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
-use fitcoupling::sim::studies::quasi::QuasiLinear;
+use fitcoupling::sim::studies::alignment::{AlignmentPoint, Sweep, alignment_study, logspace};
 use fitcoupling::sim::studies::{DropLimits, StudySetup};
-use fitcoupling::stability::FlightMatrix;
 use fitcoupling::table::{ColumnData, Table};
 
 /// Time until drop-off vs launch offset r0 (θ0 = 0) and vs launch inclination
@@ -58,25 +51,6 @@ pub struct Args {
     pub json: bool,
 }
 
-#[derive(Debug, Serialize)]
-pub struct Report {
-    pub quasi: Summary,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub pulsed: Option<Summary>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    pub model: String,
-    pub kappa_per_s: f64,
-    /// ln(10)/κ, s.
-    pub linear_theory_gain_s_per_decade: Option<f64>,
-    pub offset_gain_s_per_decade: Option<f64>,
-    pub inclination_gain_s_per_decade: Option<f64>,
-    /// The paper's statement: less than one second per decade.
-    pub paper_gain_bound_s_per_decade: f64,
-}
-
 fn positive(name: &str, v: f64) -> anyhow::Result<f64> {
     anyhow::ensure!(v.is_finite() && v > 0.0, "--{name}: expected a finite positive number, found {v}");
     Ok(v)
@@ -102,56 +76,20 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
 
     let p = setup.drive.power_w;
-    let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
-    let kappa = setup.analysis_at(p).kappa_per_s;
-    let q = QuasiLinear::new(&m, p, limits, a.duration_s);
-    let off = quasi_sweep(&q, Sweep::Offset, &offsets);
-    let inc = quasi_sweep(&q, Sweep::Inclination, &incls);
-    let summary = Summary {
-        model: "quasi-linear".into(),
-        kappa_per_s: kappa,
-        linear_theory_gain_s_per_decade: linear_theory_gain(kappa),
-        offset_gain_s_per_decade: gain_per_decade(&off),
-        inclination_gain_s_per_decade: gain_per_decade(&inc),
-        paper_gain_bound_s_per_decade: 1.0,
-    };
+    let study = alignment_study(&setup, limits, a.duration_s, &offsets, &incls, !a.no_pulsed)?;
+    let (report, (off, inc), pulsed) = (&study.report, &study.quasi, &study.pulsed);
+    let kappa = report.quasi.kappa_per_s;
 
-    let pulsed = if a.no_pulsed {
-        None
-    } else {
-        let opts = PulsedMapOptions { beam_radius_m: limits.r_max_m, ..PulsedMapOptions::hover(&setup, a.duration_s) };
-        let pm = PulsedMap::new(&setup, &opts)?;
-        let sweep = |sweep: Sweep, xs: &[f64]| -> anyhow::Result<Vec<AlignmentPoint>> {
-            xs.iter()
-                .map(|&x| {
-                    let (r0, th0) = if sweep == Sweep::Offset { (x, 0.0) } else { (0.0, x) };
-                    let s = pm.summary(r0, th0, 0)?;
-                    Ok(AlignmentPoint { sweep, x0: x, t_drop_s: s.duration_s, reason: reason(s.reason) })
-                })
-                .collect()
-        };
-        Some((sweep(Sweep::Offset, &offsets)?, sweep(Sweep::Inclination, &incls)?))
-    };
-    let report = Report {
-        pulsed: pulsed.as_ref().map(|(po, pi)| Summary {
-            model: "pulsed".into(),
-            offset_gain_s_per_decade: gain_per_decade(po),
-            inclination_gain_s_per_decade: gain_per_decade(pi),
-            ..summary.clone()
-        }),
-        quasi: summary,
-    };
-
-    let mut all: Vec<(&str, &AlignmentPoint)> = off.iter().chain(&inc).map(|p| ("quasi-linear", p)).collect();
-    if let Some((po, pi)) = &pulsed {
+    let mut all: Vec<(&str, &AlignmentPoint)> = off.iter().chain(inc).map(|p| ("quasi-linear", p)).collect();
+    if let Some((po, pi)) = pulsed {
         all.extend(po.iter().chain(pi).map(|p| ("pulsed", p)));
     }
     write_table(&a.out, &points_table(&all)?)?;
     write_figure(
         &a.plot,
         &figure(
-            &off,
-            &inc,
+            off,
+            inc,
             pulsed.as_ref().map(|(o, i)| (o.as_slice(), i.as_slice())),
             report.quasi.linear_theory_gain_s_per_decade,
         ),

@@ -16,7 +16,7 @@ use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
 use fitcoupling::sim::studies::map::{
-    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, ShardOf, SweepOptions, butterfly_fraction, sweep_chunks,
+    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, ShardOf, SweepOptions, map_summary, sweep_chunks,
     to_shard_table, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
@@ -122,22 +122,6 @@ pub enum Model {
     Pulsed,
     /// Quasi-continuous linear model (Eq. 4) with the drop-off limits.
     Quasi,
-}
-
-/// The summary of a complete map.
-#[derive(Debug, Serialize)]
-pub struct MapSummary {
-    pub n_r0: usize,
-    pub n_theta0: usize,
-    pub cells: usize,
-    pub mean_duration_s: f64,
-    pub max_duration_s: f64,
-    /// Fraction of neighbouring pairs whose durations differ by > 50%.
-    pub butterfly_fraction: Option<f64>,
-    /// The same for the quasi-continuous map of the same grid.
-    pub quasi_butterfly_fraction: Option<f64>,
-    /// Cells per drop-off reason.
-    pub reasons: Vec<(String, usize)>,
 }
 
 pub(crate) fn parse_shard(s: &str) -> anyhow::Result<Shard> {
@@ -290,7 +274,7 @@ pub(crate) fn finish(
     out: &Path,
     json: bool,
 ) -> anyhow::Result<ExitCode> {
-    let s = summarise(rows, shape);
+    let s = map_summary(rows, shape);
     if let Some(p) = plot {
         write_heatmap(p, &heatmaps(rows, shape))?;
     }
@@ -314,31 +298,6 @@ pub(crate) fn finish(
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-pub(crate) fn summarise(rows: &[MapRow], shape: Shape) -> MapSummary {
-    let dur: Vec<f64> = rows.iter().map(|r| r.result.duration_s).collect();
-    let quasi: Vec<f64> = rows.iter().map(|r| r.result.quasi_duration_s).collect();
-    let n = dur.len().max(1) as f64;
-    let reasons = DropReason::ALL
-        .iter()
-        .map(|r| (r.as_str().to_string(), rows.iter().filter(|x| x.result.reason == *r).count()))
-        .filter(|(_, c)| *c > 0)
-        .collect();
-    MapSummary {
-        n_r0: shape.n_r0,
-        n_theta0: shape.n_theta0,
-        cells: rows.len(),
-        mean_duration_s: dur.iter().sum::<f64>() / n,
-        max_duration_s: dur.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        butterfly_fraction: butterfly_fraction(shape.n_r0, shape.n_theta0, &dur, 0.5),
-        quasi_butterfly_fraction: if quasi.iter().all(|v| v.is_nan()) {
-            None
-        } else {
-            butterfly_fraction(shape.n_r0, shape.n_theta0, &quasi, 0.5)
-        },
-        reasons,
-    }
 }
 
 fn heatmaps(rows: &[MapRow], shape: Shape) -> Vec<HeatMap> {

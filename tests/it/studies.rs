@@ -78,7 +78,7 @@ fn simulate_quasi_several_launches() {
 }
 
 #[test]
-fn alignment_gain_per_decade_is_ln10_over_kappa() {
+fn alignment_command_writes_its_table_figure_and_summary() {
     let d = tempfile::tempdir().unwrap();
     let (csv, svg) = (p(d.path(), "a.csv"), p(d.path(), "a.svg"));
     // The linear regime: launch errors far below the drop-off limits.
@@ -97,22 +97,48 @@ fn alignment_gain_per_decade_is_ln10_over_kappa() {
         s(&svg),
         "--json",
     ]);
+    // The JSON is the library's summary (the physics is tested there, below).
     let report: serde_json::Value = serde_json::from_str(&out).unwrap();
-    let v = &report["quasi"];
-    let theory = v["linear_theory_gain_s_per_decade"].as_f64().unwrap();
-    assert!((theory - LN10_OVER_KAPPA).abs() < 1e-3, "{theory}");
-    for key in ["offset_gain_s_per_decade", "inclination_gain_s_per_decade"] {
-        let g = v[key].as_f64().unwrap();
-        assert!((g / theory - 1.0).abs() < 0.05, "{key}: {g} vs {theory}");
+    for model in ["quasi", "pulsed"] {
+        assert!(report[model]["offset_gain_s_per_decade"].as_f64().is_some(), "{model}: {report}");
     }
     let t = read_table(&csv).unwrap();
     // 31 + 31 launches in each of the quasi and pulsed models.
     assert_eq!(t.n_rows(), 124);
     let (model, reason) = (t.str("model").unwrap(), t.str("reason").unwrap());
     assert!(model.iter().zip(&reason).filter(|(m, _)| *m == "quasi-linear").all(|(_, r)| r != "duration"));
-    // The pulsed hover flights of the unstable craft also leave the beam.
-    assert!(report["pulsed"]["offset_gain_s_per_decade"].as_f64().unwrap() > 0.0);
     assert_svg(&svg, &["Drop-off vs launch offset", "ln(10)/κ per decade"]);
+}
+
+/// Fig. 3 through the library: in the quasi-linear model each decade of
+/// better alignment buys ln(10)/κ (Table 1: 2.379 s), not the paper's "less
+/// than one second"; the pulsed hover flights of the unstable craft leave
+/// the beam too, later for a smaller launch error.
+#[test]
+fn alignment_study_gains_follow_the_linear_theory() {
+    use fitcoupling::sim::studies::alignment::{alignment_study, logspace};
+    use fitcoupling::sim::studies::{DropLimits, StudySetup};
+    let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
+    let setup = StudySetup::from_file(&file).unwrap();
+    let study = alignment_study(
+        &setup,
+        DropLimits::default(),
+        40.0,
+        &logspace(1e-10, 1e-5, 31),
+        &logspace(1e-9, 1e-4, 31),
+        true,
+    )
+    .unwrap();
+    let q = &study.report.quasi;
+    let theory = q.linear_theory_gain_s_per_decade.unwrap();
+    assert!((theory - LN10_OVER_KAPPA).abs() < 1e-3, "{theory}");
+    for g in [q.offset_gain_s_per_decade, q.inclination_gain_s_per_decade] {
+        assert!((g.unwrap() / theory - 1.0).abs() < 0.05, "{g:?} vs {theory}");
+    }
+    assert_eq!((study.quasi.0.len(), study.quasi.1.len()), (31, 31));
+    let pulsed = study.report.pulsed.as_ref().expect("asked for");
+    assert!(pulsed.offset_gain_s_per_decade.unwrap() > 0.0, "{pulsed:?}");
+    assert_eq!(pulsed.kappa_per_s, q.kappa_per_s);
 }
 
 #[test]

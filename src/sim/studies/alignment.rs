@@ -8,8 +8,12 @@
 //! Table 1 (κ = 0.968 s⁻¹) is 2.38 s. [`gain_per_decade`] measures the gain
 //! as the least-squares slope of t_drop against −log10(x0).
 
+use serde::Serialize;
+
+use super::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use super::quasi::QuasiLinear;
-use super::{DropReason, linear_fit};
+use super::{DropLimits, DropReason, StudiesError, StudySetup, linear_fit};
+use crate::stability::FlightMatrix;
 
 /// Which launch value is varied.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,6 +82,95 @@ pub fn gain_per_decade(points: &[AlignmentPoint]) -> Option<f64> {
 /// The linear-theory gain ln(10)/κ, s; `None` unless κ > 0.
 pub fn linear_theory_gain(kappa_per_s: f64) -> Option<f64> {
     (kappa_per_s > 0.0).then(|| std::f64::consts::LN_10 / kappa_per_s)
+}
+
+/// One model's summary of the study (Fig. 3): the measured gains per decade
+/// beside the linear theory's and the paper's bound.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlignmentSummary {
+    /// "quasi-linear" or "pulsed".
+    pub model: String,
+    pub kappa_per_s: f64,
+    /// ln(10)/κ, s.
+    pub linear_theory_gain_s_per_decade: Option<f64>,
+    pub offset_gain_s_per_decade: Option<f64>,
+    pub inclination_gain_s_per_decade: Option<f64>,
+    /// The paper's statement: less than one second per decade.
+    pub paper_gain_bound_s_per_decade: f64,
+}
+
+/// The summaries of both models (`fitcoupling alignment --json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlignmentReport {
+    pub quasi: AlignmentSummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pulsed: Option<AlignmentSummary>,
+}
+
+/// The offset and the inclination sweeps of one model.
+pub type Sweeps = (Vec<AlignmentPoint>, Vec<AlignmentPoint>);
+
+/// The whole study: each model's sweeps and the summaries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlignmentStudy {
+    pub quasi: Sweeps,
+    /// The pulsed hover flights, where asked for.
+    pub pulsed: Option<Sweeps>,
+    pub report: AlignmentReport,
+}
+
+/// The study for the craft of `setup` at its hover power: drop-off against
+/// the launch `offsets_m` (θ0 = 0) and `inclinations_rad` (r0 = 0), in the
+/// quasi-continuous linear model with the drop-off `limits` and, with
+/// `pulsed`, in the pulsed simulator (hover flights, off the beam beyond
+/// `limits.r_max_m`), each over `duration_s`.
+pub fn alignment_study(
+    setup: &StudySetup,
+    limits: DropLimits,
+    duration_s: f64,
+    offsets_m: &[f64],
+    inclinations_rad: &[f64],
+    pulsed: bool,
+) -> Result<AlignmentStudy, StudiesError> {
+    let p = setup.drive.power_w;
+    let m = FlightMatrix::new(&setup.slopes, setup.drive.mass_kg, setup.drive.inertia_kg_m2);
+    let kappa = setup.analysis_at(p).kappa_per_s;
+    let q = QuasiLinear::new(&m, p, limits, duration_s);
+    let quasi = (quasi_sweep(&q, Sweep::Offset, offsets_m), quasi_sweep(&q, Sweep::Inclination, inclinations_rad));
+    let summary = AlignmentSummary {
+        model: "quasi-linear".into(),
+        kappa_per_s: kappa,
+        linear_theory_gain_s_per_decade: linear_theory_gain(kappa),
+        offset_gain_s_per_decade: gain_per_decade(&quasi.0),
+        inclination_gain_s_per_decade: gain_per_decade(&quasi.1),
+        paper_gain_bound_s_per_decade: 1.0,
+    };
+    let pulsed = if pulsed {
+        let opts = PulsedMapOptions { beam_radius_m: limits.r_max_m, ..PulsedMapOptions::hover(setup, duration_s) };
+        let pm = PulsedMap::new(setup, &opts)?;
+        let sweep = |sweep: Sweep, xs: &[f64]| -> Result<Vec<AlignmentPoint>, StudiesError> {
+            xs.iter()
+                .map(|&x| {
+                    let (r0, th0) = if sweep == Sweep::Offset { (x, 0.0) } else { (0.0, x) };
+                    let s = pm.summary(r0, th0, 0)?;
+                    Ok(AlignmentPoint { sweep, x0: x, t_drop_s: s.duration_s, reason: reason(s.reason) })
+                })
+                .collect()
+        };
+        Some((sweep(Sweep::Offset, offsets_m)?, sweep(Sweep::Inclination, inclinations_rad)?))
+    } else {
+        None
+    };
+    let report = AlignmentReport {
+        pulsed: pulsed.as_ref().map(|(po, pi)| AlignmentSummary {
+            model: "pulsed".into(),
+            offset_gain_s_per_decade: gain_per_decade(po),
+            inclination_gain_s_per_decade: gain_per_decade(pi),
+            ..summary.clone()
+        }),
+        quasi: summary,
+    };
+    Ok(AlignmentStudy { quasi, pulsed, report })
 }
 
 #[cfg(test)]

@@ -20,6 +20,7 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
+use serde::Serialize;
 
 use super::{DropReason, StudiesError, invalid};
 use crate::table::{ColumnData, Table};
@@ -465,6 +466,48 @@ pub fn merge_shards(parts: Vec<(String, Vec<MapRow>, Option<ShardOf>)>) -> Resul
         }
     }
     merge(parts.into_iter().map(|p| p.1).collect())
+}
+
+/// The summary of a complete map.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MapSummary {
+    pub n_r0: usize,
+    pub n_theta0: usize,
+    pub cells: usize,
+    pub mean_duration_s: f64,
+    pub max_duration_s: f64,
+    /// Fraction of neighbouring pairs whose durations differ by > 50%.
+    pub butterfly_fraction: Option<f64>,
+    /// The same for the quasi-continuous map of the same grid.
+    pub quasi_butterfly_fraction: Option<f64>,
+    /// Cells per drop-off reason.
+    pub reasons: Vec<(String, usize)>,
+}
+
+/// The summary of a complete map (`rows` in the grid's order, r0 fastest).
+pub fn map_summary(rows: &[MapRow], shape: Shape) -> MapSummary {
+    let dur: Vec<f64> = rows.iter().map(|r| r.result.duration_s).collect();
+    let quasi: Vec<f64> = rows.iter().map(|r| r.result.quasi_duration_s).collect();
+    let n = dur.len().max(1) as f64;
+    let reasons = DropReason::ALL
+        .iter()
+        .map(|r| (r.as_str().to_string(), rows.iter().filter(|x| x.result.reason == *r).count()))
+        .filter(|(_, c)| *c > 0)
+        .collect();
+    MapSummary {
+        n_r0: shape.n_r0,
+        n_theta0: shape.n_theta0,
+        cells: rows.len(),
+        mean_duration_s: dur.iter().sum::<f64>() / n,
+        max_duration_s: dur.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        butterfly_fraction: butterfly_fraction(shape.n_r0, shape.n_theta0, &dur, 0.5),
+        quasi_butterfly_fraction: if quasi.iter().all(|v| v.is_nan()) {
+            None
+        } else {
+            butterfly_fraction(shape.n_r0, shape.n_theta0, &quasi, 0.5)
+        },
+        reasons,
+    }
 }
 
 #[cfg(test)]
