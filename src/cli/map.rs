@@ -8,20 +8,19 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Serialize;
 
 use super::args::{AxialInertia, BeamRadius, parse_range};
 use fitcoupling::coupling::AltitudeFactor;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
+use fitcoupling::sim::studies::DropLimits;
 use fitcoupling::sim::studies::map::{
     Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, ShardOf, SweepOptions, map_summary, sweep_chunks,
     to_shard_table, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::studies::quasi::QuasiLinear;
-use fitcoupling::sim::studies::{DropLimits, DropReason};
 use fitcoupling::stability::FlightMatrix;
 
 /// Cells per task of the sweep: whole rounds of the simulator's interleaved
