@@ -2,7 +2,7 @@
 //! and simulation.
 //!
 //! This module holds the data types and their checks; reading and writing is in
-//! [`crate::io::json`]. Each field (c_m_s, c_L_x, …) is a [`Field`] with
+//! [`crate::io::json`]. Each field (c_m_s, c_L_x, …) is a [`FieldEntry`] with
 //! `params` (required), and optionally `stderr`, `covariance` and `fit`.
 //! Parameter values are SI (b_theta per radian, b_s/b_x per metre, σ in rad or
 //! m); a σ of `null` means undamped.
@@ -105,13 +105,13 @@ impl LaserSection {
 #[allow(non_snake_case)]
 pub struct PlaneSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_m_s: Option<Field>,
+    pub c_m_s: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_L_s: Option<Field>,
+    pub c_L_s: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_m_k: Option<Field>,
+    pub c_m_k: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_L_k: Option<Field>,
+    pub c_L_k: Option<FieldEntry>,
 }
 
 /// Eq. (21) fields.
@@ -120,13 +120,13 @@ pub struct PlaneSection {
 #[allow(non_snake_case)]
 pub struct XySection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_m_x: Option<Field>,
+    pub c_m_x: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_L_x: Option<Field>,
+    pub c_L_x: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_m_y: Option<Field>,
+    pub c_m_y: Option<FieldEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_L_y: Option<Field>,
+    pub c_L_y: Option<FieldEntry>,
 }
 
 /// The axial field.
@@ -134,13 +134,13 @@ pub struct XySection {
 #[serde(deny_unknown_fields)]
 pub struct AxialSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c_m_z: Option<Field>,
+    pub c_m_z: Option<FieldEntry>,
 }
 
 /// One fitted (or typed-in) field.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Field {
+pub struct FieldEntry {
     /// Parameter values; `null` is allowed only for widths (undamped).
     pub params: BTreeMap<String, Option<f64>>,
     /// 1σ standard errors, same names as `params`.
@@ -210,10 +210,10 @@ fn invalid(path: String, expected: &str, found: impl std::fmt::Display) -> Coeff
     CoeffsError::Invalid { path, expected: expected.into(), found: found.to_string() }
 }
 
-impl Field {
+impl FieldEntry {
     /// Build a field from plain parameter values.
     pub fn from_params<'a>(params: impl IntoIterator<Item = (&'a str, Option<f64>)>) -> Self {
-        Field { params: params.into_iter().map(|(k, v)| (k.to_string(), v)).collect(), ..Default::default() }
+        FieldEntry { params: params.into_iter().map(|(k, v)| (k.to_string(), v)).collect(), ..Default::default() }
     }
 
     /// Check parameter names against `allowed`, widths (`sigma_*`) positive or
@@ -324,7 +324,7 @@ impl Field {
 
     /// The field of an Eq. (18) model, as written to a file (no errors).
     pub fn from_plane(f: &PlaneField) -> Self {
-        Field::from_params([
+        FieldEntry::from_params([
             ("b_theta", Some(f.b_theta)),
             ("b_s", Some(f.b_s)),
             ("b_k", Some(f.b_k)),
@@ -336,7 +336,7 @@ impl Field {
 
     /// The field of an Eq. (21) model, as written to a file (no errors).
     pub fn from_xy(f: &XyField) -> Self {
-        Field::from_params([
+        FieldEntry::from_params([
             ("b_theta_x", Some(f.b_theta_x)),
             ("b_x", Some(f.b_x)),
             ("b_theta_y", Some(f.b_theta_y)),
@@ -352,7 +352,7 @@ impl Field {
     /// `sigma_z` only when it has an altitude factor.
     pub fn from_axial(f: &AxialField) -> Self {
         let mut field =
-            Field::from_params([("c0", Some(f.c0)), ("sigma_theta", f.sigma_theta), ("sigma_r", f.sigma_r)]);
+            FieldEntry::from_params([("c0", Some(f.c0)), ("sigma_theta", f.sigma_theta), ("sigma_r", f.sigma_r)]);
         if let Some(a) = &f.altitude {
             field.params.insert("z_focus".into(), Some(a.z_focus_m));
             field.params.insert("sigma_z".into(), Some(a.z_rayleigh_m));
@@ -419,8 +419,8 @@ impl CoefficientFile {
     }
 
     /// Every field of the file with its name and the parameters it accepts.
-    fn fields(&self) -> Vec<(&'static str, &Field, &'static [&'static str])> {
-        let mut out: Vec<(&'static str, &Field, &'static [&'static str])> = Vec::new();
+    fn fields(&self) -> Vec<(&'static str, &FieldEntry, &'static [&'static str])> {
+        let mut out: Vec<(&'static str, &FieldEntry, &'static [&'static str])> = Vec::new();
         if let Some(p) = &self.plane {
             for (n, f) in [("c_m_s", &p.c_m_s), ("c_L_s", &p.c_L_s), ("c_m_k", &p.c_m_k), ("c_L_k", &p.c_L_k)] {
                 out.extend(f.as_ref().map(|f| (n, f, &PLANE_PARAMS[..])));
@@ -512,7 +512,7 @@ impl CoefficientFile {
     }
 
     /// A plane field by name (`c_m_s`, `c_L_s`, `c_m_k`, `c_L_k`), or an error.
-    pub fn require_plane_field(&self, name: &str, why: &str) -> Result<&Field, CoeffsError> {
+    pub fn require_plane_field(&self, name: &str, why: &str) -> Result<&FieldEntry, CoeffsError> {
         let p = self.plane.as_ref();
         let f = match name {
             "c_m_s" => p.and_then(|p| p.c_m_s.as_ref()),
@@ -526,8 +526,8 @@ impl CoefficientFile {
 
     /// The coupling fields a simulator evaluates; absent fields are zero.
     pub fn coupling_model(&self) -> CouplingModel {
-        let pf = |f: &Option<Field>| f.as_ref().map(Field::plane_field).unwrap_or_default();
-        let xf = |f: &Option<Field>| f.as_ref().map(Field::xy_field).unwrap_or_default();
+        let pf = |f: &Option<FieldEntry>| f.as_ref().map(FieldEntry::plane_field).unwrap_or_default();
+        let xf = |f: &Option<FieldEntry>| f.as_ref().map(FieldEntry::xy_field).unwrap_or_default();
         CouplingModel {
             plane: self.plane.as_ref().map(|p| PlaneModel {
                 c_m_s: pf(&p.c_m_s),
@@ -541,7 +541,7 @@ impl CoefficientFile {
                 c_m_y: xf(&p.c_m_y),
                 c_L_y: xf(&p.c_L_y),
             }),
-            axial: self.axial.as_ref().and_then(|a| a.c_m_z.as_ref()).map(Field::axial_field),
+            axial: self.axial.as_ref().and_then(|a| a.c_m_z.as_ref()).map(FieldEntry::axial_field),
         }
     }
 }
@@ -558,7 +558,7 @@ mod tests {
 
     /// A file with c_m_s, c_L_s and a joint covariance over `names`.
     fn file_with_joint(names: &[&str], matrix: Vec<Vec<f64>>) -> CoefficientFile {
-        let f = Field::from_plane(&PlaneField { b_theta: -1e-4, b_s: -4e-4, ..Default::default() });
+        let f = FieldEntry::from_plane(&PlaneField { b_theta: -1e-4, b_s: -4e-4, ..Default::default() });
         CoefficientFile {
             plane: Some(PlaneSection { c_m_s: Some(f.clone()), c_L_s: Some(f), ..Default::default() }),
             joint_covariance: Some(Covariance { params: names.iter().map(|s| s.to_string()).collect(), matrix }),

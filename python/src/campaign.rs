@@ -106,7 +106,7 @@ impl NativeCampaign {
 
     /// The pulse table as the bytes of pulses.parquet (units in the field metadata).
     fn pulses_parquet<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let b = py.allow_threads(|| parquet_bytes(&self.inner.pulse_table)).map_err(error)?;
+        let b = py.allow_threads(|| parquet_bytes(&self.inner.pulse_table())).map_err(error)?;
         Ok(PyBytes::new(py, &b))
     }
 

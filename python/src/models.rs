@@ -6,7 +6,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use fitcoupling::coeffs::{AXIAL_ALTITUDE_PARAMS, AXIAL_PARAMS, Field, PLANE_PARAMS, XY_PARAMS};
+use fitcoupling::coeffs::{AXIAL_ALTITUDE_PARAMS, AXIAL_PARAMS, FieldEntry, PLANE_PARAMS, XY_PARAMS};
 
 use crate::{FitcouplingError, bytes, error, f64s};
 
@@ -24,7 +24,7 @@ pub fn evaluate<'py>(
 ) -> PyResult<Bound<'py, PyBytes>> {
     let params = serde_json::from_str(params_json)
         .map_err(|e| FitcouplingError::new_err(format!("{kind} model params: expected an object of numbers: {e}")))?;
-    let field = Field { params, ..Default::default() };
+    let field = FieldEntry { params, ..Default::default() };
     let cols: Vec<Vec<f64>> = columns
         .iter()
         .enumerate()

@@ -39,13 +39,13 @@ use crate::fit::models::ModelKind;
 use crate::ingest::residuals::{MarkerResiduals, marker_residuals};
 use crate::ingest::{IngestConfig, IngestOutput, IngestPass, LaserSource};
 use crate::io::sidecar::Experiment;
-use crate::pulses::{self, MeasuredPulse, PulseTable};
-use crate::stability::design::{self, Design};
+use crate::pulses::{self, PulseTable};
+use crate::stability::design::{self, DesignMargins};
 use crate::stability::headline::{CameraNoise, Headline, LinearAlternative, headline, probability_of};
 use crate::stability::{
     Analysis, StabilityInput, Uncertainty, UncertaintyOptions, Verdict, input_from_file, uncertainty,
 };
-use crate::table::{ColumnData, Table};
+use crate::table::Table;
 
 /// Every choice of the main job that is not about the files it writes.
 #[derive(Debug, Clone, Default)]
@@ -83,8 +83,8 @@ pub enum Progress<'a> {
     Stage(Stage),
     /// The ingest finished flight `done` of `n` in `pass`.
     Flight { pass: IngestPass, done: usize, n: usize },
-    /// The ingest is done: its poses, pulses and summary, and the pulse table.
-    Ingested { experiment: &'a Experiment, ingest: &'a IngestOutput, pulse_table: &'a Table },
+    /// The ingest is done: its poses, pulse records and summary.
+    Ingested { experiment: &'a Experiment, ingest: &'a IngestOutput },
     /// The fits are done: the coefficient file.
     Fitted { coefficients: &'a CoefficientFile },
 }
@@ -106,9 +106,9 @@ pub struct Campaign {
     pub ingest: IngestOutput,
     /// The residuals of every observed marker against its frame's pose (the report's camera section).
     pub residuals: MarkerResiduals,
-    /// The pulse table (pulses.parquet).
-    pub pulse_table: Table,
-    /// The same, as the fits read it.
+    /// The pulse records (`ingest.pulses`) as the fits read them
+    /// ([`PulseTable::from_records`]); pulses.parquet is
+    /// [`Campaign::pulse_table`].
     pub table: PulseTable,
     /// The options the fits were made with.
     pub fit_options: CouplingFitOptions,
@@ -125,10 +125,16 @@ pub struct Campaign {
     /// The verdict the data support, with its conditions (or `undetermined`).
     pub headline: Headline,
     /// What it would take for the point estimate to ride the beam.
-    pub design: Design,
+    pub design: DesignMargins,
 }
 
 impl Campaign {
+    /// The pulse table (pulses.parquet): the records with the flights'
+    /// labels ([`pulses::to_labelled_table`]).
+    pub fn pulse_table(&self) -> Table {
+        pulses::to_labelled_table(&self.ingest.pulses, &self.experiment.flight_labels)
+    }
+
     /// The lab-frame warnings (tilt, beam against gravity, campaign alignment).
     pub fn lab_warnings(&self) -> Vec<String> {
         self.ingest.summary.lab.as_ref().map(|l| l.warnings()).unwrap_or_default()
@@ -215,13 +221,12 @@ fn finish(
         let reasons = no_pulse_reasons(&ing.summary);
         return Err(CampaignError::NoPulses { tracks: experiment.paths.tracks.clone(), reasons });
     }
-    let ptable = pulse_table(&ing.pulses, &experiment.flight_labels);
-    tell(progress, Progress::Ingested { experiment: &experiment, ingest: &ing, pulse_table: &ptable })?;
+    tell(progress, Progress::Ingested { experiment: &experiment, ingest: &ing })?;
 
     tell(progress, Progress::Stage(Stage::Fit))?;
     let tracks = &experiment.paths.tracks;
     let name = options.pulse_table_name.clone().unwrap_or_else(|| format!("{} (pulse table)", tracks.display()));
-    let table = PulseTable::from_table(name, &ptable)?;
+    let table = PulseTable::from_records(name, &ing.pulses);
     let mut fits = fit_table(&table, Selection::All, &options.fit)?;
     if options.fit.estimator == Estimator::Joint && fits.plane.is_some() {
         let (scatter, linear) = (options.fit.scatter, options.fit.linear);
@@ -258,7 +263,6 @@ fn finish(
         cameras,
         ingest: ing,
         residuals,
-        pulse_table: ptable,
         table,
         fit_options: options.fit.clone(),
         fits,
@@ -290,19 +294,6 @@ fn linear_alternative(
         probability_of_headline_verdict: probability_of(&u, verdict),
         probability: probability_of(&u, an.verdict),
     })
-}
-
-/// The pulse table of `pulses` (pulses.parquet), with a `flight_label`
-/// column, the trials' folder names, when the flights have labels (a
-/// campaign folder).
-pub fn pulse_table(pulses: &[MeasuredPulse], labels: &BTreeMap<u32, String>) -> Table {
-    let mut t = pulses::to_table(pulses);
-    if !labels.is_empty() {
-        let label = |f: u32| labels.get(&f).cloned().unwrap_or_else(|| f.to_string());
-        let column = ColumnData::Str(pulses.iter().map(|p| label(p.flight)).collect());
-        t.push("flight_label", column).expect("one label per pulse, as the table's rows");
-    }
-    t
 }
 
 /// The fits as a coefficient file, with the craft and, when the pulse

@@ -41,8 +41,7 @@ impl Campaign {
                 let f = l.beam_frame();
                 PoseFrame { rotation: f.rotation, origin_m: f.origin_m }
             }),
-            table: &self.table,
-            fit_options: &self.fit_options,
+            field_data: &self.fits.data,
             fits: &self.fits.reports,
             skipped: &self.fits.skipped,
             analysis: &self.analysis,

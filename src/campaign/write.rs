@@ -21,8 +21,8 @@ use crate::io::sidecar::Experiment;
 use crate::io::staged::StagedDir;
 use crate::io::table::write_table;
 use crate::io::{ensure_not_input, write_atomic};
+use crate::pulses::to_labelled_table;
 use crate::report::{self, OUTPUTS, RenderOptions};
-use crate::table::Table;
 
 /// The pose table's file name in the output folder.
 pub const POSES_FILE: &str = "poses.parquet";
@@ -64,10 +64,9 @@ pub fn write_pulse_outputs(
     replay: Option<&Path>,
     exp: &Experiment,
     ing: &IngestOutput,
-    pulse_table: &Table,
     coefficients: Option<&CoefficientFile>,
 ) -> Result<(), CampaignError> {
-    write_table(&out_dir.join("pulses.parquet"), pulse_table)?;
+    write_table(&out_dir.join("pulses.parquet"), &to_labelled_table(&ing.pulses, &exp.flight_labels))?;
     write_table(&out_dir.join(SEGMENTS_FILE), &segment_table(&ing.segments))?;
     if poses || replay.is_some() {
         write_table(&out_dir.join(POSES_FILE), &pose_table(&ing.poses))?;
@@ -78,7 +77,8 @@ pub fn write_pulse_outputs(
         }
         let r = Replay {
             poses: &ing.poses,
-            pulses: pulse_table,
+            pulses: &ing.pulses,
+            flight_labels: &exp.flight_labels,
             craft: &exp.craft,
             beam: replay_beam(ing.summary.lab.as_ref()),
             markers: &ing.markers,
@@ -161,7 +161,6 @@ impl Campaign {
             replay.as_deref(),
             &self.experiment,
             &self.ingest,
-            &self.pulse_table,
             Some(&self.coefficients),
         )?;
         write_json(&staged.path("coefficients.json"), &self.coefficients)?;

@@ -13,12 +13,12 @@ use fitcoupling::io::json::write_json;
 use fitcoupling::io::table::write_table;
 use fitcoupling::plot::{Chart, Figure, HeatMap, LegendPlace, Mark, Shape, color, write_figure, write_heatmap};
 use fitcoupling::sim::studies::beam_control::{
-    Comparison, ControlPoint, ControlStudy, Controller, LatencyLimit, compare_at, control_study, latency_limits,
-    pulse_model,
+    Comparison, ControlPoint, ControlStudy, Controller, DesignSummary, LatencyLimit, compare_at, control_study,
+    design_summaries, latency_limits,
 };
 use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::{ActuatorLimits, MeasurementNoise};
-use fitcoupling::stability::control::{Design, Weights};
+use fitcoupling::stability::control::Weights;
 use fitcoupling::table::{ColumnData, Table};
 
 /// Closed-loop beam positioning: hover flights of the file's craft with the
@@ -87,21 +87,6 @@ pub struct Args {
     pub json: PathBuf,
 }
 
-/// One design of the JSON summary: the measurement-form gains.
-#[derive(Debug, Serialize)]
-struct DesignOut {
-    spin_rpm: f64,
-    latency_pulses: usize,
-    /// Spectral radius of the designed loop on the linear pulse map.
-    linear_radius: f64,
-    /// K̄ rows (u_x, u_y) over ξ = [z_{k−L}, u_{k−L}, …, u_{k−1}].
-    gain: Vec<Vec<f64>>,
-    /// G_y rows over [y_{k−L−1}; y_{k−L}], y = [X, Y, θx, θy].
-    g_y: Vec<Vec<f64>>,
-    /// G_u rows over [u_{k−L−1}, …, u_{k−1}].
-    g_u: Vec<Vec<f64>>,
-}
-
 #[derive(Debug, Serialize)]
 struct Summary<'a> {
     format: &'static str,
@@ -116,13 +101,9 @@ struct Summary<'a> {
     tilt_ref_rad: f64,
     beam_offset_ref_m: f64,
     flights_per_point: usize,
-    designs: Vec<DesignOut>,
+    designs: Vec<DesignSummary>,
     latency_limits: &'a [LatencyLimit],
     latency_1: Vec<Comparison>,
-}
-
-fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -159,23 +140,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     };
     let pts = control_study(&setup, &base, &study).map_err(|e| anyhow::anyhow!("{}", flag(&e)))?;
     let lims = latency_limits(&pts, &spins, &latencies);
-    let mut designs = Vec::new();
-    for &rpm in &spins {
-        let model = pulse_model(&setup, &base, rpm)?;
-        for &lat in &latencies {
-            let d = Design::new(&model, &weights, lat)?;
-            let law = d.law(1.0, model.precession_rad_per_s * model.period_s)?;
-            let linear_radius = fitcoupling::stability::control::spectral_radius(&d.closed_loop());
-            designs.push(DesignOut {
-                spin_rpm: rpm,
-                latency_pulses: lat,
-                linear_radius,
-                gain: rows(&d.gain),
-                g_y: rows(&law.g_y),
-                g_u: rows(&law.g_u),
-            });
-        }
-    }
+    let designs =
+        design_summaries(&setup, &base, &spins, &latencies, &weights).map_err(|e| anyhow::anyhow!("{}", flag(&e)))?;
     let latency_1: Vec<Comparison> = spins.iter().map(|&rpm| compare_at(&pts, rpm, 1)).collect();
     write_table(&a.out, &table(&pts)?)?;
     write_heatmap(&a.plot, &heatmaps(&pts, &spins, &latencies, &gains, &scales, a.flight.duration_s))?;

@@ -23,6 +23,7 @@ use fitcoupling::io::track_formats::{TRACK_READERS, TrackFormat};
 use fitcoupling::io::tracks::{TracksError, parse_marker_map};
 use fitcoupling::io::trials::TrialsError;
 use fitcoupling::lab::{BeamAxis, gravity_vector};
+use fitcoupling::pulses::to_labelled_table;
 use fitcoupling::units::G0_M_S2 as G0;
 
 /// `--format`: the names of [`TRACK_READERS`], with their aliases and descriptions.
@@ -316,14 +317,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let reasons = campaign::no_pulse_reasons(&out.summary);
         return Err(campaign::CampaignError::NoPulses { tracks: exp.paths.tracks.clone(), reasons }.into());
     }
-    let pulse_table = campaign::pulse_table(&out.pulses, &exp.flight_labels);
-    write_table(&a.out, &pulse_table)?;
+    write_table(&a.out, &to_labelled_table(&out.pulses, &exp.flight_labels))?;
     if let Some(p) = &a.poses {
         if is_replay_path(p) {
             // No fit here: the replay has no prediction (docs/formats.md).
             let r = Replay {
                 poses: &out.poses,
-                pulses: &pulse_table,
+                pulses: &out.pulses,
+                flight_labels: &exp.flight_labels,
                 craft: &exp.craft,
                 beam: replay_beam(out.summary.lab.as_ref()),
                 markers: &out.markers,

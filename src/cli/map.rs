@@ -16,7 +16,7 @@ use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
 use fitcoupling::sim::studies::DropLimits;
 use fitcoupling::sim::studies::map::{
-    Axis, Cell, CellResult, Grid, MapRow, Shape, Shard, ShardOf, SweepOptions, map_summary, sweep_chunks,
+    Axis, Cell, CellResult, Grid, GridShape, MapRow, Shard, ShardOf, SweepOptions, map_summary, sweep_chunks,
     to_shard_table, to_table,
 };
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
@@ -245,7 +245,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     })?;
     pb.finish_and_clear();
     let table = match a.shard {
-        Some(_) => to_shard_table(&rows, ShardOf { shard, shape: Shape { n_r0: r_n, n_theta0: t_n } }),
+        Some(_) => to_shard_table(&rows, ShardOf { shard, shape: GridShape { n_r0: r_n, n_theta0: t_n } }),
         None => to_table(&rows),
     };
     write_table(&a.out, &table)?;
@@ -261,14 +261,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    let shape = Shape { n_r0: grid.r0_m.n, n_theta0: grid.theta0_rad.n };
+    let shape = GridShape { n_r0: grid.r0_m.n, n_theta0: grid.theta0_rad.n };
     finish(&rows, shape, a.plot.as_deref(), &a.out, a.json)
 }
 
 /// Summarise a complete map, draw it, print the summary.
 pub(crate) fn finish(
     rows: &[MapRow],
-    shape: Shape,
+    shape: GridShape,
     plot: Option<&Path>,
     out: &Path,
     json: bool,
@@ -299,7 +299,7 @@ pub(crate) fn finish(
     Ok(ExitCode::SUCCESS)
 }
 
-fn heatmaps(rows: &[MapRow], shape: Shape) -> Vec<HeatMap> {
+fn heatmaps(rows: &[MapRow], shape: GridShape) -> Vec<HeatMap> {
     let x: Vec<f64> = rows[..shape.n_r0].iter().map(|r| r.cell.r0_m * 1e3).collect();
     let y: Vec<f64> = rows.iter().step_by(shape.n_r0).map(|r| r.cell.theta0_rad.to_degrees()).collect();
     let map = |title: &str, bar: &str, v: Vec<f64>| HeatMap {

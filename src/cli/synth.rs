@@ -26,7 +26,7 @@ use fitcoupling::io::lens_profiles::write_cameras;
 use fitcoupling::io::table::write_table;
 use fitcoupling::io::tracks::image_tracks_table;
 use fitcoupling::io::trials::write_trial;
-use fitcoupling::sim::synth::{Experiment, SynthConfig, SynthError, generate, lens_profiles, precision_estimate};
+use fitcoupling::sim::synth::{SynthConfig, SynthError, SynthExperiment, generate, lens_profiles, precision_estimate};
 use fitcoupling::stability::{Analysis, Drive, PlaneSlopes, UncertaintyOptions, uncertainty};
 
 /// The layout `synth` writes.
@@ -244,7 +244,7 @@ fn trial_label(f: u32, n: u32) -> String {
 }
 
 /// The experiment as a campaign folder of DLTdv trials.
-fn write_trials(e: &Experiment, dir: &Path, out: &dyn Fn(&str) -> anyhow::Result<PathBuf>) -> anyhow::Result<()> {
+fn write_trials(e: &SynthExperiment, dir: &Path, out: &dyn Fn(&str) -> anyhow::Result<PathBuf>) -> anyhow::Result<()> {
     let mut craft = e.truth.craft.clone();
     let points: Vec<(String, String)> =
         craft.markers_m.keys().enumerate().map(|(i, m)| (format!("pt{}", i + 1), m.clone())).collect();
@@ -314,7 +314,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_summary(exp: &Experiment, dir: &Path) {
+fn print_summary(exp: &SynthExperiment, dir: &Path) {
     let f = &exp.truth.flights;
     let d: Vec<f64> = f.iter().map(|x| x.duration_s).collect();
     let n_pulses: u64 = f.iter().map(|x| x.n_pulses).sum();
@@ -331,7 +331,7 @@ fn print_summary(exp: &Experiment, dir: &Path) {
     println!("drop-off: {}", r.join(", "));
 }
 
-fn print_precision(exp: &Experiment) -> anyhow::Result<()> {
+fn print_precision(exp: &SynthExperiment) -> anyhow::Result<()> {
     let est = precision_estimate(&exp.truth, &exp.dlts)?;
     let c = &exp.truth.coefficients;
     let craft = c.require_craft("the precision estimate")?;

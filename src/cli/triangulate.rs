@@ -12,7 +12,7 @@ use anyhow::{Context, bail};
 use fitcoupling::camera::Rig;
 use fitcoupling::camera::lens::CameraProfiles;
 use fitcoupling::ingest::tracks::Tracks;
-use fitcoupling::ingest::triangulate::{GridReconstruction, Method as SolveMethod, reconstruct_grid};
+use fitcoupling::ingest::triangulate::{GridReconstruction, Method, reconstruct_grid};
 use fitcoupling::io::dltdv::{FrameTable, Xypts, read_dlt, read_xypts_grid, write_frame_table};
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::lens_profiles::read_cameras;
@@ -26,7 +26,7 @@ use fitcoupling::table::{ColumnData, Table};
 
 /// How each point is solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
+pub enum MethodArg {
     /// DLTdv's unweighted linear least squares (dlt_reconstruct): agrees with DLTdv.
     Dltdv,
     /// Ours: least squares in pixels (each camera's equations divided by its
@@ -73,7 +73,7 @@ pub struct Args {
     pub format: Option<OutFormat>,
     /// Solution method.
     #[arg(long, value_enum, default_value = "dltdv")]
-    pub method: Method,
+    pub method: MethodArg,
     /// Frame rate, Hz (for t_s in the tidy output of an xypts.csv, and tidy inputs without t_s).
     #[arg(long)]
     pub fps: Option<f64>,
@@ -355,8 +355,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         }
     };
     let method = match a.method {
-        Method::Dltdv => SolveMethod::Dltdv,
-        Method::Weighted => SolveMethod::Weighted,
+        MethodArg::Dltdv => Method::Dltdv,
+        MethodArg::Weighted => Method::Weighted,
     };
     let rec = reconstruct_grid(&rig, &grid.uv_px, method);
     match format {

@@ -46,7 +46,7 @@ use crate::camera::Rig;
 use crate::craft::Craft;
 use crate::lab::{BeamAxis, BeamFrame, BeamSource, CampaignAlignment, LabSummary};
 use crate::pose::{Pose, Repairs, RigidFit};
-use crate::pulses::{FramePrior, Measured, MeasuredPulse};
+use crate::pulses::{FrameCovariance, Measured, MeasuredPulse};
 use crate::tracks::{LaserPulse, LaserSource, Tracks, TriangulatedMarker};
 
 /// The two per-flight passes of [`ingest_with_progress`] and [`Ingest`].
@@ -470,12 +470,12 @@ impl<'a> Ingest<'a> {
 /// The prior of the frame unknowns: where the beam is the vertical, the up
 /// −ĝ's covariance Cov(g)/|g|² turned into the beam frame (its lateral
 /// block is that of the tilt a); none for a given beam axis.
-fn frame_prior(gravity: &GravityEstimate, frame: &BeamFrame, source: BeamSource) -> FramePrior {
+fn frame_prior(gravity: &GravityEstimate, frame: &BeamFrame, source: BeamSource) -> FrameCovariance {
     if source == BeamSource::Given {
-        return FramePrior::default();
+        return FrameCovariance::default();
     }
     let c = frame.covariance(&gravity.cov) / gravity.g_m_s2.norm_squared();
-    FramePrior { tilt_cov_rad2: Some([[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]]), offset_cov_m2: None }
+    FrameCovariance { tilt_cov_rad2: Some([[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]]), offset_cov_m2: None }
 }
 
 /// Pulse times, energies and time variances (s²) of one flight.

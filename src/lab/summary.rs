@@ -4,7 +4,7 @@
 
 use super::alignment::CampaignAlignment;
 use super::beam::{BeamAxis, BeamFrame};
-use crate::pulses::FramePrior;
+use crate::pulses::FrameCovariance;
 
 /// A lab tilt is reported as significant (a warning) above this many σ.
 pub const TILT_WARN_SIGMA: f64 = 3.0;
@@ -72,7 +72,7 @@ pub struct LabSummary {
     /// The prior of the joint estimators' frame unknowns (the tilt a and
     /// offset d of the beam axis relative to the beam frame,
     /// [`crate::pulses::joint`]).
-    pub frame_prior: FramePrior,
+    pub frame_prior: FrameCovariance,
 }
 
 impl LabSummary {

@@ -23,19 +23,19 @@ const COLOR_STEPS: usize = 16;
 
 /// The pixel map of a panel.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Frame {
+pub struct PlotArea {
     pub x: (f64, f64),
     pub y: (f64, f64),
     /// left, top, width, height of the plot box, px.
     pub bx: (f64, f64, f64, f64),
 }
 
-impl Frame {
+impl PlotArea {
     pub fn px(&self, x: f64, y: f64) -> (f64, f64) {
         let (l, t, w, h) = self.bx;
         (l + (x - self.x.0) / (self.x.1 - self.x.0) * w, t + h - (y - self.y.0) / (self.y.1 - self.y.0) * h)
     }
-    /// The inverse of [`Frame::px`].
+    /// The inverse of [`PlotArea::px`].
     pub fn data(&self, px: f64, py: f64) -> (f64, f64) {
         let (l, t, w, h) = self.bx;
         (self.x.0 + (px - l) / w * (self.x.1 - self.x.0), self.y.0 + (t + h - py) / h * (self.y.1 - self.y.0))
@@ -125,7 +125,7 @@ fn chart_svg(o: &mut String, c: &Chart, x0: f64, y0: f64, clip: &str) {
         mr += legend_width(&legend_names);
     }
     let (xr, yr) = c.ranges();
-    let f = Frame { x: xr, y: yr, bx: (ml, mt, w - ml - mr, h - mt - mb) };
+    let f = PlotArea { x: xr, y: yr, bx: (ml, mt, w - ml - mr, h - mt - mb) };
     let (l, t, bw, bh) = f.bx;
     let p = |x: f64, y: f64| f.px(tr(sx, x), tr(sy, y));
     let mut scales = String::new();
@@ -574,7 +574,7 @@ pub fn render_heatmaps(maps: &[HeatMap]) -> String {
         chart_svg(&mut panel, &c, cw * k as f64, 0.0, &format!("clip-map-{k}"));
         let (xr, yr) = c.ranges();
         let (ml, mt, mr, mb) = MARGIN;
-        let f = Frame { x: xr, y: yr, bx: (ml, mt, cw - ml - mr - COLORBAR_W, ch - mt - mb) };
+        let f = PlotArea { x: xr, y: yr, bx: (ml, mt, cw - ml - mr - COLORBAR_W, ch - mt - mb) };
         let mut cells = format!("<g class=\"cells\" clip-path=\"url(#clip-map-{k})\">\n");
         for iy in 0..ny {
             for ix in 0..nx {
@@ -664,7 +664,7 @@ mod tests {
 
     #[test]
     fn frame_round_trips() {
-        let f = Frame { x: (-2.0, 6.0), y: (1e-3, 5e-3), bx: (70.0, 40.0, 300.0, 200.0) };
+        let f = PlotArea { x: (-2.0, 6.0), y: (1e-3, 5e-3), bx: (70.0, 40.0, 300.0, 200.0) };
         let (px, py) = f.px(1.5, 2e-3);
         let (x, y) = f.data(px, py);
         assert!((x - 1.5).abs() < 1e-12 && (y - 2e-3).abs() < 1e-15);

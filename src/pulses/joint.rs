@@ -79,7 +79,7 @@ pub fn cov_prev_column(a: usize, b: usize) -> String {
 
 /// The prior of the frame unknowns (zero mean), as the ingest knows it.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct FramePrior {
+pub struct FrameCovariance {
     /// Cov(a_x, a_y), rad²: where the beam is the estimated vertical, the
     /// vertical estimate's covariance in the beam frame (zeros where gravity
     /// was given: the frame is then taken as exact); `None` where the beam

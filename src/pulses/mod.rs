@@ -14,8 +14,9 @@
 //!   measurement vector, its cross-covariance with the previous pulse and
 //!   its sensitivity to the beam frame's tilt and offset;
 //! * [`table`]: [`PulseTable`], the numeric columns by name as the fit reads
-//!   them; [`record::to_table`] writes ingest's records in the contract's
-//!   column order. The file readers and writers are in [`crate::io`].
+//!   them, made from a file's table or from ingest's records
+//!   ([`PulseTable::from_records`]); [`record::to_table`] writes the records
+//!   in the contract's column order. The file readers and writers are in [`crate::io`].
 
 pub mod columns;
 pub mod joint;
@@ -26,6 +27,6 @@ pub use columns::{
     COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX, ERR_SUFFIX, Field, GEOMETRY_COLUMNS, GeometryColumn, IMPULSE_COLUMNS,
     MEASURED_COLUMNS, OPTIONAL_COLUMNS, QUALITY_COLUMNS, is_known_column,
 };
-pub use joint::{FRAME_COLUMNS, FrameBlock, FramePrior, JOINT_COLUMNS, JointBlock, JointCov, N_FRAME, N_JOINT};
-pub use record::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse, to_table};
+pub use joint::{FRAME_COLUMNS, FrameBlock, FrameCovariance, JOINT_COLUMNS, JointBlock, JointCov, N_FRAME, N_JOINT};
+pub use record::{Coefficients, FitDetail, Geometry, Measured, MeasuredPulse, Pulse, to_labelled_table, to_table};
 pub use table::{PulseTable, PulseTableError};

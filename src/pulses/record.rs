@@ -7,6 +7,8 @@
 //! [`to_table`] writes ingest's records as the pulse table, in the
 //! contract's column order (see [`super::columns`]).
 
+use std::collections::BTreeMap;
+
 use super::columns::{
     COEFFICIENT_COLUMNS, CORR_PREV_SUFFIX, ERR_SUFFIX, Field, GeometryColumn, IMPULSE_COLUMNS, MEASURED_COLUMNS,
     POSITION_COLUMNS,
@@ -281,6 +283,18 @@ pub fn to_table(records: &[MeasuredPulse]) -> Table {
     t
 }
 
+/// [`to_table`] with a `flight_label` column, the flights' names
+/// (`labels`, e.g. a campaign folder's trial folders; a flight without one
+/// is named by its number), when there are labels: pulses.parquet.
+pub fn to_labelled_table(records: &[MeasuredPulse], labels: &BTreeMap<u32, String>) -> Table {
+    let mut t = to_table(records);
+    if !labels.is_empty() {
+        let label = |f: u32| labels.get(&f).cloned().unwrap_or_else(|| f.to_string());
+        push(&mut t, "flight_label", ColumnData::Str(records.iter().map(|p| label(p.flight)).collect()));
+    }
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::columns::{GEOMETRY_COLUMNS, QUALITY_COLUMNS};
@@ -331,6 +345,35 @@ mod tests {
         }
         assert_eq!(t.unit("c_m_s"), Some("N s/J"));
         assert_eq!(t.unit("cov__c_L_x__c_L_y"), Some("(N m s/J)^2"));
+    }
+
+    /// The fit's view of the records holds each record's fit inputs under
+    /// the contract's names (flight as a number); the labelled table (the
+    /// file) has every column and names each flight, by its number where it
+    /// has no label.
+    #[test]
+    fn records_make_the_fits_table_and_the_labelled_file() {
+        use super::super::table::PulseTable;
+        let rec = |flight: u32, c: f64| {
+            let mut r = MeasuredPulse { flight, pulse: 1, energy_j: 90.0 + c, ..Default::default() };
+            r.coefficients.c_L_k = Measured::new(c, c / 4.0);
+            r.dp_n_s[0] = Measured::new(-c, 0.5);
+            r
+        };
+        let records = [rec(2, 1.0), rec(5, 3.0)];
+        let p = PulseTable::from_records("ingest", &records);
+        assert_eq!((p.source(), p.n_rows()), ("ingest", 2));
+        assert_eq!(p.get("flight"), Some(&[2.0, 5.0][..]));
+        assert_eq!(p.get("c_L_k"), Some(&[1.0, 3.0][..]));
+        assert_eq!(p.get("c_L_k_err"), Some(&[0.25, 0.75][..]));
+        assert_eq!(p.get("energy_J"), Some(&[91.0, 93.0][..]));
+        // The impulses and the labels are no fit input: only the file has them.
+        assert!(p.get("dp_x_Ns").is_none() && p.get("flight_label").is_none());
+        let labels: BTreeMap<u32, String> = [(2, "trial_a".to_string())].into();
+        let t = to_labelled_table(&records, &labels);
+        assert_eq!(t.str("flight_label").unwrap(), ["trial_a", "5"]);
+        assert_eq!(t.f64("dp_x_Ns").unwrap(), [-1.0, -3.0]);
+        assert!(to_labelled_table(&records, &BTreeMap::new()).str("flight_label").is_none());
     }
 
     /// The joint covariance and the frame sensitivity go out as columns and

@@ -69,6 +69,14 @@ impl PulseTable {
         Ok(p)
     }
 
+    /// The pulse table of ingest's records ([`super::to_table`]'s columns,
+    /// as numbers): what the fit reads when the records never went through
+    /// a file.
+    pub fn from_records(source: impl Into<String>, records: &[super::MeasuredPulse]) -> Self {
+        PulseTable::from_table(source, &super::to_table(records))
+            .expect("the records' columns are numeric, of one length, and known to the contract")
+    }
+
     /// Add (or replace) a column; its length must match the table's.
     pub fn with_column(mut self, name: &str, v: Vec<f64>) -> Result<Self, PulseTableError> {
         if self.columns.is_empty() {

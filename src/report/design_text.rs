@@ -4,7 +4,7 @@
 
 use std::fmt::Write;
 
-use crate::stability::design::{C0Source, Design, Margin};
+use crate::stability::design::{C0Source, DesignMargins, Margin};
 use crate::units;
 
 /// A conversion from SI to a paper unit, and the paper unit's name.
@@ -53,7 +53,7 @@ fn line(o: &mut String, name: &str, m: &Margin, u: &Unit) {
 }
 
 /// The margins as text.
-pub fn render_design(d: &Design) -> String {
+pub fn render_design(d: &DesignMargins) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "Design margins: each quantity alone, the others at the file's values");
     let _ = writeln!(

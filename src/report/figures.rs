@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Rotation3, Vector3};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use crate::coeffs::Field;
+use crate::coeffs::FieldEntry;
 use crate::fit::coupling_fit::{FieldData, FieldReport};
 use crate::fit::models::ModelKind;
 use crate::geometry::Attitude;
@@ -180,7 +180,7 @@ pub fn model_value(kind: ModelKind, rep: &FieldReport, x: &[f64]) -> f64 {
 /// undamped width): the field of [`crate::coupling`] that they describe,
 /// evaluated at `x` (the axial field without its altitude factor).
 pub fn model_at(kind: ModelKind, val: &dyn Fn(&str) -> Option<f64>, x: &[f64]) -> f64 {
-    let field = Field::from_params(kind.param_names().iter().map(|n| (*n, val(n))));
+    let field = FieldEntry::from_params(kind.param_names().iter().map(|n| (*n, val(n))));
     match kind {
         ModelKind::Plane => field.plane_field().eval(x[0], x[1], x[2]),
         ModelKind::Xy => field.xy_field().eval(x[0], x[1], x[2], x[3]),

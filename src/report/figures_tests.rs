@@ -1,7 +1,7 @@
 //! Tests of the report's figures ([`super`]).
 
 use super::*;
-use crate::coeffs::Field;
+use crate::coeffs::FieldEntry;
 
 fn lookup<'a>(v: &'a [(&'a str, Option<f64>)]) -> impl Fn(&str) -> Option<f64> + 'a {
     move |n: &str| v.iter().find(|(k, _)| *k == n).and_then(|(_, x)| *x)
@@ -17,7 +17,7 @@ fn model_curves_are_eq18_and_eq21_of_the_coefficient_file() {
         ("sigma_s", None),
         ("sigma_k", Some(0.004)),
     ];
-    let field = Field::from_params(vals.iter().map(|(n, v)| (*n, *v)));
+    let field = FieldEntry::from_params(vals.iter().map(|(n, v)| (*n, *v)));
     let pf = field.plane_field();
     for x in [[0.01, 0.002, -0.001], [-0.05, -0.004, 0.003], [0.1, 0.0, 0.0]] {
         let want = pf.eval(x[0], x[1], x[2]);
@@ -33,7 +33,7 @@ fn model_curves_are_eq18_and_eq21_of_the_coefficient_file() {
         ("sigma_theta_y", None),
         ("sigma_y", Some(0.02)),
     ];
-    let xf = Field::from_params(vx.iter().map(|(n, v)| (*n, *v))).xy_field();
+    let xf = FieldEntry::from_params(vx.iter().map(|(n, v)| (*n, *v))).xy_field();
     let x = [0.03, -0.004, 0.02, 0.006];
     let want = xf.eval(x[0], x[1], x[2], x[3]);
     assert!((model_at(ModelKind::Xy, &lookup(&vx), &x) - want).abs() <= 1e-15 * want.abs());

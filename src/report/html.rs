@@ -21,7 +21,7 @@ use super::figures::{self, flight_pulses, flights};
 use super::fit_text::render_report;
 use super::stability_text::render_table;
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
-use crate::fit::coupling_fit::{FieldReport, field_data};
+use crate::fit::coupling_fit::FieldReport;
 use crate::fit::joint::JointSection;
 use crate::plot::Figure;
 pub use crate::plot::svg::esc;
@@ -526,14 +526,14 @@ fn field_html(
     }
     let _ = writeln!(o, "</table>");
     if opts.figures {
-        match field_data(inp.table, f, inp.fit_options) {
-            Ok(data) => {
-                for fig in figures::field_figures(r, &data) {
+        match inp.field_data.iter().find(|d| d.field.column() == f) {
+            Some(data) => {
+                for fig in figures::field_figures(r, data) {
                     figure_html(o, &fig, figs);
                 }
             }
-            Err(e) => {
-                let _ = writeln!(o, r#"<p class="na">figures not available: {}</p>"#, esc(&e.to_string()));
+            None => {
+                let _ = writeln!(o, r#"<p class="na">figures not available: no rows kept for {}</p>"#, esc(f));
             }
         }
     } else {

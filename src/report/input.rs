@@ -7,13 +7,12 @@ use std::path::PathBuf;
 use super::figures::PoseFrame;
 use crate::camera::Rig;
 use crate::craft::Craft;
-use crate::fit::coupling_fit::{CouplingFitOptions, FieldReport, Skipped};
+use crate::fit::coupling_fit::{FieldData, FieldReport, Skipped};
 use crate::fit::joint::JointSection;
 use crate::ingest::Summary;
 use crate::pose::Pose;
 use crate::pulses::MeasuredPulse;
-use crate::pulses::PulseTable;
-use crate::stability::design::Design;
+use crate::stability::design::DesignMargins;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, Drive, PlaneSlopes, Uncertainty};
 
@@ -35,16 +34,15 @@ pub struct ReportInput<'a> {
     pub summary: &'a Summary,
     pub pulses: &'a [MeasuredPulse],
     pub poses: &'a [Pose],
-    /// The residuals of the observed markers ([`super::figures::marker_residuals`],
+    /// The residuals of the observed markers ([`crate::ingest::residuals::marker_residuals`],
     /// or gathered flight by flight with [`crate::ingest::residuals::MarkerResiduals::add`]).
     pub residuals: &'a crate::ingest::residuals::MarkerResiduals,
     pub rig: Option<&'a Rig>,
     pub craft: &'a Craft,
     /// The poses' frame → the pulse table's (beam) frame, for the time series.
     pub pose_frame: PoseFrame,
-    pub table: &'a PulseTable,
-    /// The options the fits were made with (to rebuild their rows).
-    pub fit_options: &'a CouplingFitOptions,
+    /// The rows each field was fitted to ([`crate::fit::coupling_fit::TableFit::data`]).
+    pub field_data: &'a [FieldData],
     pub fits: &'a [FieldReport],
     pub skipped: &'a [Skipped],
     pub analysis: &'a Analysis,
@@ -54,7 +52,7 @@ pub struct ReportInput<'a> {
     /// The verdict the data support, with its conditions (report.json's `headline`).
     pub headline: Option<&'a Headline>,
     /// The design margins of the point estimate (report.json's `design`).
-    pub design: Option<&'a Design>,
+    pub design: Option<&'a DesignMargins>,
     /// LAB TILT (lab-frame issue): the gravity tilt of the lab frame when
     /// estimated. Fill from the typed result once it lands.
     pub lab_tilt: Optional,

@@ -13,7 +13,7 @@ use crate::fit::coupling_fit::{FieldReport, Skipped};
 use crate::fit::joint::JointSection;
 use crate::ingest::checks::InputChecks;
 use crate::lab::LabSummary;
-use crate::stability::design::Design;
+use crate::stability::design::DesignMargins;
 use crate::stability::headline::Headline;
 use crate::stability::{Analysis, PlaneSlopes, Uncertainty};
 
@@ -31,7 +31,7 @@ pub struct ReportJson<'a> {
     pub stability: &'a Analysis,
     pub uncertainty: Option<&'a Uncertainty>,
     /// What it would take to ride the beam (`docs/design.md`).
-    pub design: Option<&'a Design>,
+    pub design: Option<&'a DesignMargins>,
     /// The joint plane fit (the default estimator); absent with `--estimator per-field`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint: Option<JointSection>,

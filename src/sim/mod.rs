@@ -22,13 +22,13 @@ pub mod synth;
 pub use ode::OdeError;
 pub use pulsed::{
     ActuatorLimits, BeamControl, BeamFeedback, BeamFn, BeamSchedule, DesignedBeam, DropReason, FixedBeam, Flight,
-    FlightSummary, Frame, Launch, Limited, MeasurementNoise, PulseRecord, PulseState, PulsedConfig, PulsedSim,
+    FlightOutcome, Frame, Launch, Limited, MeasurementNoise, PulseRecord, PulseState, PulsedConfig, PulsedSim,
     flight_summary, frames_table, pulses_table,
 };
 pub use quasi::{
     QuasiEnd, QuasiOptions, QuasiParams, QuasiSample, QuasiTrajectory, quasi_table, solve_linear, solve_nonlinear,
 };
-pub use state::{BodyState, Gravity, MassProperties, Pose, RigidState};
+pub use state::{BodyPose, BodyState, Gravity, MassProperties, RigidState};
 
 use crate::coeffs::CoeffsError;
 

@@ -18,7 +18,7 @@
 //!
 //! [`RigidState`] carries the axis only (all the pulse loop needs);
 //! [`BodyState`] adds the full orientation for the recorded frames and the
-//! synthetic cameras ([`crate::sim::synth`]), and [`Pose`] is what a camera
+//! synthetic cameras ([`crate::sim::synth`]), and [`BodyPose`] is what a camera
 //! sees of it. A beam that is not vertical gives gravity a lateral part
 //! ([`Gravity`]).
 
@@ -120,12 +120,12 @@ pub struct Gravity {
 
 /// The pose of the craft: centre of mass in the lab and body → lab orientation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pose {
+pub struct BodyPose {
     pub com_m: Vector3<f64>,
     pub orientation: UnitQuaternion<f64>,
 }
 
-impl Pose {
+impl BodyPose {
     /// The lab position of a body-frame point, for a centre of mass at
     /// `com_body` (body frame).
     pub fn to_lab(&self, com_body: &Vector3<f64>, p_body: &Vector3<f64>) -> Vector3<f64> {
@@ -162,8 +162,8 @@ impl BodyState {
         self.state.t_s
     }
 
-    pub fn pose(&self) -> Pose {
-        Pose { com_m: self.state.position_m, orientation: self.orientation }
+    pub fn pose(&self) -> BodyPose {
+        BodyPose { com_m: self.state.position_m, orientation: self.orientation }
     }
 }
 

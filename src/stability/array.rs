@@ -64,7 +64,7 @@ use serde::Serialize;
 
 use super::{Analysis, Drive, PlaneSlopes};
 use crate::coeffs::{
-    AxialSection, CoefficientFile, CoeffsError, CraftSection, Field, LaserSection, PlaneSection, XySection,
+    AxialSection, CoefficientFile, CoeffsError, CraftSection, FieldEntry, LaserSection, PlaneSection, XySection,
 };
 use crate::coupling::{AxialField, PlaneField, PlaneModel};
 use crate::fit::coupling_fit::{CouplingFitError, CouplingFitOptions, Exclusions, FieldData, fit_data};
@@ -218,15 +218,15 @@ impl Nozzle {
 
 /// A pose of the craft in its plane of inclination (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Pose {
+pub struct PlanePose {
     pub theta_rad: f64,
     pub r_s_m: f64,
     pub r_k_m: f64,
 }
 
-impl Pose {
+impl PlanePose {
     /// θ = 0, r = 0: the craft coaxial with the beam.
-    pub const ALIGNED: Pose = Pose { theta_rad: 0.0, r_s_m: 0.0, r_k_m: 0.0 };
+    pub const ALIGNED: PlanePose = PlanePose { theta_rad: 0.0, r_s_m: 0.0, r_k_m: 0.0 };
 }
 
 /// The four Eq. (18) coefficients and c_m_z at one pose, per unit pulse
@@ -303,9 +303,9 @@ impl NozzleFields {
     /// and laser.
     pub fn from_file(file: &CoefficientFile) -> Result<Self, ArrayError> {
         const WHY: &str = "the array composes the four Eq. 18 fields of one nozzle";
-        let f = |name| file.require_plane_field(name, WHY).map(Field::plane_field);
+        let f = |name| file.require_plane_field(name, WHY).map(FieldEntry::plane_field);
         let plane = PlaneModel { c_m_s: f("c_m_s")?, c_L_s: f("c_L_s")?, c_m_k: f("c_m_k")?, c_L_k: f("c_L_k")? };
-        let from_file = file.axial.as_ref().and_then(|a| a.c_m_z.as_ref()).map(Field::axial_field);
+        let from_file = file.axial.as_ref().and_then(|a| a.c_m_z.as_ref()).map(FieldEntry::axial_field);
         let axial_from_file = from_file.is_some();
         let axial = match from_file {
             Some(a) => a,
@@ -382,7 +382,7 @@ impl Array {
     }
 
     /// The array's coefficients at `pose` (module docs).
-    pub fn eval(&self, pose: &Pose) -> PoseCoefficients {
+    pub fn eval(&self, pose: &PlanePose) -> PoseCoefficients {
         let rot = Rotation3::from_axis_angle(&Vector3::y_axis(), -pose.theta_rad);
         let (dp, dl) = self.impulses(&rot, &Vector3::new(pose.r_s_m, pose.r_k_m, 0.0));
         PoseCoefficients {
@@ -402,7 +402,7 @@ impl Array {
         let at = |j: usize, h: f64| {
             let mut q = [0.0; 3];
             q[j] = h;
-            self.eval(&Pose { theta_rad: q[0], r_s_m: q[1], r_k_m: q[2] }).plane()
+            self.eval(&PlanePose { theta_rad: q[0], r_s_m: q[1], r_k_m: q[2] }).plane()
         };
         let mut out = [[0.0; 3]; 4];
         for (j, h) in H.iter().enumerate() {
@@ -448,7 +448,7 @@ impl RefitGrid {
     }
 
     /// The poses, θ slowest.
-    pub fn poses(&self) -> Vec<Pose> {
+    pub fn poses(&self) -> Vec<PlanePose> {
         let axis =
             |h: f64| -> Vec<f64> { (0..self.n).map(|i| -h + 2.0 * h * i as f64 / (self.n - 1) as f64).collect() };
         let (th, r) = (axis(self.theta_rad), axis(self.r_m));
@@ -456,7 +456,7 @@ impl RefitGrid {
         for &theta_rad in &th {
             for &r_s_m in &r {
                 for &r_k_m in &r {
-                    out.push(Pose { theta_rad, r_s_m, r_k_m });
+                    out.push(PlanePose { theta_rad, r_s_m, r_k_m });
                 }
             }
         }
@@ -477,8 +477,8 @@ pub struct RefitField {
 }
 
 impl RefitField {
-    fn field(&self) -> Field {
-        Field { params: self.params.clone(), ..Default::default() }
+    fn field(&self) -> FieldEntry {
+        FieldEntry { params: self.params.clone(), ..Default::default() }
     }
 }
 
@@ -638,7 +638,7 @@ impl ArrayCraft {
         }
         let mass_kg = mass_kg.unwrap_or(copies * craft.mass_kg);
         let ring = geometry.n_outer as f64 * craft.mass_kg * geometry.radius_m.powi(2);
-        let c_m_z = array.eval(&Pose::ALIGNED).c_m_z;
+        let c_m_z = array.eval(&PlanePose::ALIGNED).c_m_z;
         if !(c_m_z.is_finite() && c_m_z > 0.0) {
             return Err(invalid("the array's c_m_z at the aligned pose, N·s/J", "a positive thrust", c_m_z));
         }
@@ -672,8 +672,8 @@ impl ArrayCraft {
 /// m·g/P of the array craft, as for any typed-in file.
 pub fn coefficient_file(array: &Array, refit: &Refit, xy: Option<XySection>, craft: &ArrayCraft) -> CoefficientFile {
     let axial = array.fields.axial_from_file.then(|| {
-        let c0 = array.eval(&Pose::ALIGNED).c_m_z;
-        AxialSection { c_m_z: Some(Field::from_axial(&AxialField { c0, ..Default::default() })) }
+        let c0 = array.eval(&PlanePose::ALIGNED).c_m_z;
+        AxialSection { c_m_z: Some(FieldEntry::from_axial(&AxialField { c0, ..Default::default() })) }
     });
     CoefficientFile {
         craft: Some(CraftSection {

@@ -23,7 +23,9 @@
 
 use serde::Serialize;
 
-use super::array::{Array, ArrayCraft, ArrayError, ArrayGeometry, LocalSlopes, NozzleFields, Pose, Refit, RefitGrid};
+use super::array::{
+    Array, ArrayCraft, ArrayError, ArrayGeometry, LocalSlopes, NozzleFields, PlanePose, Refit, RefitGrid,
+};
 use super::array_xy::RefitXy;
 use super::{Analysis, PlaneSlopes, Verdict};
 use crate::coeffs::CoefficientFile;
@@ -239,7 +241,7 @@ pub fn array_point(
         criteria_local: CraftCriteria::of(&craft.analyse(&local.plane_slopes())),
         refit,
         local,
-        c_m_z: array.eval(&Pose::ALIGNED).c_m_z,
+        c_m_z: array.eval(&PlanePose::ALIGNED).c_m_z,
     };
     Ok((array, point))
 }
@@ -330,7 +332,7 @@ pub fn study(file: &CoefficientFile, opts: &ArrayOptions) -> Result<ArrayStudy, 
         outer_c_m_s: outer,
         outer_c_m_s_from_inclination: p.b_theta * g.inclination_rad,
         outer_c_m_s_from_offset: p.b_s * g.radius_m,
-        ring_c_m_s: array.eval(&Pose::ALIGNED).c_m_s,
+        ring_c_m_s: array.eval(&PlanePose::ALIGNED).c_m_s,
         b_s_m_single: p.b_s,
         b_s_m_array: refit_slopes.b_s_m,
         b_theta_m_single: p.b_theta,

@@ -86,7 +86,7 @@ fn linear_fields_compose_to_the_closed_form() {
             assert!(close(*x, *y, 1e-7, 1e-9), "N={n_outer} θ_o={th}: slope {i}: {x:e} vs closed form {y:e}");
         }
         // The aligned pose is an equilibrium: no lateral impulse, no torque.
-        let c0 = a.eval(&Pose::ALIGNED);
+        let c0 = a.eval(&PlanePose::ALIGNED);
         assert!(c0.c_m_s.abs() < 1e-18 && c0.c_m_k.abs() < 1e-18, "{c0:?}");
         assert!(c0.c_L_s.abs() < 1e-19 && c0.c_L_k.abs() < 1e-19, "{c0:?}");
         assert!((c0.c_m_z - 2.5e-4).abs() < 1e-18);

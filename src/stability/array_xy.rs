@@ -7,7 +7,7 @@
 //! ring's phase stays measured from x̂), with its centre of mass at
 //! (r_x, r_y). The coefficients are c_m_x = Δp·x̂, c_m_y = Δp·ŷ,
 //! c_L_x = −ΔL·ŷ and c_L_y = ΔL·x̂ per joule. At θy = r_y = 0 (or
-//! θx = r_x = 0) this is the plane pose of [`super::array::Pose`] with s = x̂
+//! θx = r_x = 0) this is the plane pose of [`super::array::PlanePose`] with s = x̂
 //! (or ŷ), so the x/y fields agree with the plane ones there; Eq. (21)
 //! represents the cross-plane couplings as the paper's 3D fits do (§3.A.2).
 
@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::array::{Array, ArrayError, RefitField, RefitGrid, refit_field};
-use crate::coeffs::{Field, XySection};
+use crate::coeffs::{FieldEntry, XySection};
 use crate::geometry::{Attitude, rotation_to_z, tilt_axis};
 use crate::pulses;
 
@@ -41,7 +41,7 @@ pub struct RefitXy {
 impl RefitXy {
     /// The x/y section of a coefficient file with these fields.
     pub fn xy_section(&self) -> XySection {
-        let f = |x: &RefitField| Some(Field { params: x.params.clone(), ..Default::default() });
+        let f = |x: &RefitField| Some(FieldEntry { params: x.params.clone(), ..Default::default() });
         XySection { c_m_x: f(&self.c_m_x), c_L_x: f(&self.c_L_x), c_m_y: f(&self.c_m_y), c_L_y: f(&self.c_L_y) }
     }
 }
@@ -95,7 +95,7 @@ impl Array {
 
 #[cfg(test)]
 mod tests {
-    use super::super::array::{ArrayGeometry, NozzleFields, Pose};
+    use super::super::array::{ArrayGeometry, NozzleFields, PlanePose};
     use super::*;
 
     fn truth() -> NozzleFields {
@@ -108,7 +108,7 @@ mod tests {
         let a = Array::new(truth(), ArrayGeometry::fig7(6)).unwrap();
         for (th, rs, rk) in [(0.05, 0.002, -0.001), (-0.08, -0.003, 0.004), (0.0, 0.001, 0.0)] {
             let xy = a.eval_xy(&XyPose { theta_x_rad: th, r_x_m: rs, theta_y_rad: 0.0, r_y_m: rk });
-            let plane = a.eval(&Pose { theta_rad: th, r_s_m: rs, r_k_m: rk }).plane();
+            let plane = a.eval(&PlanePose { theta_rad: th, r_s_m: rs, r_k_m: rk }).plane();
             for (x, p) in xy.iter().zip(&plane) {
                 assert!((x - p).abs() <= 1e-13 * p.abs().max(1e-6), "{xy:?} vs {plane:?}");
             }

@@ -49,11 +49,11 @@
 //! **Measurements.** Offset and tilt, y = [X, Y, θx, θy] (the paper's
 //! attitude feedback). Two successive measurements and the beam position
 //! between them give the state exactly in the linear model (a deadbeat
-//! observer, [`Design::observer`]): z_j = E_y·[y_{j−1}; y_j] + E_u·u_{j−1}.
+//! observer, [`LqrDesign::observer`]): z_j = E_y·[y_{j−1}; y_j] + E_u·u_{j−1}.
 //! The controller is then a PD law on the measured offset and tilt (the
 //! derivative from the last two measurements) with a predictor over the
 //! beam positions still in flight: u_k = −G_y·[y_{k−L−1}; y_{k−L}] −
-//! G_u·[u_{k−L−1}, …, u_{k−1}] ([`Design::measurement_gains`]).
+//! G_u·[u_{k−L−1}, …, u_{k−1}] ([`LqrDesign::measurement_gains`]).
 
 use nalgebra::DMatrix;
 
@@ -320,7 +320,7 @@ pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
 
 /// The designed controller for one latency (module docs).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Design {
+pub struct LqrDesign {
     pub latency_pulses: usize,
     /// A, B of the pulse map.
     pub a: DMatrix<f64>,
@@ -332,7 +332,7 @@ pub struct Design {
     pub riccati: DMatrix<f64>,
 }
 
-impl Design {
+impl LqrDesign {
     /// The LQR of the delay-augmented pulse map for the weights.
     pub fn new(model: &PulseModel, weights: &Weights, latency_pulses: usize) -> Result<Self, ControlError> {
         weights.check()?;
@@ -349,7 +349,7 @@ impl Design {
         qbar += cm.transpose() * &r * &cm;
         let nbar = -(cm.transpose() * &r);
         let (riccati, gain) = dare(&aug.a, &aug.b, &qbar, &r, &nbar)?;
-        Ok(Design { latency_pulses, a, b, augmented: aug, gain, riccati })
+        Ok(LqrDesign { latency_pulses, a, b, augmented: aug, gain, riccati })
     }
 
     /// Ā − B̄·K̄: the closed loop with the state known (late).
@@ -399,7 +399,7 @@ impl Design {
     }
 }
 
-/// The controller in measurement form ([`Design::law`]).
+/// The controller in measurement form ([`LqrDesign::law`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasurementLaw {
     pub latency_pulses: usize,

@@ -66,7 +66,7 @@ fn the_designed_loop_is_stable_on_the_linear_map_of_both_fixtures() {
         let mt = PulseModel { matrix: FlightMatrix::new(&truth, 0.07, 1e-4), ..m };
         for model in [m, mt] {
             for lat in [0, 1, 3] {
-                let d = Design::new(&model, &Weights::default(), lat).unwrap();
+                let d = LqrDesign::new(&model, &Weights::default(), lat).unwrap();
                 let rho = spectral_radius(&d.closed_loop());
                 assert!(rho < 1.0, "spin {spin}, latency {lat}: {rho}");
             }
@@ -82,10 +82,10 @@ fn the_delay_states_give_the_delay_free_gain_on_the_predicted_state() {
     // with zeros: the latency costs nothing on the noise-free linear map.
     let model = eq19(150.0);
     let w = Weights::default();
-    let d0 = Design::new(&model, &w, 0).unwrap();
+    let d0 = LqrDesign::new(&model, &w, 0).unwrap();
     let rho0 = spectral_radius(&d0.closed_loop());
     for lat in [1, 2, 4] {
-        let d = Design::new(&model, &w, lat).unwrap();
+        let d = LqrDesign::new(&model, &w, lat).unwrap();
         let want = &d0.gain * &d.augmented.predict;
         assert!(rel(&d.gain, &want) < 1e-7, "latency {lat}: {}", rel(&d.gain, &want));
         let rho = spectral_radius(&d.closed_loop());
@@ -136,7 +136,7 @@ fn two_measurements_give_the_state_exactly() {
     // y_j and u_{j−1}.
     for spin in [0.0, 120.0] {
         let model = eq19(spin);
-        let d = Design::new(&model, &Weights::default(), 0).unwrap();
+        let d = LqrDesign::new(&model, &Weights::default(), 0).unwrap();
         let (ey, eu) = d.observer(model.precession_rad_per_s * model.period_s).unwrap();
         let z0 = DMatrix::<f64>::from_fn(N_STATE, 1, |i, _| 1e-3 * ((i * 7 % 5) as f64 - 2.0));
         let u0 = DMatrix::<f64>::from_column_slice(N_INPUT, 1, &[3e-4, -1e-4]);
@@ -150,7 +150,7 @@ fn two_measurements_give_the_state_exactly() {
     // A precession of a whole turn per pulse hides the tilt rate.
     let turn = std::f64::consts::TAU / eq19(1.0).precession_rad_per_s / eq19(1.0).period_s;
     let model = eq19(turn);
-    let d = Design::new(&model, &Weights::default(), 0);
+    let d = LqrDesign::new(&model, &Weights::default(), 0);
     match d.map(|d| d.observer(model.precession_rad_per_s * model.period_s)) {
         Ok(Err(ControlError::Unobservable { .. })) | Err(_) => {}
         other => panic!("{other:?}"),
@@ -160,7 +160,7 @@ fn two_measurements_give_the_state_exactly() {
 #[test]
 fn bad_weights_and_drives_are_named() {
     let w = Weights { tilt_ref_rad: 0.0, ..Weights::default() };
-    let e = Design::new(&eq19(0.0), &w, 0).unwrap_err();
+    let e = LqrDesign::new(&eq19(0.0), &w, 0).unwrap_err();
     assert!(e.to_string().starts_with("tilt_ref_rad: expected a finite positive number"), "{e}");
     let slopes = PlaneSlopes::from_array([0.0; 4]);
     let d = PulseDrive {

@@ -156,7 +156,7 @@ pub struct Nearest {
 
 /// The design margins of one craft.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Design {
+pub struct DesignMargins {
     /// Verdict of the point estimate (Eqs. 8, 15).
     pub verdict: Verdict,
     pub delta: f64,
@@ -182,7 +182,7 @@ pub fn axial_c0(file: &CoefficientFile, drive: &Drive) -> Result<(f64, C0Source)
 
 /// The margins of a coefficient file (what `stability` needs, plus
 /// `axial.c_m_z.c0` for the centre of mass where the file has it).
-pub fn from_file(file: &CoefficientFile, opts: &UncertaintyOptions) -> Result<Design, DesignError> {
+pub fn from_file(file: &CoefficientFile, opts: &UncertaintyOptions) -> Result<DesignMargins, DesignError> {
     let input = super::input_from_file(file)?;
     let c0 = axial_c0(file, &input.drive)?;
     design(&input, c0, opts)
@@ -265,7 +265,11 @@ pub fn craft_margins(s: &PlaneSlopes, drive: &Drive, c0: (f64, C0Source)) -> Res
 
 /// The design margins: each quantity alone, the nearest beam-riding point
 /// and P(beam-riding) when `input` has a covariance.
-pub fn design(input: &StabilityInput, c0: (f64, C0Source), opts: &UncertaintyOptions) -> Result<Design, DesignError> {
+pub fn design(
+    input: &StabilityInput,
+    c0: (f64, C0Source),
+    opts: &UncertaintyOptions,
+) -> Result<DesignMargins, DesignError> {
     let (s, drive) = (&input.slopes, &input.drive);
     let an = Analysis::new(s, drive);
     let slopes = slope_margins(s, drive)?;
@@ -282,7 +286,7 @@ pub fn design(input: &StabilityInput, c0: (f64, C0Source), opts: &UncertaintyOpt
         None => (None, None),
     };
     let has_cov = input.covariance.is_some();
-    Ok(Design {
+    Ok(DesignMargins {
         verdict: an.verdict,
         delta: an.delta,
         epsilon: an.epsilon,

@@ -607,7 +607,7 @@ pub fn input_from_file(file: &crate::coeffs::CoefficientFile) -> Result<Stabilit
     }
     // 2×2 block (b_theta, b_s) of each field: full covariance if given, else
     // the squared standard errors.
-    let block = |f: &crate::coeffs::Field| -> Option<[[f64; 2]; 2]> {
+    let block = |f: &crate::coeffs::FieldEntry| -> Option<[[f64; 2]; 2]> {
         let names = ["b_theta", "b_s"];
         if let Some(c) = &f.covariance {
             let g = |a, b| c.get(a, b).unwrap_or(0.0);

@@ -13,6 +13,7 @@
 //!   nothing imports `cli`, and clap and anyhow live only in the CLI.
 //! * No `src/` file over 800 lines.
 //! * One chart module: no file outside `src/plot/` writes SVG.
+//! * One name per concept: each public type name is defined once.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -543,4 +544,50 @@ fn only_plot_writes_svg() {
         .collect();
     writers.sort();
     assert!(writers.is_empty(), "SVG written outside src/plot/: {writers:?}");
+}
+
+/// Type names still used for two different things (docs/conventions.md,
+/// "One name per concept"): debts, each with its places. A name that becomes
+/// unique must leave this list.
+const KNOWN_SHARED_NAMES: &[&str] = &[
+    // sim::pulsed (why a pulsed flight ended) and sim::studies (the same
+    // with the quasi-continuous model's `tilted`): one enum would reorder
+    // the study tables' and legends' reasons.
+    "DropReason",
+];
+
+/// One name per concept: a `pub struct`, `enum`, `type` or `trait` name is
+/// defined once in `src/` (outside the CLI's per-command `Args`), so that an
+/// import says which thing it is.
+#[test]
+fn each_public_type_name_is_defined_once() {
+    let t = tree();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut places: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for p in t.files.values() {
+        let rel = p.strip_prefix(&root).unwrap().to_string_lossy().into_owned();
+        let code = code_of(&std::fs::read_to_string(p).unwrap());
+        for line in code.lines() {
+            let mut words = line.split_whitespace();
+            if words.next() != Some("pub") {
+                continue;
+            }
+            let Some("struct" | "enum" | "type" | "trait") = words.next() else { continue };
+            let Some(name) = words.next() else { continue };
+            let name: String = name.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            if name == "Args" && rel.starts_with("cli/") {
+                continue;
+            }
+            places.entry(name).or_default().push(rel.clone());
+        }
+    }
+    let shared: BTreeMap<&String, &Vec<String>> = places.iter().filter(|(_, v)| v.len() > 1).collect();
+    let paid: Vec<&&str> = KNOWN_SHARED_NAMES.iter().filter(|k| !shared.keys().any(|n| n == *k)).collect();
+    assert!(paid.is_empty(), "names now unique, still listed in KNOWN_SHARED_NAMES: {paid:?}");
+    let new: Vec<String> = shared
+        .iter()
+        .filter(|(n, _)| !KNOWN_SHARED_NAMES.contains(&n.as_str()))
+        .map(|(n, v)| format!("{n}: {}", v.join(", ")))
+        .collect();
+    assert!(new.is_empty(), "type names defined more than once:\n{}", new.join("\n"));
 }

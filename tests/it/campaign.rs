@@ -37,7 +37,7 @@ fn hover_a_matches_the_golden_coefficients_and_the_paper_verdict() {
     // The campaign: 30 flights, every pulse table row fitted, all nine fields.
     let s = &c.ingest.summary;
     assert_eq!(s.flights.len(), 30);
-    assert_eq!(c.pulse_table.n_rows(), s.pulses_kept);
+    assert_eq!(c.pulse_table().n_rows(), s.pulses_kept);
     assert_eq!(c.fits.reports.len(), 9);
     assert!(c.fits.skipped.is_empty(), "{:?}", c.fits.skipped);
 
@@ -108,14 +108,14 @@ fn progress_reports_each_step_and_can_stop() {
         heard.push(match p {
             Progress::Stage(s) => format!("{s:?}"),
             Progress::Flight { .. } => "flight".into(),
-            Progress::Ingested { pulse_table, .. } => format!("ingested {}", pulse_table.n_rows()),
+            Progress::Ingested { ingest, .. } => format!("ingested {}", ingest.pulses.len()),
             Progress::Fitted { coefficients } => format!("fitted {}", coefficients.plane.is_some()),
         });
         ControlFlow::Continue(())
     })
     .unwrap();
     heard.dedup();
-    let n = c.pulse_table.n_rows();
+    let n = c.pulse_table().n_rows();
     assert_eq!(heard, ["Ingest", "flight", &format!("ingested {n}"), "Fit", "fitted true", "Stability"]);
 
     let mut stages = Vec::new();
@@ -153,6 +153,6 @@ fn binary_writes_what_the_library_returns() {
     assert_eq!(read("report.json"), report);
     assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), campaign_support::markdown(&c));
     let pulses = fitcoupling::io::table::read_table(&out.join("pulses.parquet")).unwrap();
-    assert_eq!(pulses.n_rows(), c.pulse_table.n_rows());
+    assert_eq!(pulses.n_rows(), c.pulse_table().n_rows());
     assert!(out.join("report.html").is_file() && out.join("figures").is_dir());
 }

@@ -60,8 +60,8 @@ fn parquet_and_mcap_flights_equal_the_whole_file() {
         let streamed = campaign::run(&inputs, &options).unwrap();
         let loaded = campaign::load(&inputs).unwrap();
         let whole = campaign::run_loaded(loaded, &options, &mut |_| std::ops::ControlFlow::Continue(())).unwrap();
-        assert_eq!(streamed.pulse_table, whole.pulse_table, "{}", tracks.display());
-        assert!(streamed.pulse_table.n_rows() > 0);
+        assert_eq!(streamed.pulse_table(), whole.pulse_table(), "{}", tracks.display());
+        assert!(streamed.pulse_table().n_rows() > 0);
     }
 }
 

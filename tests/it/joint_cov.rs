@@ -18,10 +18,10 @@ use fitcoupling::ingest::tracks::{LaserSource, Tracks};
 use fitcoupling::ingest::{IngestConfig, IngestOutput, ingest};
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::pulses::{JOINT_COLUMNS, MeasuredPulse, N_JOINT};
-use fitcoupling::sim::synth::{Experiment, SynthConfig, generate};
+use fitcoupling::sim::synth::{SynthConfig, SynthExperiment, generate};
 use nalgebra::{DMatrix, DVector, Vector3};
 
-fn experiment(seed: u64, flights: u32, noise_px: f64) -> Experiment {
+fn experiment(seed: u64, flights: u32, noise_px: f64) -> SynthExperiment {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/truth_hover.json");
     let truth = read_coefficients(&path).unwrap();
     let mut cfg = SynthConfig { seed, flights, ..Default::default() };
@@ -29,7 +29,7 @@ fn experiment(seed: u64, flights: u32, noise_px: f64) -> Experiment {
     generate(&truth, &cfg).unwrap()
 }
 
-fn run(e: &Experiment, cfg: &IngestConfig) -> IngestOutput {
+fn run(e: &SynthExperiment, cfg: &IngestConfig) -> IngestOutput {
     let rig = Rig { cameras: e.dlts.clone() };
     let laser = LaserSource::Log(e.laser.clone());
     ingest(&Tracks::Image(e.tracks.clone()), Some(&rig), &e.truth.craft, &laser, cfg).unwrap()
@@ -52,7 +52,7 @@ fn measured(p: &MeasuredPulse) -> [f64; N_JOINT] {
     [g.theta_x_rad, g.theta_y_rad, g.r_x_m, g.r_y_m, c.c_m_x, c.c_m_y, c.c_L_x, c.c_L_y].map(|m| m.value)
 }
 
-fn truth_of(e: &Experiment, p: &MeasuredPulse) -> [f64; N_JOINT] {
+fn truth_of(e: &SynthExperiment, p: &MeasuredPulse) -> [f64; N_JOINT] {
     let t = &e.truth.flights[(p.flight - 1) as usize].pulses[(p.pulse - 1) as usize];
     assert!((t.t_s - p.t_s.value).abs() < 1e-6, "flight {} pulse {}", p.flight, p.pulse);
     let (g, c) = (&t.geometry, &t.coefficients);

@@ -330,8 +330,10 @@ fn normalised_residuals_match_the_fits_reduced_chi2() {
     // In process: the campaign's own pulse table and fits.
     let c = campaign_support::run(&fixture());
     for r in &c.fits.reports {
-        let data = field_data(&c.table, &r.field, &c.fit_options).unwrap();
-        let (fitted_values, z) = normalised_residuals(r, &data);
+        // The rows the fit kept are those of the table under the fit's options.
+        let data = c.fits.data_of(&r.field).expect("every fitted field keeps its rows");
+        assert_eq!(data, &field_data(&c.table, &r.field, &c.fit_options).unwrap(), "{}", r.field);
+        let (fitted_values, z) = normalised_residuals(r, data);
         assert_eq!(fitted_values.len(), data.design.n_points());
         let n = z.len() as f64;
         let mean = z.iter().sum::<f64>() / n;

@@ -750,7 +750,7 @@ fn without_an_altitude_factor_nothing_changes() {
     assert_eq!(plain.coupling_model().axial.unwrap().altitude, None);
     assert_eq!(focus_only.coupling_model(), plain.coupling_model());
     // Written back, an axial field without altitude factor has no new keys.
-    let back = fitcoupling::coeffs::Field::from_axial(&plain.coupling_model().axial.unwrap());
+    let back = fitcoupling::coeffs::FieldEntry::from_axial(&plain.coupling_model().axial.unwrap());
     assert_eq!(back.params.keys().collect::<Vec<_>>(), ["c0", "sigma_r", "sigma_theta"]);
     let a = PulsedSim::from_coefficients(&plain).unwrap();
     let b = PulsedSim::from_coefficients(&focus_only).unwrap();
@@ -763,7 +763,7 @@ fn without_an_altitude_factor_nothing_changes() {
     let with = read(r#", "z_focus": 0.3, "sigma_z": 0.5"#).unwrap();
     let ax = with.coupling_model().axial.unwrap();
     assert_eq!(ax.altitude, Some(AltitudeFactor { z_focus_m: 0.3, z_rayleigh_m: 0.5 }));
-    assert_eq!(fitcoupling::coeffs::Field::from_axial(&ax).axial_field(), ax);
+    assert_eq!(fitcoupling::coeffs::FieldEntry::from_axial(&ax).axial_field(), ax);
     let fc = PulsedSim::from_coefficients(&with).unwrap().simulate(&l, &mut FixedBeam([0.0, 0.0]), None).unwrap();
     let z0 = fc.pulses[0].position_m[2];
     assert!(

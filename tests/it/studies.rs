@@ -168,7 +168,7 @@ fn payload_zero_mass_is_the_original_and_bands_are_drawn() {
     assert_eq!(t.n_rows(), 11);
     let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
     let plane = file.plane.unwrap();
-    let b = |f: &Option<fitcoupling::coeffs::Field>, n: &str| f.as_ref().unwrap().b(n);
+    let b = |f: &Option<fitcoupling::coeffs::FieldEntry>, n: &str| f.as_ref().unwrap().b(n);
     // Zero payload: bit-identical slopes, mass and inertia.
     assert_eq!(t.f64("b_theta_m_s_per_J_rad").unwrap()[0], b(&plane.c_m_s, "b_theta"));
     assert_eq!(t.f64("b_s_m_s_per_J_m").unwrap()[0], b(&plane.c_m_s, "b_s"));

@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 use fitcoupling::camera::Dlt;
 use fitcoupling::io::json::read_coefficients;
 use fitcoupling::io::table::read_table;
-use fitcoupling::sim::synth::{Pinhole, Pose, SceneParams, Shell, SynthTruth, hover_markers, visible_markers};
+use fitcoupling::sim::synth::{BodyPose, Pinhole, SceneParams, Shell, SynthTruth, hover_markers, visible_markers};
 
 fn bin() -> Command {
     Command::cargo_bin("fitcoupling").unwrap()
@@ -150,7 +150,7 @@ fn occlusion_of_a_simple_geometry() {
     let markers = hover_markers(&Shell::default());
     let com = Vector3::new(0.0, 0.0, 0.025);
     let seen_by = |scene: &SceneParams, roll: f64| -> Vec<Vec<String>> {
-        let pose = Pose {
+        let pose = BodyPose {
             com_m: Vector3::new(0.0, 0.0, 0.06),
             orientation: nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll),
         };

@@ -169,8 +169,8 @@ fn a_dltdv_campaign_folder_gives_the_coefficients_of_its_tidy_tracks() {
     assert_eq!(e.flight_labels.len(), 30);
     assert_eq!(e.flight_labels[&7], "hover07");
     assert_eq!(c.ingest.summary.pulses_kept, tidy.ingest.summary.pulses_kept);
-    let labels = c.pulse_table.str("flight_label").expect("a flight_label column");
-    let flights = c.pulse_table.i64("flight").unwrap();
+    let labels = c.pulse_table().str("flight_label").expect("a flight_label column");
+    let flights = c.pulse_table().i64("flight").unwrap();
     assert!(labels.iter().zip(&flights).all(|(l, f)| *l == label(*f as u32)));
     // The ground point, skipped once with its row count: digitised in every row of every trial.
     let n_rows: usize =

@@ -582,7 +582,7 @@ fn distorted_campaign_is_biased_without_the_profile_and_calibrated_with_it() {
         };
         let c = campaign::run(&CampaignInputs::beside(d.join("tracks.csv")), &options)
             .unwrap_or_else(|e| panic!("{}: {e:#}", d.display()));
-        let t = c.pulse_table;
+        let t = c.pulse_table();
         let (fl, pu) = (t.i64("flight").unwrap(), t.i64("pulse").unwrap());
         ["x_m", "z_m", "c_m_z"]
             .iter()

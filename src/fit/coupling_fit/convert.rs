@@ -403,7 +403,7 @@ pub(crate) fn convert(
     let fit = Some(fit_json(&stats, &warnings, &params));
     let params_map = params.iter().map(|p| (p.name.clone(), p.value)).collect();
     let stderr_map = params.iter().map(|p| (p.name.clone(), p.stderr)).collect();
-    let field_out = coeffs::Field { params: params_map, stderr: Some(stderr_map), covariance, fit };
+    let field_out = coeffs::FieldEntry { params: params_map, stderr: Some(stderr_map), covariance, fit };
     let field = data.field.column().to_string();
     FieldFit { field: field_out, report: FieldReport { field, params, correlations, warnings, stats } }
 }

@@ -4,7 +4,7 @@
 //! conversion of the scaled fit back to SI `b`'s and σ's with their errors.
 //!
 //! * [`fit_field`]: one coefficient column (`c_m_s`, `c_L_x`, …) → a
-//!   [`crate::coeffs::Field`] and a [`FieldReport`];
+//!   [`crate::coeffs::FieldEntry`] and a [`FieldReport`];
 //! * [`fit_table`]: a model (or all three) → coefficient-file sections and
 //!   reports ([`TableFit::coefficient_file`]).
 //!
@@ -108,10 +108,16 @@ pub fn fit_table(
             todo.push(field);
         }
     }
-    let fits: Vec<Result<FieldFit, CouplingFitError>> =
-        todo.par_iter().map(|&field| fit_data(&field_data_of(table, field, opts)?, opts)).collect();
-    let fits: Vec<FieldFit> = fits.into_iter().collect::<Result<_, _>>()?;
-    for (field, f) in todo.into_iter().zip(fits) {
+    let fits: Vec<Result<(FieldData, FieldFit), CouplingFitError>> = todo
+        .par_iter()
+        .map(|&field| {
+            let data = field_data_of(table, field, opts)?;
+            let fit = fit_data(&data, opts)?;
+            Ok((data, fit))
+        })
+        .collect();
+    let fits: Vec<(FieldData, FieldFit)> = fits.into_iter().collect::<Result<_, _>>()?;
+    for (field, (data, f)) in todo.into_iter().zip(fits) {
         let slot = Some(f.field);
         match field {
             Field::CmS => out.plane.get_or_insert_with(Default::default).c_m_s = slot,
@@ -125,6 +131,7 @@ pub fn fit_table(
             Field::CmZ => out.axial.get_or_insert_with(Default::default).c_m_z = slot,
         }
         out.reports.push(f.report);
+        out.data.push(data);
     }
     if out.reports.is_empty() {
         let reasons = out.skipped.iter().map(|s| format!("{}: {}", s.field, s.reason)).collect::<Vec<_>>().join("; ");

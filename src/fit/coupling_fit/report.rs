@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::coeffs::{AxialSection, CoefficientFile, CraftSection, Field, LaserSection, PlaneSection, XySection};
+use super::data::FieldData;
+use crate::coeffs::{AxialSection, CoefficientFile, CraftSection, FieldEntry, LaserSection, PlaneSection, XySection};
 use crate::fit::models::ModelKind;
 use crate::fit::scatter::ScatterReport;
 use crate::fit::{SigmaMode, Termination};
@@ -106,7 +107,7 @@ impl FieldReport {
 /// A fitted field: the coefficient-file entry and its report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldFit {
-    pub field: Field,
+    pub field: FieldEntry,
     pub report: FieldReport,
 }
 
@@ -124,12 +125,21 @@ pub struct TableFit {
     pub xy: Option<XySection>,
     pub axial: Option<AxialSection>,
     pub reports: Vec<FieldReport>,
+    /// The rows each field was fitted to (filtered, one per per-field fit, in
+    /// field order): what the report draws the data, residuals and Q–Q of.
+    /// The joint fit's plane fields keep their per-field rows.
+    pub data: Vec<FieldData>,
     pub skipped: Vec<Skipped>,
     /// The joint fit of the plane fields, when it made `plane`.
     pub joint: Option<crate::fit::joint::JointFit>,
 }
 
 impl TableFit {
+    /// The rows field `field` (a coefficient column name) was fitted to.
+    pub fn data_of(&self, field: &str) -> Option<&FieldData> {
+        self.data.iter().find(|d| d.field.column() == field)
+    }
+
     /// The `fitcoupling-coefficients/1` file of these fits.
     pub fn coefficient_file(&self, craft: Option<CraftSection>, laser: Option<LaserSection>) -> CoefficientFile {
         CoefficientFile {

@@ -28,10 +28,7 @@ use serde::Serialize;
 
 use super::JointError;
 use super::model::{N_FRAME, N_LATENT};
-use crate::pulses::{CORR_PREV_SUFFIX, ERR_SUFFIX, JOINT_COLUMNS, JointBlock, N_JOINT, PulseTable};
-
-/// The frame sensitivity of one pulse, ∂m/∂(a_x, a_y, d_x, d_y).
-pub type FrameBlock = [[f64; N_FRAME]; N_JOINT];
+use crate::pulses::{CORR_PREV_SUFFIX, ERR_SUFFIX, FrameBlock, JOINT_COLUMNS, JointBlock, N_JOINT, PulseTable};
 
 /// Where the per-pulse covariance came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -32,7 +32,8 @@ pub mod tau;
 
 use serde::Serialize;
 
-pub use data::{CovSource, FrameBlock, FrameInputs, JointData, joint_data};
+pub use crate::pulses::FrameBlock;
+pub use data::{CovSource, FrameInputs, JointData, joint_data};
 use model::{FRAME0, N_B, N_FRAME, N_GLOBAL, global_name};
 pub use section::{JointSection, VerticalTilt};
 use solve::{Setup, State, factors};

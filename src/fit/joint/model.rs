@@ -43,8 +43,9 @@ pub const N_LATENT: usize = 4;
 pub const FIELDS: [&str; 4] = ["c_m_s", "c_L_s", "c_m_k", "c_L_k"];
 /// Number of b's (4 fields × b_θ, b_s, b_k).
 pub const N_B: usize = 12;
-/// Number of frame unknowns: tilt a_x, a_y (rad) and beam offset d_x, d_y (m).
-pub const N_FRAME: usize = 4;
+/// Number of frame unknowns: tilt a_x, a_y (rad) and beam offset d_x, d_y (m)
+/// (the pulse table's frame columns).
+pub const N_FRAME: usize = crate::pulses::N_FRAME;
 /// Number of global unknowns: b's, u's (4 fields × u_θ, u_s, u_k), frame.
 pub const N_GLOBAL: usize = 2 * N_B + N_FRAME;
 /// Index of the first frame unknown.

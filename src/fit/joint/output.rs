@@ -159,7 +159,7 @@ impl JointFit {
             if let serde_json::Value::Object(m) = &mut fit {
                 m.insert("estimator".into(), serde_json::json!("joint"));
             }
-            Some(coeffs::Field { params, stderr: Some(stderr), covariance: Some(covariance), fit: Some(fit) })
+            Some(coeffs::FieldEntry { params, stderr: Some(stderr), covariance: Some(covariance), fit: Some(fit) })
         };
         PlaneSection { c_m_s: field(0), c_L_s: field(1), c_m_k: field(2), c_L_k: field(3) }
     }

@@ -45,7 +45,7 @@ use std::path::Path;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 
-pub use predict::{LateralModel, Prediction, PulseState, predict};
+pub use predict::{LateralModel, ModelInputs, Prediction, predict};
 pub use schema::{MARKER_FIELDS, POSE_STATE_FIELDS, schema_json, schema_of};
 pub use state::{CLOUD_FIELDS, base64};
 
@@ -56,8 +56,8 @@ use crate::io::mcap::write_messages;
 use crate::io::{IoError, write_atomic};
 use crate::lab::{BeamAxis, LabSummary};
 use crate::pose::Pose;
-use crate::pulses::{GEOMETRY_COLUMNS, IMPULSE_COLUMNS};
-use crate::table::{ColumnData, Table};
+use crate::pulses::{IMPULSE_COLUMNS, Measured, MeasuredPulse, to_labelled_table};
+use crate::table::ColumnData;
 use crate::tracks::TriangulatedMarker;
 
 /// Topic of the craft poses.
@@ -106,8 +106,6 @@ pub enum FoxgloveError {
     Encode { message: String },
     #[error("Foxglove replay: flight {flight}, frame {frame}: {what} is not finite")]
     NotFinite { flight: u32, frame: i64, what: &'static str },
-    #[error("Foxglove replay: the pulse table lacks the column {column:?} ({why})")]
-    MissingColumn { column: &'static str, why: &'static str },
     #[error(
         "Foxglove replay: flight {flight}, frame {frame}: marker index {index} is not one of the craft's {markers}"
     )]
@@ -129,8 +127,11 @@ pub fn replay_beam(lab: Option<&LabSummary>) -> BeamAxis {
 pub struct Replay<'a> {
     /// The accepted poses (`IngestOutput::poses`).
     pub poses: &'a [Pose],
-    /// The pulse table (pulses.parquet).
-    pub pulses: &'a Table,
+    /// The pulse records (`IngestOutput::pulses`).
+    pub pulses: &'a [MeasuredPulse],
+    /// The flights' labels (`Experiment::flight_labels`), the `/pulses`
+    /// messages' `flight_label`; empty: none.
+    pub flight_labels: &'a BTreeMap<u32, String>,
     pub craft: &'a Craft,
     pub beam: BeamAxis,
     /// The markers the poses were fitted to (`IngestOutput::markers`, kept
@@ -293,11 +294,6 @@ pub fn replay_messages(r: &Replay) -> Result<Vec<Msg>, FoxgloveError> {
     Ok(out)
 }
 
-/// The pulse table's column `name` as f64, or an error saying why it is needed.
-fn column(pulses: &Table, name: &'static str, why: &'static str) -> Result<Vec<f64>, FoxgloveError> {
-    pulses.f64(name).ok_or(FoxgloveError::MissingColumn { column: name, why })
-}
-
 /// An arrow along `v` at `at` (beam frame), length |v|·scale.
 fn arrow(at: &Vector3<f64>, v: &Vector3<f64>, scale: f64, rgb: (f64, f64, f64)) -> Value {
     let len = v.norm() * scale;
@@ -317,54 +313,42 @@ fn pulse_messages(
     out: &mut Vec<Msg>,
 ) -> Result<(), FoxgloveError> {
     let pulses = r.pulses;
-    let why = "the Δp arrows";
-    let fl = pulses.i64("flight").ok_or(FoxgloveError::MissingColumn { column: "flight", why })?;
-    let ts = column(pulses, "t_s", why)?;
-    let pos = [column(pulses, "x_m", why)?, column(pulses, "y_m", why)?, column(pulses, "z_m", why)?];
-    let dp = [
-        column(pulses, IMPULSE_COLUMNS[0], why)?,
-        column(pulses, IMPULSE_COLUMNS[1], why)?,
-        column(pulses, IMPULSE_COLUMNS[2], why)?,
-    ];
-    let n = fl.len();
+    // The `/pulses` rows: every column of the pulse table.
+    let table = to_labelled_table(pulses, r.flight_labels);
+    let value = |v: [Measured; 3]| Vector3::from(v.map(|m| m.value));
+    let n = pulses.len();
     // The models' inputs, only with a coefficient file.
-    let states: Option<Vec<PulseState>> = match r.coefficients {
-        None => None,
-        Some(_) => {
-            let why = "the model prediction";
-            let g = GEOMETRY_COLUMNS.map(|c| column(pulses, c, why));
-            let [th, ph, rs, rk, tx, ty, rx, ry] = g;
-            let (th, ph, rs, rk, tx, ty, rx, ry) = (th?, ph?, rs?, rk?, tx?, ty?, rx?, ry?);
-            let e = column(pulses, "energy_J", why)?;
-            Some(
-                (0..n)
-                    .map(|i| PulseState {
-                        theta_rad: th[i],
-                        phi_rad: ph[i],
-                        r_s_m: rs[i],
-                        r_k_m: rk[i],
-                        theta_x_rad: tx[i],
-                        theta_y_rad: ty[i],
-                        r_x_m: rx[i],
-                        r_y_m: ry[i],
-                        z_m: pos[2][i],
-                        energy_j: e[i],
-                    })
-                    .collect(),
-            )
-        }
-    };
-    let dp_at = |i: usize| Vector3::new(dp[0][i], dp[1][i], dp[2][i]);
+    let states: Option<Vec<ModelInputs>> = r.coefficients.map(|_| {
+        pulses
+            .iter()
+            .map(|p| {
+                let g = p.geometry.map(|m| m.value);
+                ModelInputs {
+                    theta_rad: g.theta_rad,
+                    phi_rad: g.phi_rad,
+                    r_s_m: g.r_s_m,
+                    r_k_m: g.r_k_m,
+                    theta_x_rad: g.theta_x_rad,
+                    theta_y_rad: g.theta_y_rad,
+                    r_x_m: g.r_x_m,
+                    r_y_m: g.r_y_m,
+                    z_m: p.position_m[2].value,
+                    energy_j: p.energy_j,
+                }
+            })
+            .collect()
+    });
+    let dp_at = |i: usize| value(pulses[i].dp_n_s);
     let mut mags: Vec<f64> = (0..n).map(|i| dp_at(i).norm()).filter(|m| m.is_finite() && *m > 0.0).collect();
     mags.sort_by(f64::total_cmp);
     let scale = mags.get(mags.len() / 2).map_or(1.0, |m| 0.05 / m);
     let shown = |v: &Vector3<f64>, c: &Vector3<f64>| v.iter().chain(c.iter()).all(|x| x.is_finite()) && v.norm() > 0.0;
     for i in 0..n {
-        let flight = fl[i] as u32;
+        let flight = pulses[i].flight;
         let o = off(flight);
-        let t = ts[i] + o;
+        let t = pulses[i].t_s.value + o;
         let mut row = serde_json::Map::new();
-        for (name, c) in pulses.columns() {
+        for (name, c) in table.columns() {
             row.insert(name.to_string(), cell(c, i));
         }
         row.insert("flight_offset_s".into(), json!(o));
@@ -388,7 +372,7 @@ fn pulse_messages(
         }
         out.push((ns(t), TOPIC_PULSES, Value::Object(row)));
         // The centre of mass in the beam frame, where Δp is measured.
-        let c = to_beam * (Vector3::new(pos[0][i], pos[1][i], pos[2][i]) - r.beam.point_m);
+        let c = to_beam * (value(pulses[i].position_m) - r.beam.point_m);
         let id = format!("pulse {flight}.{}", i + 1);
         let v = dp_at(i);
         if shown(&v, &c) {

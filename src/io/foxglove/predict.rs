@@ -6,14 +6,14 @@
 
 use nalgebra::Vector3;
 
-use crate::coeffs::{CoefficientFile, Field as CoeffField};
+use crate::coeffs::{CoefficientFile, FieldEntry};
 use crate::geometry::{angular_from_plane, angular_from_xy, plane_basis};
 use crate::pulses::Field;
 
 /// The state of a pulse that the models take: the pulse table's geometry
 /// (beam frame), its `z_m` and `energy_J`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PulseState {
+pub struct ModelInputs {
     pub theta_rad: f64,
     pub phi_rad: f64,
     pub r_s_m: f64,
@@ -62,10 +62,10 @@ pub struct Prediction {
 }
 
 /// The file's fields at the state `s`.
-pub fn predict(c: &CoefficientFile, s: &PulseState) -> Prediction {
-    let plane = |f: &Option<CoeffField>| f.as_ref().map(|f| f.plane_field().eval(s.theta_rad, s.r_s_m, s.r_k_m));
+pub fn predict(c: &CoefficientFile, s: &ModelInputs) -> Prediction {
+    let plane = |f: &Option<FieldEntry>| f.as_ref().map(|f| f.plane_field().eval(s.theta_rad, s.r_s_m, s.r_k_m));
     let xy =
-        |f: &Option<CoeffField>| f.as_ref().map(|f| f.xy_field().eval(s.theta_x_rad, s.r_x_m, s.theta_y_rad, s.r_y_m));
+        |f: &Option<FieldEntry>| f.as_ref().map(|f| f.xy_field().eval(s.theta_x_rad, s.r_x_m, s.theta_y_rad, s.r_y_m));
     let p = c.plane.as_ref();
     let x = c.xy.as_ref();
     let value = |field: Field| -> Option<f64> {

@@ -12,6 +12,7 @@ use serde_json::Value;
 use super::*;
 use crate::geometry::Attitude;
 use crate::pose::Repairs;
+use crate::pulses::{Geometry, to_table};
 
 const TRUTH: &str = include_str!("../../../fixtures/truth_hover.json");
 const LAYOUT: &str = include_str!("../../../docs/foxglove-layout.json");
@@ -98,31 +99,56 @@ fn markers(poses: &[Pose], craft: &Craft) -> Vec<TriangulatedMarker> {
     out
 }
 
-/// A pulse table of three pulses with the columns the replay reads.
-fn pulses() -> Table {
-    let mut t = Table::new();
-    let f = |v: &[f64]| ColumnData::F64(v.to_vec());
-    t.push("flight", ColumnData::I64(vec![1, 1, 2])).unwrap();
-    t.push("pulse", ColumnData::I64(vec![1, 2, 1])).unwrap();
-    t.push("t_s", f(&[0.003, 0.007, 0.503])).unwrap();
-    t.push("energy_J", f(&[110.0, 105.0, 98.0])).unwrap();
-    t.push("x_m", f(&[0.001, 0.0, -0.002])).unwrap();
-    t.push("y_m", f(&[-0.001, 0.0005, 0.001])).unwrap();
-    t.push("z_m", f(&[0.07, 0.09, 0.08])).unwrap();
-    t.push("theta_rad", f(&[0.05, 0.02, 0.11])).unwrap();
-    t.push("phi_rad", f(&[0.3, -2.0, 1.2])).unwrap();
-    t.push("r_s_m", f(&[0.004, -0.002, 0.01])).unwrap();
-    t.push("r_k_m", f(&[0.001, 0.003, -0.006])).unwrap();
-    t.push("theta_x_rad", f(&[0.04, -0.01, 0.03])).unwrap();
-    t.push("theta_y_rad", f(&[0.02, 0.015, 0.1])).unwrap();
-    t.push("r_x_m", f(&[0.003, 0.0025, -0.004])).unwrap();
-    t.push("r_y_m", f(&[0.002, -0.003, 0.009])).unwrap();
-    t.push("c_m_z", f(&[2.4e-4, 2.5e-4, f64::NAN])).unwrap();
-    t.push("dp_x_Ns", f(&[1e-3, -2e-3, 0.0])).unwrap();
-    t.push("dp_y_Ns", f(&[2e-3, 1e-3, 0.0])).unwrap();
-    t.push("dp_z_Ns", f(&[0.026, 0.027, 0.0])).unwrap();
-    t
+/// Three pulse records with the values the replay reads (errors 0, the
+/// other coefficients 0).
+fn pulses() -> Vec<MeasuredPulse> {
+    let m = |v: f64| Measured::new(v, 0.0);
+    let one =
+        |flight: u32, pulse: u32, t_s: f64, energy_j: f64, pos: [f64; 3], g: [f64; 8], c_m_z: f64, dp: [f64; 3]| {
+            let mut p =
+                MeasuredPulse { flight, pulse, t_s: m(t_s), energy_j, position_m: pos.map(m), ..Default::default() };
+            let [theta_rad, phi_rad, r_s_m, r_k_m, theta_x_rad, theta_y_rad, r_x_m, r_y_m] = g.map(m);
+            p.geometry = Geometry { theta_rad, phi_rad, r_s_m, r_k_m, theta_x_rad, theta_y_rad, r_x_m, r_y_m };
+            p.coefficients.c_m_z = m(c_m_z);
+            p.dp_n_s = dp.map(m);
+            p
+        };
+    vec![
+        one(
+            1,
+            1,
+            0.003,
+            110.0,
+            [0.001, -0.001, 0.07],
+            [0.05, 0.3, 0.004, 0.001, 0.04, 0.02, 0.003, 0.002],
+            2.4e-4,
+            [1e-3, 2e-3, 0.026],
+        ),
+        one(
+            1,
+            2,
+            0.007,
+            105.0,
+            [0.0, 0.0005, 0.09],
+            [0.02, -2.0, -0.002, 0.003, -0.01, 0.015, 0.0025, -0.003],
+            2.5e-4,
+            [-2e-3, 1e-3, 0.027],
+        ),
+        one(
+            2,
+            1,
+            0.503,
+            98.0,
+            [-0.002, 0.001, 0.08],
+            [0.11, 1.2, 0.01, -0.006, 0.03, 0.1, -0.004, 0.009],
+            f64::NAN,
+            [0.0; 3],
+        ),
+    ]
 }
+
+/// No flight labels.
+static NO_LABELS: BTreeMap<u32, String> = BTreeMap::new();
 
 fn truth() -> CoefficientFile {
     serde_json::from_str(TRUTH).unwrap()
@@ -157,7 +183,15 @@ fn every_topic_is_written_with_its_schema() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
     let coeffs = truth();
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: beam(), markers: &m, coefficients: Some(&coeffs) };
+    let r = Replay {
+        poses: &p,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: beam(),
+        markers: &m,
+        coefficients: Some(&coeffs),
+    };
     let got = read_back(&r);
     let counts: BTreeMap<&str, (&str, usize)> =
         got.iter().map(|(k, (s, v))| (k.as_str(), (s.as_str(), v.len()))).collect();
@@ -195,7 +229,15 @@ fn every_topic_is_written_with_its_schema() {
 fn pose_state_is_the_pose_in_the_beam_frame() {
     let (p, c, t) = (poses(), craft(), pulses());
     let b = beam();
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: b, markers: &[], coefficients: None };
+    let r = Replay {
+        poses: &p,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: b,
+        markers: &[],
+        coefficients: None,
+    };
     let got = read_back(&r);
     let (schema, msgs) = &got[TOPIC_POSE_STATE];
     assert_eq!(schema, "fitcoupling.PoseState");
@@ -273,7 +315,15 @@ fn base64_matches_the_rfc_vectors() {
 fn markers_are_the_triangulated_points_with_their_residuals() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: beam(), markers: &m, coefficients: None };
+    let r = Replay {
+        poses: &p,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: beam(),
+        markers: &m,
+        coefficients: None,
+    };
     let got = read_back(&r);
     let names: Vec<&String> = c.markers_m.keys().collect();
     let com = Vector3::from(c.com_m);
@@ -351,12 +401,21 @@ fn predicted_impulse_is_the_truth_model_at_the_pulse_state() {
     let (p, c, t) = (poses(), craft(), pulses());
     let coeffs = truth();
     let b = beam();
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: b, markers: &[], coefficients: Some(&coeffs) };
+    let r = Replay {
+        poses: &p,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: b,
+        markers: &[],
+        coefficients: Some(&coeffs),
+    };
     let got = read_back(&r);
     let msgs = &got[TOPIC_PULSES].1;
     let param = |f: &Value, k: &str| f["params"][k].as_f64().unwrap();
     let tj: Value = serde_json::from_str(TRUTH).unwrap();
-    let col = |n: &str| t.f64(n).unwrap();
+    let table = to_table(&t);
+    let col = |n: &str| table.f64(n).unwrap();
     let (th, ph, rs, rk, e) = (col("theta_rad"), col("phi_rad"), col("r_s_m"), col("r_k_m"), col("energy_J"));
     let eq18 = |f: &Value, i: usize| {
         (param(f, "b_theta") * th[i] + param(f, "b_s") * rs[i] + param(f, "b_k") * rk[i])
@@ -422,7 +481,7 @@ fn predicted_impulse_is_the_truth_model_at_the_pulse_state() {
     // The x/y model is used where the file has no plane model.
     let mut xy_only = truth();
     xy_only.plane = None;
-    let s = PulseState {
+    let s = ModelInputs {
         theta_rad: 0.1,
         phi_rad: 0.4,
         r_s_m: 0.01,
@@ -438,8 +497,8 @@ fn predicted_impulse_is_the_truth_model_at_the_pulse_state() {
     assert_eq!(pr.lateral, None, "neither plane nor x/y model: no lateral prediction");
     assert!(pr.dp_n_s[0].is_nan() && pr.dp_n_s[2].is_finite());
     xy_only.xy = Some(crate::coeffs::XySection {
-        c_m_x: Some(crate::coeffs::Field::from_params([("b_x", Some(-4e-4)), ("b_theta_x", Some(1e-4))])),
-        c_m_y: Some(crate::coeffs::Field::from_params([("b_y", Some(-4e-4))])),
+        c_m_x: Some(crate::coeffs::FieldEntry::from_params([("b_x", Some(-4e-4)), ("b_theta_x", Some(1e-4))])),
+        c_m_y: Some(crate::coeffs::FieldEntry::from_params([("b_y", Some(-4e-4))])),
         c_L_x: None,
         c_L_y: None,
     });
@@ -457,7 +516,15 @@ fn the_layout_plots_fields_that_exist() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
     let coeffs = truth();
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: beam(), markers: &m, coefficients: Some(&coeffs) };
+    let r = Replay {
+        poses: &p,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: beam(),
+        markers: &m,
+        coefficients: Some(&coeffs),
+    };
     let got = read_back(&r);
     let layout: Value = serde_json::from_str(LAYOUT).unwrap();
     let panels = layout["configById"].as_object().unwrap();
@@ -505,23 +572,18 @@ fn the_layout_plots_fields_that_exist() {
 }
 
 #[test]
-fn missing_columns_and_non_finite_poses_are_named() {
-    let (p, c) = (poses(), craft());
-    let mut t = Table::new();
-    t.push("flight", ColumnData::I64(vec![1])).unwrap();
-    t.push("t_s", ColumnData::F64(vec![0.0])).unwrap();
-    let r = Replay { poses: &p, pulses: &t, craft: &c, beam: beam(), markers: &[], coefficients: None };
-    assert!(matches!(replay_messages(&r), Err(FoxgloveError::MissingColumn { column: "x_m", .. })));
-    let full = pulses();
-    let coeffs = truth();
-    let mut no_phi = Table::new();
-    for (name, col) in full.columns().filter(|(n, _)| *n != "phi_rad") {
-        no_phi.push(name, col.clone()).unwrap();
-    }
-    let r = Replay { pulses: &no_phi, coefficients: Some(&coeffs), ..r };
-    assert!(matches!(replay_messages(&r), Err(FoxgloveError::MissingColumn { column: "phi_rad", .. })));
+fn non_finite_poses_are_named() {
+    let (p, c, t) = (poses(), craft(), pulses());
     let mut bad = p.clone();
     bad[2].com_m.x = f64::NAN;
-    let r = Replay { poses: &bad, pulses: &full, ..r };
+    let r = Replay {
+        poses: &bad,
+        pulses: &t,
+        flight_labels: &NO_LABELS,
+        craft: &c,
+        beam: beam(),
+        markers: &[],
+        coefficients: None,
+    };
     assert!(matches!(replay_messages(&r), Err(FoxgloveError::NotFinite { flight: 1, frame: 2, .. })));
 }

@@ -88,7 +88,7 @@ impl std::fmt::Display for DropReason {
 
 /// What a launch map needs from one flight.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct FlightSummary {
+pub struct FlightOutcome {
     /// Time from launch to drop-off (or the duration limit), s.
     pub duration_s: f64,
     /// Highest centre-of-mass altitude over the flight (apexes of the

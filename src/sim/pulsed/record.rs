@@ -4,7 +4,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::FlightSummary;
+use super::FlightOutcome;
 use super::kernel::Coupled;
 use crate::geometry::Attitude;
 use crate::pulses::{Coefficients, Geometry, Pulse};
@@ -63,7 +63,7 @@ impl Frame {
 /// A recorded flight.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Flight {
-    pub summary: FlightSummary,
+    pub summary: FlightOutcome,
     pub pulses: Vec<PulseRecord>,
     pub frames: Vec<Frame>,
 }
@@ -118,7 +118,7 @@ impl Recorder {
     }
 
     /// The recorded flight with its `summary`.
-    pub(super) fn into_flight(self, summary: FlightSummary) -> Flight {
+    pub(super) fn into_flight(self, summary: FlightOutcome) -> Flight {
         Flight { summary, pulses: self.pulses, frames: self.frames }
     }
 

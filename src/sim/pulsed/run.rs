@@ -11,7 +11,7 @@ use super::beam::{BeamControl, FixedBeam};
 use super::config::{Launch, PulsedConfig};
 use super::kernel::{AnyKernel, Kernel};
 use super::record::{Flight, NoObserver, Observer, Recorder};
-use super::{DropReason, FlightSummary};
+use super::{DropReason, FlightOutcome};
 use crate::coeffs::CoefficientFile;
 use crate::coupling::CouplingModel;
 use crate::geometry::Attitude;
@@ -33,7 +33,7 @@ pub struct PulsedSim {
 }
 
 /// The allocation-free fast path: [`PulsedSim::flight_summary`].
-pub fn flight_summary(sim: &PulsedSim, launch: &Launch) -> Result<FlightSummary, SimError> {
+pub fn flight_summary(sim: &PulsedSim, launch: &Launch) -> Result<FlightOutcome, SimError> {
     sim.flight_summary(launch)
 }
 
@@ -120,7 +120,7 @@ impl PulsedSim {
 
     /// Duration, maximum altitude and drop-off reason of one flight with the
     /// beam fixed at [`PulsedConfig::beam_xy_m`]; no allocation.
-    pub fn flight_summary(&self, launch: &Launch) -> Result<FlightSummary, SimError> {
+    pub fn flight_summary(&self, launch: &Launch) -> Result<FlightOutcome, SimError> {
         self.flight_summary_with(launch, &mut FixedBeam(self.config.beam_xy_m))
     }
 
@@ -129,7 +129,7 @@ impl PulsedSim {
         &self,
         launch: &Launch,
         beam: &mut B,
-    ) -> Result<FlightSummary, SimError> {
+    ) -> Result<FlightOutcome, SimError> {
         let st = self.initial_state(launch)?;
         Ok(match &self.kernel {
             AnyKernel::Plane(k) => self.run(k, st, launch.seed, beam, &mut NoObserver),
@@ -176,7 +176,7 @@ impl PulsedSim {
         seed: u64,
         beam: &mut B,
         obs: &mut O,
-    ) -> FlightSummary {
+    ) -> FlightOutcome {
         let mut lane = self.lane(st, seed);
         let reason = loop {
             if let Some(r) = self.step(kernel, &mut lane, beam, obs) {
@@ -196,7 +196,7 @@ impl PulsedSim {
     /// dependent operations (atan2, the Lorentz divisions, sin/cos of the
     /// precession), and interleaving independent chains lets the CPU overlap
     /// them (the launch maps' fast path).
-    pub fn flight_summaries(&self, launches: &[Launch]) -> Vec<Result<FlightSummary, SimError>> {
+    pub fn flight_summaries(&self, launches: &[Launch]) -> Vec<Result<FlightOutcome, SimError>> {
         let mut out = Vec::with_capacity(launches.len());
         for chunk in launches.chunks(LANES) {
             match &self.kernel {
@@ -207,9 +207,9 @@ impl PulsedSim {
         out
     }
 
-    fn lockstep<K: Kernel>(&self, kernel: &K, chunk: &[Launch], out: &mut Vec<Result<FlightSummary, SimError>>) {
+    fn lockstep<K: Kernel>(&self, kernel: &K, chunk: &[Launch], out: &mut Vec<Result<FlightOutcome, SimError>>) {
         let mut lanes: [Option<Lane>; LANES] = Default::default();
-        let mut results: [Option<Result<FlightSummary, SimError>>; LANES] = Default::default();
+        let mut results: [Option<Result<FlightOutcome, SimError>>; LANES] = Default::default();
         for (i, l) in chunk.iter().enumerate().take(LANES) {
             match self.initial_state(l) {
                 Ok(st) => lanes[i] = Some(self.lane(st, l.seed)),
@@ -351,8 +351,8 @@ struct Lane {
 }
 
 impl Lane {
-    fn summary(&self, reason: DropReason) -> FlightSummary {
-        FlightSummary { duration_s: self.st.t_s, max_altitude_m: self.z_max, reason, n_pulses: self.k }
+    fn summary(&self, reason: DropReason) -> FlightOutcome {
+        FlightOutcome { duration_s: self.st.t_s, max_altitude_m: self.z_max, reason, n_pulses: self.k }
     }
 }
 

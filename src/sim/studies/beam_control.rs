@@ -24,9 +24,9 @@ use serde::Serialize;
 use super::pulsed::{PulsedMap, PulsedMapOptions, reason, rpm_to_rad_per_s};
 use super::{DropReason, StudiesError, StudySetup};
 use crate::sim::{
-    ActuatorLimits, BeamControl, BeamFeedback, DesignedBeam, FlightSummary, Limited, MeasurementNoise, RigidState,
+    ActuatorLimits, BeamControl, BeamFeedback, DesignedBeam, FlightOutcome, Limited, MeasurementNoise, RigidState,
 };
-use crate::stability::control::{Design, PulseDrive, PulseModel, Weights, proportional_radius, spectral_radius};
+use crate::stability::control::{LqrDesign, PulseDrive, PulseModel, Weights, proportional_radius, spectral_radius};
 
 /// The two controllers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -165,7 +165,7 @@ pub fn control_study(
                     proportional_radius(&a, &b, gain, lat),
                 ));
             }
-            let design = Design::new(&model, &study.weights, lat)?;
+            let design = LqrDesign::new(&model, &study.weights, lat)?;
             for &scale in study.gain_scales {
                 let law = design.law(scale, phase)?;
                 let fly = |seed: u64| {
@@ -206,7 +206,7 @@ impl<B: BeamControl> BeamControl for Tracked<B> {
 
 /// One flight: its summary and the sums of [`Tracked`].
 struct Flown {
-    summary: FlightSummary,
+    summary: FlightOutcome,
     sum_r2: f64,
     sum_theta2: f64,
     max_r: f64,
@@ -342,6 +342,55 @@ pub fn compare_at(points: &[ControlPoint], spin_rpm: f64, latency_pulses: usize)
     }
 }
 
+/// One design of the study: the designed controller's gains at one spin and
+/// latency, in measurement form ([`crate::stability::control::MeasurementLaw`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DesignSummary {
+    pub spin_rpm: f64,
+    pub latency_pulses: usize,
+    /// Spectral radius of the designed loop on the linear pulse map.
+    pub linear_radius: f64,
+    /// K̄ rows (u_x, u_y) over ξ = [z_{k−L}, u_{k−L}, …, u_{k−1}].
+    pub gain: Vec<Vec<f64>>,
+    /// G_y rows over [y_{k−L−1}; y_{k−L}], y = [X, Y, θx, θy].
+    pub g_y: Vec<Vec<f64>>,
+    /// G_u rows over [u_{k−L−1}, …, u_{k−1}].
+    pub g_u: Vec<Vec<f64>>,
+}
+
+fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+/// [`DesignSummary`] of each spin rate (outer) and latency (inner): the
+/// design at the design gain (scale 1), its law at the pulse's precession
+/// phase.
+pub fn design_summaries(
+    setup: &StudySetup,
+    base: &PulsedMapOptions,
+    spins_rpm: &[f64],
+    latencies: &[usize],
+    weights: &Weights,
+) -> Result<Vec<DesignSummary>, StudiesError> {
+    let mut out = Vec::new();
+    for &spin_rpm in spins_rpm {
+        let model = pulse_model(setup, base, spin_rpm)?;
+        for &latency_pulses in latencies {
+            let d = LqrDesign::new(&model, weights, latency_pulses)?;
+            let law = d.law(1.0, model.precession_rad_per_s * model.period_s)?;
+            out.push(DesignSummary {
+                spin_rpm,
+                latency_pulses,
+                linear_radius: spectral_radius(&d.closed_loop()),
+                gain: rows(&d.gain),
+                g_y: rows(&law.g_y),
+                g_u: rows(&law.g_u),
+            });
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -357,6 +406,25 @@ mod tests {
         let (p, v, l) = (&st.position_m, &st.velocity_m_per_s, &st.angular_momentum);
         let z = [p.x, p.y, v.x, v.y, (-n.x).atan2(n.z), (-n.y).atan2(n.z), -l.y / jt, l.x / jt];
         nalgebra::DMatrix::from_column_slice(8, 1, &z)
+    }
+
+    /// Each design stabilises the linear pulse map at its own latency, and
+    /// its measurement law has one column per delayed measurement and per
+    /// buffered command: [y_{k−L−1}; y_{k−L}] (8) and L + 1 commands (2 each).
+    #[test]
+    fn design_summaries_stabilise_the_linear_map_at_each_latency() {
+        let s = setup("paper_eq19.json");
+        let base = PulsedMapOptions::hover(&s, 2.0);
+        let w = Weights::default();
+        let d = design_summaries(&s, &base, &[0.0, 600.0], &[0, 2], &w).unwrap();
+        let order: Vec<(f64, usize)> = d.iter().map(|x| (x.spin_rpm, x.latency_pulses)).collect();
+        assert_eq!(order, [(0.0, 0), (0.0, 2), (600.0, 0), (600.0, 2)]);
+        for x in &d {
+            assert!(x.linear_radius < 1.0, "{x:?}");
+            assert_eq!((x.gain.len(), x.g_y.len(), x.g_u.len()), (2, 2, 2));
+            assert_eq!(x.g_y[0].len(), 8);
+            assert_eq!(x.g_u[0].len(), 2 * (x.latency_pulses + 1));
+        }
     }
 
     #[test]

@@ -337,13 +337,13 @@ pub fn from_table(what: &str, t: &Table) -> Result<Vec<MapRow>, StudiesError> {
 
 /// The grid shape (n_r0, n_θ0) of a complete, merged map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shape {
+pub struct GridShape {
     pub n_r0: usize,
     pub n_theta0: usize,
 }
 
 /// Merge shards: every cell 0..N exactly once, consistent indices, sorted.
-pub fn merge(shards: Vec<Vec<MapRow>>) -> Result<(Vec<MapRow>, Shape), StudiesError> {
+pub fn merge(shards: Vec<Vec<MapRow>>) -> Result<(Vec<MapRow>, GridShape), StudiesError> {
     let mut rows: Vec<MapRow> = shards.into_iter().flatten().collect();
     if rows.is_empty() {
         return Err(StudiesError::Merge { message: "no rows in any shard".into() });
@@ -373,7 +373,7 @@ pub fn merge(shards: Vec<Vec<MapRow>>) -> Result<(Vec<MapRow>, Shape), StudiesEr
     if rows.len() != n {
         return Err(StudiesError::Merge { message: format!("{} rows for a {n_r0}×{n_theta0} grid", rows.len()) });
     }
-    Ok((rows, Shape { n_r0, n_theta0 }))
+    Ok((rows, GridShape { n_r0, n_theta0 }))
 }
 
 /// Where a shard sits in its map, written beside its rows by `map --shard
@@ -383,7 +383,7 @@ pub fn merge(shards: Vec<Vec<MapRow>>) -> Result<(Vec<MapRow>, Shape), StudiesEr
 pub struct ShardOf {
     pub shard: Shard,
     /// The whole map's grid.
-    pub shape: Shape,
+    pub shape: GridShape,
 }
 
 /// The columns of a shard's place: shard index, shard count, grid size.
@@ -415,13 +415,15 @@ pub fn shard_of(what: &str, t: &Table) -> Result<Option<ShardOf>, StudiesError> 
         v[k] = usize::try_from(first)
             .map_err(|_| invalid(format!("{what}: column {name}"), "a non-negative integer", first))?;
     }
-    Ok(Some(ShardOf { shard: Shard::new(v[0], v[1])?, shape: Shape { n_r0: v[2], n_theta0: v[3] } }))
+    Ok(Some(ShardOf { shard: Shard::new(v[0], v[1])?, shape: GridShape { n_r0: v[2], n_theta0: v[3] } }))
 }
 
 /// [`merge`] of named shards; where they carry their place ([`shard_of`]),
 /// shards of different maps, a shard given twice and the shards that are
 /// missing are errors that name them (with the cells a missing one holds).
-pub fn merge_shards(parts: Vec<(String, Vec<MapRow>, Option<ShardOf>)>) -> Result<(Vec<MapRow>, Shape), StudiesError> {
+pub fn merge_shards(
+    parts: Vec<(String, Vec<MapRow>, Option<ShardOf>)>,
+) -> Result<(Vec<MapRow>, GridShape), StudiesError> {
     let placed: Vec<(&str, ShardOf)> = parts.iter().filter_map(|(n, _, s)| s.map(|s| (n.as_str(), s))).collect();
     if let Some(&(first_name, first)) = placed.first() {
         let (n, shape) = (first.shard.count, first.shape);
@@ -485,7 +487,7 @@ pub struct MapSummary {
 }
 
 /// The summary of a complete map (`rows` in the grid's order, r0 fastest).
-pub fn map_summary(rows: &[MapRow], shape: Shape) -> MapSummary {
+pub fn map_summary(rows: &[MapRow], shape: GridShape) -> MapSummary {
     let dur: Vec<f64> = rows.iter().map(|r| r.result.duration_s).collect();
     let quasi: Vec<f64> = rows.iter().map(|r| r.result.quasi_duration_s).collect();
     let n = dur.len().max(1) as f64;
@@ -557,7 +559,7 @@ mod tests {
         let shards: Vec<Vec<MapRow>> = (0..3).rev().map(|i| run(2, Shard::new(i, 3).unwrap())).collect();
         let (merged, shape) = merge(shards).unwrap();
         assert_eq!(merged, one);
-        assert_eq!(shape, Shape { n_r0: 7, n_theta0: 5 });
+        assert_eq!(shape, GridShape { n_r0: 7, n_theta0: 5 });
         // A different seed changes the noise.
         let other = sweep(&g, &SweepOptions { seed: 6, threads: Some(1), shard: Shard::ALL }, &|_| {}, f).unwrap();
         assert_ne!(other, one);
@@ -578,7 +580,7 @@ mod tests {
     #[test]
     fn merge_names_the_missing_shards() {
         let g = grid();
-        let shape = Shape { n_r0: 7, n_theta0: 5 };
+        let shape = GridShape { n_r0: 7, n_theta0: 5 };
         let part = |i: usize| {
             let shard = Shard::new(i, 4).unwrap();
             let rows = sweep(&g, &SweepOptions { seed: 1, threads: Some(1), shard }, &|_| {}, f).unwrap();

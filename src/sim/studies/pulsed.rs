@@ -9,7 +9,7 @@
 
 use super::map::{Cell, CellResult};
 use super::{DropReason, StudiesError, StudySetup, positive};
-use crate::sim::{BeamFeedback, DropReason as SimDrop, FlightSummary, Launch, PulsedConfig, PulsedSim};
+use crate::sim::{BeamFeedback, DropReason as SimDrop, FlightOutcome, Launch, PulsedConfig, PulsedSim};
 
 /// Revolutions per minute → rad/s.
 pub fn rpm_to_rad_per_s(rpm: f64) -> f64 {
@@ -122,7 +122,7 @@ impl PulsedMap {
     }
 
     /// One flight with the beam fixed on the z axis.
-    pub fn summary(&self, r0_m: f64, theta0_rad: f64, seed: u64) -> Result<FlightSummary, StudiesError> {
+    pub fn summary(&self, r0_m: f64, theta0_rad: f64, seed: u64) -> Result<FlightOutcome, StudiesError> {
         Ok(self.sim.flight_summary(&self.launch(r0_m, theta0_rad, seed))?)
     }
 
@@ -137,7 +137,7 @@ impl PulsedMap {
         gain: f64,
         latency_pulses: usize,
         noise_m: f64,
-    ) -> Result<FlightSummary, StudiesError> {
+    ) -> Result<FlightOutcome, StudiesError> {
         // The measurement noise gets its own stream, derived from the seed.
         let mut fb = BeamFeedback::new(gain, latency_pulses, noise_m, super::map::cell_seed(seed, 1), [0.0, 0.0])?;
         Ok(self.sim.flight_summary_with(&self.launch(r0_m, theta0_rad, seed), &mut fb)?)
@@ -157,7 +157,7 @@ impl PulsedMap {
     }
 }
 
-fn cell_result(s: &FlightSummary) -> CellResult {
+fn cell_result(s: &FlightOutcome) -> CellResult {
     CellResult {
         duration_s: s.duration_s,
         max_altitude_m: s.max_altitude_m,

@@ -13,12 +13,12 @@ use super::scene::{Pinhole, hover_craft, hover_markers};
 use super::truth::{FlightTruth, LaunchTruth, PulseTruth, SynthTruth, TRUTH_FORMAT};
 use super::{SynthError, invalid};
 use crate::camera::Dlt;
-use crate::sim::state::{BodyState, Pose};
+use crate::sim::state::{BodyPose, BodyState};
 use crate::tracks::Observation2d;
 
 /// A whole synthetic experiment, ready to be written.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Experiment {
+pub struct SynthExperiment {
     pub tracks: Vec<Observation2d>,
     /// Camera j (1-based) is `dlts[j − 1]`.
     pub dlts: Vec<Dlt>,
@@ -80,7 +80,7 @@ pub fn hover_launch(
 /// Generate a synthetic experiment: fly `config.flights` pulsed flights of
 /// the truth's coupling model with [`crate::sim::pulsed::PulsedSim`], and
 /// render what the cameras and the laser log record.
-pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) -> Result<Experiment, SynthError> {
+pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) -> Result<SynthExperiment, SynthError> {
     use crate::sim::pulsed::FixedBeam;
     config.validate()?;
     let sim_err = |e: crate::sim::SimError| invalid("truth", "a coefficient file the pulsed simulator accepts", e);
@@ -98,8 +98,9 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
     let level = config.lab.is_level();
     let (r_cb, p_cb) = config.lab.to_calibration();
     let q_cb = UnitQuaternion::from_rotation_matrix(&r_cb);
-    let to_cal =
-        |p: Pose| if level { p } else { Pose { com_m: p_cb + r_cb * p.com_m, orientation: q_cb * p.orientation } };
+    let to_cal = |p: BodyPose| {
+        if level { p } else { BodyPose { com_m: p_cb + r_cb * p.com_m, orientation: q_cb * p.orientation } }
+    };
 
     let mut craft = hover_craft(&config.shell);
     craft.mass_kg = mass.mass_kg;
@@ -200,7 +201,7 @@ pub fn generate(truth: &crate::coeffs::CoefficientFile, config: &SynthConfig) ->
             pulses,
         });
     }
-    Ok(Experiment {
+    Ok(SynthExperiment {
         tracks,
         dlts,
         laser,

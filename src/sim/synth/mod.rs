@@ -37,10 +37,10 @@ pub mod render;
 pub mod scene;
 pub mod truth;
 
-pub use crate::sim::state::Pose;
+pub use crate::sim::state::BodyPose;
 pub use config::{FlightParams, LabParams, LaunchParams, SynthConfig};
 pub use cramer_rao::{PrecisionEstimate, precision_estimate};
-pub use generate::{Experiment, generate, hover_launch, hover_simulator};
+pub use generate::{SynthExperiment, generate, hover_launch, hover_simulator};
 pub use path::{Kick, PiecewiseFlight};
 pub use render::{FrameClock, lens_profiles, render_flight, stream, visible_markers};
 pub use scene::{Marker, Pinhole, SceneParams, Shell, hover_craft, hover_markers};

@@ -8,7 +8,7 @@ use rand_distr::StandardNormal;
 
 use super::scene::{Marker, Pinhole, SceneParams};
 use crate::camera::lens::{CameraProfiles, LensProfile};
-use crate::sim::state::Pose;
+use crate::sim::state::BodyPose;
 use crate::tracks::Observation2d;
 
 // ---------------------------------------------------------------------------
@@ -21,7 +21,7 @@ pub fn visible_markers(
     cam: &Pinhole,
     markers: &[Marker],
     com_body: &Vector3<f64>,
-    pose: &Pose,
+    pose: &BodyPose,
     cos_min: f64,
 ) -> Vec<(usize, [f64; 2])> {
     markers
@@ -87,7 +87,7 @@ pub fn render_flight(
     com_body: &Vector3<f64>,
     flight: u32,
     clock: FrameClock,
-    pose_at: impl Fn(f64) -> Pose,
+    pose_at: impl Fn(f64) -> BodyPose,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Observation2d> {
     let lens = lens_profiles(scene);
