@@ -13,7 +13,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 
 use fitcoupling::fit::coupling_fit::{CouplingFitOptions, Selection, fit_field, fit_table};
 use fitcoupling::fit::models::ModelKind;
-use fitcoupling::io::pulses::read_pulses;
+use fitcoupling::io::pulse_file::read_pulses;
 
 fn bench(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden/bench_plane_2000.csv");

@@ -4,7 +4,7 @@
 //! The `ingest_file` group adds the reader: the same observations from a
 //! tidy CSV file, read flight by flight (`io::flights`) and ingested with
 //! `ingest::Ingest`, as the main job and `fitcoupling ingest` do, beside the
-//! whole-file read (`io::tracks::read_tidy`, then `ingest::ingest`).
+//! whole-file read (`io::tidy_tracks::read_tidy`, then `ingest::ingest`).
 //! Record the results in docs/performance.md ("Ingest").
 
 // The tests' simulated flight (tests/it/support); the truth it returns
@@ -18,7 +18,7 @@ use std::io::Write;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use fitcoupling::ingest::{Ingest, IngestConfig, LaserSource, Tracks, ingest};
 use fitcoupling::io::flights::read_tidy_flights;
-use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+use fitcoupling::io::tidy_tracks::{TrackOptions, read_tidy};
 use std::hint::black_box;
 
 fn bench_ingest(c: &mut Criterion) {

@@ -8,8 +8,8 @@ use std::path::Path;
 
 use fitcoupling::io::laser::read_laser;
 use fitcoupling::io::mcap::write_mcap;
-use fitcoupling::io::table::{read_table, write_table};
-use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+use fitcoupling::io::table_file::{read_table, write_table};
+use fitcoupling::io::tidy_tracks::{TrackOptions, read_tidy};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::env::args().nth(1).ok_or("usage: tracks_to DIR")?;

@@ -1,7 +1,7 @@
 //! A plain column table: the in-memory form of every tabular file (pulse
 //! tables, poses, trajectories, maps), with an optional SI unit per column
 //! (e.g. `"N s/J"`), which Parquet files carry in each column's Arrow field
-//! metadata. Reading and writing CSV/Parquet is in [`crate::io::table`];
+//! metadata. Reading and writing CSV/Parquet is in [`crate::io::table_file`];
 //! this type knows nothing of files.
 
 use std::collections::BTreeMap;

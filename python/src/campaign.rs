@@ -10,7 +10,7 @@ use pyo3::types::PyBytes;
 
 use fitcoupling::campaign::{self, Campaign, Progress, Stage, WriteOptions, default_out_dir};
 use fitcoupling::ingest::{IngestPass, pose_table};
-use fitcoupling::io::table::parquet_bytes;
+use fitcoupling::io::table_file::parquet_bytes;
 use fitcoupling::report::{self, RenderOptions};
 
 use crate::{error, json, options};

@@ -22,7 +22,7 @@ use fitcoupling::coeffs::CoefficientFile;
 use fitcoupling::fit::coupling_fit::{Estimator, fit_table};
 use fitcoupling::fit::joint::{FrameInputs, JointOptions, estimator_for, fit_table_joint};
 use fitcoupling::io::json::parse_coefficients;
-use fitcoupling::io::table::read_parquet_bytes;
+use fitcoupling::io::table_file::read_parquet_bytes;
 use fitcoupling::pulses::PulseTable;
 use fitcoupling::report::json::StabilityJson;
 use fitcoupling::stability::{Analysis, input_from_file, uncertainty};

@@ -14,8 +14,8 @@ use fitcoupling::fit::joint::{FramePrior, table_frame_prior};
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::ingest::IngestConfig;
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser};
+use fitcoupling::io::tidy_tracks::parse_marker_map;
 use fitcoupling::io::track_formats::TrackFormat;
-use fitcoupling::io::tracks::parse_marker_map;
 use fitcoupling::lab::{BeamAxis, gravity_vector};
 use fitcoupling::stability::UncertaintyOptions;
 use fitcoupling::units::G0_M_S2 as G0;
@@ -30,7 +30,7 @@ pub enum OptionError {
     #[error(transparent)]
     Lab(#[from] fitcoupling::lab::LabError),
     #[error(transparent)]
-    Tracks(#[from] fitcoupling::io::tracks::TracksError),
+    Tracks(#[from] fitcoupling::io::tidy_tracks::TracksError),
 }
 
 fn invalid(keyword: &'static str, message: impl Into<String>) -> OptionError {

@@ -14,7 +14,7 @@ use crate::io::foxglove::FoxgloveError;
 use crate::io::json::JsonError;
 use crate::io::lens_profiles::LensProfilesError;
 use crate::io::sidecar::SidecarError;
-use crate::io::table::TableReadError;
+use crate::io::table_file::TableReadError;
 use crate::lab::LabError;
 use crate::pulses::PulseTableError;
 use crate::report::ReportError;

@@ -19,7 +19,7 @@ use crate::io::foxglove::{Replay, is_replay_path, replay_beam, write_replay};
 use crate::io::json::write_json;
 use crate::io::sidecar::Experiment;
 use crate::io::staged::StagedDir;
-use crate::io::table::write_table;
+use crate::io::table_file::write_table;
 use crate::io::{ensure_not_input, write_atomic};
 use crate::pulses::to_labelled_table;
 use crate::report::{self, OUTPUTS, RenderOptions};

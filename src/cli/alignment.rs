@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use super::args::{BeamRadius, parse_range};
 use anyhow::Context;
 use fitcoupling::io::json::read_coefficients;
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, Scale, color, write_figure, xy};
 use fitcoupling::sim::studies::alignment::{AlignmentPoint, Sweep, alignment_study, logspace};
 use fitcoupling::sim::studies::{DropLimits, StudySetup};

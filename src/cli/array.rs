@@ -10,7 +10,7 @@ use anyhow::Context;
 
 use super::args::parse_list;
 use fitcoupling::io::json::{read_coefficients, write_json};
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::stability::array::{
     Array, ArrayGeometry, FIG7_INCLINATION_RAD, FIG7_N_OUTER, FIG7_RADIUS_M, LocalSlopes, NozzleFields, RefitGrid,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use super::args::{StudyFlight, parse_counts, parse_list, parse_range};
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure};
 use fitcoupling::sim::studies::beam_positioning::{BeamPoint, BeamStudy, beam_study};
 use fitcoupling::sim::studies::map::Axis;

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::args::{StudyFlight, parse_counts, parse_list, parse_range};
 use fitcoupling::io::json::write_json;
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, HeatMap, LegendPlace, Mark, Shape, color, write_figure, write_heatmap};
 use fitcoupling::sim::studies::beam_control::{
     Comparison, ControlPoint, ControlStudy, Controller, DesignSummary, LatencyLimit, compare_at, control_study,

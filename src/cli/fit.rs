@@ -14,7 +14,7 @@ use fitcoupling::fit::joint::{FrameInputs, JointOptions, estimator_for, fit_tabl
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::json::{read_craft, write_json};
-use fitcoupling::io::pulses::read_pulses;
+use fitcoupling::io::pulse_file::read_pulses;
 use fitcoupling::pulses::JOINT_COLUMNS;
 use fitcoupling::report::fit_text::render_report;
 use fitcoupling::report::json::FitJson;

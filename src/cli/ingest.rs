@@ -18,9 +18,9 @@ use fitcoupling::io::foxglove::{Replay, is_replay_path, replay_beam, write_repla
 use fitcoupling::io::mcap::McapLogError;
 use fitcoupling::io::sidecar::SidecarError;
 use fitcoupling::io::sidecar::{Experiment, ExperimentSpec, FixedLaser};
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
+use fitcoupling::io::tidy_tracks::{TracksError, parse_marker_map};
 use fitcoupling::io::track_formats::{TRACK_READERS, TrackFormat};
-use fitcoupling::io::tracks::{TracksError, parse_marker_map};
 use fitcoupling::io::trials::TrialsError;
 use fitcoupling::lab::{BeamAxis, gravity_vector};
 use fitcoupling::pulses::to_labelled_table;

@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::args::{AxialInertia, BeamRadius, parse_range};
 use fitcoupling::coupling::AltitudeFactor;
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{HeatMap, write_heatmap};
 use fitcoupling::sim::PulsedSim;
 use fitcoupling::sim::studies::DropLimits;

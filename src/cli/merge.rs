@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fitcoupling::io::table::{read_table, write_table};
+use fitcoupling::io::table_file::{read_table, write_table};
 use fitcoupling::sim::studies::map::{from_table, merge_shards, shard_of, to_table};
 
 /// Merge the shards written by `fitcoupling map --shard i/n` (in any order)

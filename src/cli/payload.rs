@@ -8,7 +8,7 @@ use anyhow::Context;
 
 use super::args::parse_range;
 use fitcoupling::io::json::read_coefficients;
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::alignment::logspace;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use super::args::{AxialInertia, BeamRadius, StudyFlight, parse_list};
 
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
 use fitcoupling::sim::{FixedBeam, QuasiOptions, QuasiParams, QuasiTrajectory, solve_linear, solve_nonlinear};

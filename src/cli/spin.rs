@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use super::args::{StudyFlight, parse_range};
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
 use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::studies::spin::{SpinPoint, spin_study};

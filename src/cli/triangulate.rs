@@ -18,9 +18,9 @@ use fitcoupling::io::ensure_not_input;
 use fitcoupling::io::lens_profiles::read_cameras;
 use fitcoupling::io::mcap::read_mcap;
 use fitcoupling::io::sidecar::{CAMERAS_SIDECAR, DLT_SIDECAR, beside};
-use fitcoupling::io::table::write_table;
+use fitcoupling::io::table_file::write_table;
+use fitcoupling::io::tidy_tracks::{TrackOptions, read_tidy};
 use fitcoupling::io::track_formats::{TrackFormat, detect_format};
-use fitcoupling::io::tracks::{TrackOptions, read_tidy};
 use fitcoupling::io::trials::{TrialsDir, read_trial_grid, scan};
 use fitcoupling::table::{ColumnData, Table};
 

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::io::table::{TableFormat, is_integer};
+use crate::io::table_file::{TableFormat, is_integer};
 
 /// A file that could not be read, or not parsed as a table.
 #[derive(Debug, thiserror::Error)]

@@ -2,7 +2,7 @@
 //! ingest consumes (`ingest::Ingest::add_flight`) so that only one flight's
 //! observations are in memory at a time.
 //!
-//! - **Tidy CSV** is read flight by flight ([`crate::io::tidy_csv`]) when the
+//! - **Tidy CSV** is read flight by flight ([`crate::io::csv_flights`]) when the
 //!   file is sorted by flight (each flight's rows together, the flights in
 //!   ascending order, any order within a flight) and in the plain layout
 //!   (no quoted fields, every row with the header's number of fields). A
@@ -25,13 +25,13 @@
 use std::path::Path;
 
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError};
+use crate::io::csv_flights::CsvFlights;
 use crate::io::flight_source::{Counted, FlightSource};
 use crate::io::mcap::{McapLogError, read_mcap};
 use crate::io::mcap_flights::McapFlights;
 use crate::io::parquet_flights::ParquetFlights;
-use crate::io::table::TableFormat;
-use crate::io::tidy_csv::CsvFlights;
-use crate::io::tracks::read_tidy;
+use crate::io::table_file::TableFormat;
+use crate::io::tidy_tracks::read_tidy;
 use crate::tracks::{LaserPulse, Tracks};
 
 /// A source of one flight's tracks at a time.

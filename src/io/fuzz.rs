@@ -6,8 +6,8 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crate::io::mcap::{MAGIC, parse_mcap};
-use crate::io::table::TableFormat;
-use crate::io::tracks::TrackOptions;
+use crate::io::table_file::TableFormat;
+use crate::io::tidy_tracks::TrackOptions;
 
 /// Run every CSV reader (tidy tracks, `xypts.csv`, the DLT file, the laser
 /// log) on arbitrary bytes, discarding the results: the body of the
@@ -18,7 +18,7 @@ pub fn fuzz_csv_readers(data: &[u8]) {
     let markers: BTreeSet<String> = ["A1", "A2", "B1"].iter().map(|s| s.to_string()).collect();
     let strict = TrackOptions { fps: Some(500.0), markers: Some(markers), n_cameras: Some(2), ..Default::default() };
     for opts in [TrackOptions::default(), strict] {
-        let _ = crate::io::tracks::parse_tidy(path, data, TableFormat::Csv, &opts);
+        let _ = crate::io::tidy_tracks::parse_tidy(path, data, TableFormat::Csv, &opts);
         let _ = crate::io::dltdv::parse_xypts(path, data, &TrackOptions { fps: Some(500.0), ..opts.clone() });
     }
     let _ = crate::io::laser::parse_laser(path, data, TableFormat::Csv);

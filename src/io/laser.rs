@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::io::cells::{FileError, Location, read_bytes, read_cells};
-use crate::io::table::TableFormat;
+use crate::io::table_file::TableFormat;
 use crate::table::{ColumnData, Table, TableError};
 use crate::tracks::LaserPulse;
 
@@ -16,7 +16,7 @@ use crate::tracks::LaserPulse;
 pub const HEADER: &str = "flight,t_s,energy_J";
 
 /// The laser log as a table ([`HEADER`]'s columns), to be written with
-/// [`crate::io::table::write_table`]; the flight is its number.
+/// [`crate::io::table_file::write_table`]; the flight is its number.
 pub fn laser_table(pulses: &[LaserPulse]) -> Result<Table, TableError> {
     laser_table_with(pulses, ColumnData::I64(pulses.iter().map(|p| p.flight as i64).collect()))
 }

@@ -12,7 +12,7 @@
 //! missing observation. Other topics are ignored. Messages are sorted by log
 //! time (ties by sequence number, then content), so the result does not
 //! depend on the order of chunks in the file. The checks of
-//! [`crate::io::tracks`] (unknown markers and cameras, duplicates, time
+//! [`crate::io::tidy_tracks`] (unknown markers and cameras, duplicates, time
 //! order) apply, with `message N` (1-based, in log-time order) as the row.
 
 use std::collections::{BTreeMap, HashMap};

@@ -6,6 +6,7 @@
 
 pub mod cells;
 pub mod checks;
+pub mod csv_flights;
 pub mod dltdv;
 pub mod flight_source;
 pub mod flights;
@@ -18,13 +19,12 @@ pub mod lens_profiles;
 pub mod mcap;
 pub mod mcap_flights;
 pub mod parquet_flights;
-pub mod pulses;
+pub mod pulse_file;
 pub mod sidecar;
 pub mod staged;
-pub mod table;
-pub mod tidy_csv;
+pub mod table_file;
+pub mod tidy_tracks;
 pub mod track_formats;
-pub mod tracks;
 pub mod trials;
 
 use std::fs;

@@ -7,7 +7,7 @@
 //! out of the batch it is in (a flight spanning batches is carried over from
 //! one batch to the next, one batch held at a time), parsed, checked and
 //! sorted, with the cell rules of the whole-file reader
-//! ([`crate::io::tracks`]), so a flight's observations are the same. Only a
+//! ([`crate::io::tidy_tracks`]), so a flight's observations are the same. Only a
 //! file sorted by flight (each flight's rows together, the flights
 //! ascending; any order within a flight) with a readable header and
 //! `flight` column is read this way; [`ParquetFlights::open`] returns `None`
@@ -24,7 +24,7 @@ use polars::prelude::*;
 use crate::io::cells::{CellTable, df_to_cells, guarded};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError, assemble_part};
 use crate::io::flight_source::FlightSource;
-use crate::io::tracks::{Layout, read_tidy};
+use crate::io::tidy_tracks::{Layout, read_tidy};
 
 /// Rows read at a time (the `flight` column in the first pass, every column
 /// after), never across a row group: each batch is decoded once.

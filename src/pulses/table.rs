@@ -2,7 +2,7 @@
 //! name (one row per laser pulse, paper Eq. (17), all SI).
 //!
 //! Only the columns of [`super::columns`] are kept ([`is_known_column`]).
-//! Reading CSV/Parquet is [`crate::io::pulses`]; this type knows nothing of
+//! Reading CSV/Parquet is [`crate::io::pulse_file`]; this type knows nothing of
 //! files except the name it came from, which every error carries.
 
 use std::collections::BTreeMap;

@@ -2,7 +2,7 @@
 //! figures on `fixtures/paper_eq19.json`, and its errors naming the flag.
 
 use crate::studies::{assert_svg, bin, fixture, p, run_ok, s};
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 
 #[test]
 fn beam_control_writes_the_map_the_summary_and_the_figures() {

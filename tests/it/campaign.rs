@@ -152,7 +152,7 @@ fn binary_writes_what_the_library_returns() {
     assert_eq!(read("coefficients.json"), coeffs);
     assert_eq!(read("report.json"), report);
     assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), campaign_support::markdown(&c));
-    let pulses = fitcoupling::io::table::read_table(&out.join("pulses.parquet")).unwrap();
+    let pulses = fitcoupling::io::table_file::read_table(&out.join("pulses.parquet")).unwrap();
     assert_eq!(pulses.n_rows(), c.pulse_table().n_rows());
     assert!(out.join("report.html").is_file() && out.join("figures").is_dir());
 }

@@ -81,8 +81,8 @@ fn regenerate_flight1_fixture() {
     use fitcoupling::ingest::tracks::{Observation2d, Tracks};
     use fitcoupling::io::laser::read_laser;
     use fitcoupling::io::mcap::write_mcap;
-    use fitcoupling::io::table::write_table;
-    use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+    use fitcoupling::io::table_file::write_table;
+    use fitcoupling::io::tidy_tracks::{TrackOptions, read_tidy};
     use fitcoupling::table::{ColumnData, Table};
 
     let src = root().join("fixtures/hover_a");

@@ -15,7 +15,7 @@ use fitcoupling::fit::coupling_fit::{
 };
 use fitcoupling::fit::models::ModelKind;
 use fitcoupling::io::json::read_coefficients;
-use fitcoupling::io::pulses::read_pulses;
+use fitcoupling::io::pulse_file::read_pulses;
 use fitcoupling::pulses::PulseTable;
 
 fn golden_dir() -> PathBuf {

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use fitcoupling::campaign::{self, CampaignInputs, CampaignOptions};
 use fitcoupling::io::flights::{open_mcap_flights, read_tidy_flights};
 use fitcoupling::io::mcap::read_mcap;
-use fitcoupling::io::tracks::{TrackOptions, read_tidy};
+use fitcoupling::io::tidy_tracks::{TrackOptions, read_tidy};
 
 #[path = "../../examples/tracks_to.rs"]
 #[allow(dead_code)]
@@ -67,7 +67,7 @@ fn parquet_and_mcap_flights_equal_the_whole_file() {
 
 #[test]
 fn unsorted_parquet_and_mcap_are_read_whole_and_errors_are_the_whole_files() {
-    use fitcoupling::io::table::{read_table, write_table};
+    use fitcoupling::io::table_file::{read_table, write_table};
     let dir = tempfile::tempdir().unwrap();
     let (pq, mcap) = campaign(dir.path(), 2);
     let opts = TrackOptions::default();

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use assert_cmd::Command;
 use fitcoupling::geometry::Attitude;
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde_json::Value;
 

@@ -12,9 +12,9 @@ use fitcoupling::io::dltdv::{format_dlt, parse_dlt, parse_xypts, read_dlt, write
 use fitcoupling::io::json::write_json;
 use fitcoupling::io::mcap::{McapWriteOptions, mcap_bytes, parse_mcap, read_mcap, write_mcap};
 use fitcoupling::io::sidecar::{ExperimentSpec, FixedLaser, load_experiment};
-use fitcoupling::io::table::{TableFormat, write_table};
+use fitcoupling::io::table_file::{TableFormat, write_table};
+use fitcoupling::io::tidy_tracks::{TrackOptions, parse_tidy, read_tidy};
 use fitcoupling::io::track_formats::{TrackFormat, detect_format};
-use fitcoupling::io::tracks::{TrackOptions, parse_tidy, read_tidy};
 use fitcoupling::table::{ColumnData, Table};
 
 fn markers() -> BTreeSet<String> {
@@ -25,7 +25,7 @@ fn strict(n_cameras: usize) -> TrackOptions {
     TrackOptions { markers: Some(markers()), n_cameras: Some(n_cameras), ..Default::default() }
 }
 
-fn tidy(text: &str, opts: &TrackOptions) -> Result<fitcoupling::io::tracks::ReadTracks, String> {
+fn tidy(text: &str, opts: &TrackOptions) -> Result<fitcoupling::io::tidy_tracks::ReadTracks, String> {
     parse_tidy(Path::new("tracks.csv"), text.as_bytes(), TableFormat::Csv, opts).map_err(|e| e.to_string())
 }
 
@@ -455,7 +455,7 @@ fn format_is_detected_from_header() {
 mod cli {
     use super::*;
     use assert_cmd::Command;
-    use fitcoupling::io::table::read_table;
+    use fitcoupling::io::table_file::read_table;
     use nalgebra::{Rotation3, Vector3};
 
     const FPS: f64 = 500.0;
@@ -853,7 +853,7 @@ fn both_ways(text: &str, opts: &TrackOptions) -> (bool, Result<String, String>, 
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("tracks.csv");
     fs::write(&p, text).unwrap();
-    let show = |r: fitcoupling::io::tracks::ReadTracks| format!("{r:?}");
+    let show = |r: fitcoupling::io::tidy_tracks::ReadTracks| format!("{r:?}");
     let whole = read_tidy(&p, opts).map(show).map_err(|e| e.to_string());
     match fitcoupling::io::flights::read_tidy_flights(&p, opts) {
         Ok(f) => {

@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 use crate::support::campaign as campaign_support;
 
 use assert_cmd::Command;
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 
 fn fixture() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/hover_a/tracks.csv")

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 
 pub(crate) fn bin() -> Command {
     Command::cargo_bin("fitcoupling").unwrap()

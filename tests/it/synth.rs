@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use fitcoupling::camera::Dlt;
 use fitcoupling::io::json::read_coefficients;
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 use fitcoupling::sim::synth::{BodyPose, Pinhole, SceneParams, Shell, SynthTruth, hover_markers, visible_markers};
 
 fn bin() -> Command {

@@ -10,7 +10,7 @@ use fitcoupling::camera::lens::{CameraProfiles, LensProfile};
 use fitcoupling::camera::{Dlt, Rig};
 use fitcoupling::campaign::{self, CampaignInputs, CampaignOptions};
 use fitcoupling::io::dltdv::{FrameTable, format_dlt, read_dlt, read_frame_table};
-use fitcoupling::io::table::read_table;
+use fitcoupling::io::table_file::read_table;
 use fitcoupling::stability::UncertaintyOptions;
 use nalgebra::Vector3;
 
@@ -414,7 +414,7 @@ fn tidy_input_matches_xypts_input() {
         assert!(x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()), "{x} {y}");
     }
     // The same tracks as an MCAP log.
-    let read = fitcoupling::io::tracks::read_tidy(&tp, &Default::default()).unwrap();
+    let read = fitcoupling::io::tidy_tracks::read_tidy(&tp, &Default::default()).unwrap();
     let mp = dir.path().join("tracks.mcap");
     fitcoupling::io::mcap::write_mcap(&mp, &read.tracks, &[]).unwrap();
     let c = dir.path().join("c.csv");

@@ -21,12 +21,12 @@ use std::path::Path;
 use crate::io::cells::{Cell, Location, read_bytes, read_cells};
 pub use crate::io::checks::{HEADER_2D, HEADER_3D, ReadTracks, TrackKind, TrackOptions, TracksError, parse_marker_map};
 use crate::io::checks::{RawObs, assemble, check_fps};
-use crate::io::table::TableFormat;
+use crate::io::table_file::TableFormat;
 use crate::table::{ColumnData, Table, TableError};
 use crate::tracks::Observation2d;
 
 /// 2D observations as a tidy table ([`HEADER_2D`]'s columns, in that
-/// order), to be written with [`crate::io::table::write_table`] (CSV or
+/// order), to be written with [`crate::io::table_file::write_table`] (CSV or
 /// Parquet by extension).
 pub fn image_tracks_table(obs: &[Observation2d]) -> Result<Table, TableError> {
     let mut tab = Table::new();

@@ -4,7 +4,7 @@
 //! without parsing more than the `flight` cell; then each flight's rows are
 //! read again, parsed, checked and sorted when it is asked for (only one
 //! flight's bytes and observations are in memory), with the cell rules of the whole-file
-//! reader ([`crate::io::tracks`]), so a flight's observations and errors
+//! reader ([`crate::io::tidy_tracks`]), so a flight's observations and errors
 //! are the same. Only the plain layout is read this way: UTF-8, no quoted
 //! fields, no carriage returns, no empty lines, every row with the header's
 //! number of fields, a unique non-empty name per column, and the flights
@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use crate::io::cells::{Cell, FileError};
 use crate::io::checks::{ReadTracks, TrackKind, TrackOptions, TracksError, assemble_part};
 use crate::io::flight_source::FlightSource;
-use crate::io::tracks::Layout;
+use crate::io::tidy_tracks::Layout;
 
 /// The rows of one flight: their bytes and the 0-based index of the first.
 #[derive(Debug, Clone)]

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::io::table::{TableReadError, read_table};
+use crate::io::table_file::{TableReadError, read_table};
 use crate::pulses::{PulseTable, PulseTableError};
 
 /// Why a pulse table could not be read.
@@ -32,7 +32,7 @@ pub fn read_pulses(path: &Path) -> Result<PulseTable, PulsesReadError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::table::write_table;
+    use crate::io::table_file::write_table;
     use crate::table::Table;
 
     #[test]
