@@ -14,7 +14,7 @@ use fitcoupling::sim::studies::StudySetup;
 use fitcoupling::sim::studies::alignment::logspace;
 use fitcoupling::sim::studies::map::Axis;
 use fitcoupling::sim::studies::payload::{
-    ALUMINIUM_KG_M3, PayloadRow, PayloadStudy, crossings, input_covariance, payload_for_com_z, study,
+    ALUMINIUM_KG_M3, PayloadRow, PayloadStudy, covariance_or_assumed, crossings, payload_for_com_z, study,
 };
 use fitcoupling::table::{ColumnData, Table};
 use fitcoupling::units;
@@ -106,16 +106,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(a.at_com_z_m.is_finite(), "--at-com-z-m: expected a finite height, found {}", a.at_com_z_m);
     fitcoupling::io::ensure_not_input(&a.out, &[&a.coeffs])?;
     fitcoupling::io::ensure_not_input(&a.plot, &[&a.coeffs])?;
-    let mut cov5 = input_covariance(&setup);
-    let assumed = cov5.is_none() && a.assume_rel_stderr > 0.0;
-    if assumed {
-        let x = setup.slopes.to_array();
-        let mut c = [[0.0; 5]; 5];
-        for i in 0..4 {
-            c[i][i] = (a.assume_rel_stderr * x[i]).powi(2);
-        }
-        cov5 = Some(c);
-    }
+    let (cov5, assumed) = covariance_or_assumed(&setup, a.assume_rel_stderr);
     let cfg = PayloadStudy {
         craft_com_z_m: a.com_z_m,
         platform_z_m: a.z_m,

@@ -1,6 +1,7 @@
-//! The study commands end to end on `fixtures/paper_eq19.json`: each writes
-//! its data and its figure, and the key numbers are checked against the
-//! linear theory and hand derivations.
+//! The studies on `fixtures/paper_eq19.json`: their key numbers against the
+//! linear theory and hand derivations, through the library where the study
+//! lives there (alignment, spin, beam positioning) and otherwise through its
+//! command, and each command's data file and figure.
 
 use std::path::{Path, PathBuf};
 
@@ -116,10 +117,9 @@ fn alignment_command_writes_its_table_figure_and_summary() {
 /// the beam too, later for a smaller launch error.
 #[test]
 fn alignment_study_gains_follow_the_linear_theory() {
+    use fitcoupling::sim::studies::DropLimits;
     use fitcoupling::sim::studies::alignment::{alignment_study, logspace};
-    use fitcoupling::sim::studies::{DropLimits, StudySetup};
-    let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
-    let setup = StudySetup::from_file(&file).unwrap();
+    let setup = eq19_setup();
     let study = alignment_study(
         &setup,
         DropLimits::default(),
@@ -143,21 +143,48 @@ fn alignment_study_gains_follow_the_linear_theory() {
 
 #[test]
 fn payload_zero_mass_is_the_original_and_bands_are_drawn() {
+    use fitcoupling::sim::studies::payload::{ALUMINIUM_KG_M3, PayloadStudy, covariance_or_assumed, study};
+    let setup = eq19_setup();
+    let (cov5, assumed) = covariance_or_assumed(&setup, 0.1);
+    assert!(assumed, "the fixture has no covariance: 10% is assumed");
+    let cfg = PayloadStudy {
+        craft_com_z_m: 0.025,
+        platform_z_m: 0.07,
+        diameter_m: 0.02,
+        density_kg_m3: ALUMINIUM_KG_M3,
+        pendulum_scale: 1.0,
+        mc_samples: 200,
+        seed: STUDY_SEED,
+    };
+    let masses: Vec<f64> = (0..11).map(|i| 0.01 * i as f64).collect();
+    let rows = study(&setup, &cfg, &masses, cov5).unwrap();
+    assert_eq!(rows.len(), 11);
+    let plain = setup.slopes.to_array();
+    // Zero payload: bit-identical slopes, mass and inertia, and Table 1's δ.
+    assert_eq!(rows[0].slopes.to_array(), plain);
+    assert_eq!((rows[0].mass_kg, rows[0].inertia_kg_m2), (0.07, 1e-4));
+    assert!((rows[0].delta + 1.2676e-4).abs() < 0.0005e-4, "{}", rows[0].delta);
+    // The CoM rises monotonically with the payload; b_s^(m) never changes.
+    assert!(rows.windows(2).all(|w| w[1].com_z_m > w[0].com_z_m));
+    assert!(rows.iter().all(|r| r.slopes.to_array()[1] == plain[1]), "b_s^(m,s)");
+    // Assumed errors give non-zero bands.
+    assert!(rows.iter().all(|r| r.delta_stderr > 0.0));
+}
+
+#[test]
+fn payload_command_states_the_assumption_and_writes_its_files() {
     let d = tempfile::tempdir().unwrap();
     let (pq, svg) = (p(d.path(), "p.parquet"), p(d.path(), "p.svg"));
+    let f = fixture();
     let out = run_ok(&[
         "payload",
-        &fixture(),
+        &f,
         "--mass-kg",
-        "0:0.1:11",
-        "--z-m",
-        "0.07",
-        "--diameter-m",
-        "0.02",
+        "0:0.1:3",
         "--assume-rel-stderr",
         "0.1",
         "--mc-samples",
-        "200",
+        "50",
         "--out",
         s(&pq),
         "--plot",
@@ -165,26 +192,10 @@ fn payload_zero_mass_is_the_original_and_bands_are_drawn() {
     ]);
     assert!(out.contains("ASSUMED 10%"), "{out}");
     let t = read_table(&pq).unwrap();
-    assert_eq!(t.n_rows(), 11);
-    let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
-    let plane = file.plane.unwrap();
-    let b = |f: &Option<fitcoupling::coeffs::FieldEntry>, n: &str| f.as_ref().unwrap().b(n);
-    // Zero payload: bit-identical slopes, mass and inertia.
-    assert_eq!(t.f64("b_theta_m_s_per_J_rad").unwrap()[0], b(&plane.c_m_s, "b_theta"));
-    assert_eq!(t.f64("b_s_m_s_per_J_m").unwrap()[0], b(&plane.c_m_s, "b_s"));
-    assert_eq!(t.f64("b_theta_L_m_s_per_J_rad").unwrap()[0], b(&plane.c_L_s, "b_theta"));
-    assert_eq!(t.f64("b_s_L_s_per_J").unwrap()[0], b(&plane.c_L_s, "b_s"));
     assert_eq!(t.f64("mass_kg").unwrap()[0], 0.07);
-    assert_eq!(t.f64("inertia_kg_m2").unwrap()[0], 1e-4);
-    // and Table 1's δ.
-    let delta = t.f64("delta_per_J2_s2").unwrap();
-    assert!((delta[0] + 1.2676e-4).abs() < 0.0005e-4, "{}", delta[0]);
-    // The CoM rises monotonically with the payload; b_s^(m) never changes.
-    let z = t.f64("com_z_m").unwrap();
-    assert!(z.windows(2).all(|w| w[1] > w[0]));
-    assert!(t.f64("b_s_m_s_per_J_m").unwrap().iter().all(|v| *v == b(&plane.c_m_s, "b_s")));
-    // Assumed errors give non-zero bands.
-    assert!(t.f64("delta_stderr").unwrap().iter().all(|v| *v > 0.0));
+    for c in ["b_theta_m_s_per_J_rad", "b_s_m_s_per_J_m", "delta_per_J2_s2", "delta_stderr", "com_z_m"] {
+        assert_eq!(t.f64(c).map(|v| v.len()), Some(3), "{c}");
+    }
     assert_svg(&svg, &["discriminant δ", "payload mass / g"]);
 }
 
@@ -279,49 +290,63 @@ fn simulate_pulsed_and_nonlinear_modes() {
     assert!((t_of(&out) - t_of(&lin)).abs() < 2e-3, "{out} vs {lin}");
 }
 
+/// The study set-up of the fixture.
+fn eq19_setup() -> fitcoupling::sim::studies::StudySetup {
+    let file = fitcoupling::io::json::read_coefficients(Path::new(&fixture())).unwrap();
+    fitcoupling::sim::studies::StudySetup::from_file(&file).unwrap()
+}
+
+/// The hover flights of the spin and beam studies (the commands' defaults:
+/// 10 s → here 5 s, the default beam radius and seed).
+fn hover(setup: &fitcoupling::sim::studies::StudySetup) -> fitcoupling::sim::studies::pulsed::PulsedMapOptions {
+    fitcoupling::sim::studies::pulsed::PulsedMapOptions::hover(setup, 5.0)
+}
+
+const STUDY_SEED: u64 = 20_111;
+
 #[test]
 fn spin_holds_the_angle_and_extends_the_flight() {
-    let d = tempfile::tempdir().unwrap();
-    let (csv, svg) = (p(d.path(), "s.csv"), p(d.path(), "s.svg"));
-    run_ok(&["spin", &fixture(), "--spin-rpm", "0:3000:3", "--duration-s", "5", "--out", s(&csv), "--plot", s(&svg)]);
-    let t = read_table(&csv).unwrap();
-    let (full, th) = (t.f64("fraction_full_duration").unwrap(), t.f64("max_theta_rad").unwrap());
-    let mean = t.f64("mean_duration_s").unwrap();
+    use fitcoupling::sim::studies::spin::spin_study;
+    let setup = eq19_setup();
+    let launches = [(0.001, 0.0), (0.0005, 0.005), (0.0, 0.01)];
+    let pts = spin_study(&setup, &hover(&setup), &[0.0, 1500.0, 3000.0], &launches, STUDY_SEED).unwrap();
     // Without spin every launch drops off; at 3000 rpm all fly the whole 5 s
     // and the inclination stays an order of magnitude smaller.
-    assert_eq!(full[0], 0.0);
-    assert!(mean[0] < 5.0);
-    assert_eq!(full[2], 1.0);
-    assert!(th[2] < 0.1 * th[0], "{th:?}");
+    assert_eq!(pts[0].fraction_full_duration, 0.0);
+    assert!(pts[0].mean_duration_s < 5.0);
+    assert_eq!(pts[2].fraction_full_duration, 1.0);
+    assert!(pts[2].max_theta_rad < 0.1 * pts[0].max_theta_rad, "{pts:?}");
+}
+
+#[test]
+fn spin_command_writes_its_table_and_figure() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "s.csv"), p(d.path(), "s.svg"));
+    run_ok(&["spin", &fixture(), "--spin-rpm", "0:3000:2", "--duration-s", "1", "--out", s(&csv), "--plot", s(&svg)]);
+    let t = read_table(&csv).unwrap();
+    assert_eq!(t.f64("spin_rpm").unwrap(), [0.0, 3000.0]);
+    for c in ["mean_duration_s", "min_duration_s", "max_duration_s", "fraction_full_duration", "max_theta_rad"] {
+        assert!(t.f64(c).is_some(), "{c}");
+    }
     assert_svg(&svg, &["spin rate / rpm"]);
 }
 
 #[test]
 fn beam_positioning_with_latency_and_spin() {
-    let d = tempfile::tempdir().unwrap();
-    let (csv, svg) = (p(d.path(), "b.csv"), p(d.path(), "b.svg"));
-    run_ok(&[
-        "beam",
-        &fixture(),
-        "--gain",
-        "0:1:2",
-        "--latency",
-        "0,2",
-        "--spin-rpm",
-        "0,2000",
-        "--duration-s",
-        "5",
-        "--out",
-        s(&csv),
-        "--plot",
-        s(&svg),
-    ]);
-    let t = read_table(&csv).unwrap();
-    assert_eq!(t.n_rows(), 8);
-    let (spin, lat, gain) = (t.f64("spin_rpm").unwrap(), t.i64("latency_pulses").unwrap(), t.f64("gain").unwrap());
-    let full = t.f64("fraction_full_duration").unwrap();
-    let at = |sp: f64, l: i64, g: f64| {
-        (0..t.n_rows()).find(|&i| spin[i] == sp && lat[i] == l && gain[i] == g).map(|i| full[i]).unwrap()
+    use fitcoupling::sim::studies::beam_positioning::{BeamStudy, beam_study};
+    let setup = eq19_setup();
+    let study = BeamStudy {
+        gains: &[0.0, 1.0],
+        latencies: &[0, 2],
+        spins_rpm: &[0.0, 2000.0],
+        noise_m: 1e-4,
+        launches: &[(0.001, 0.0), (0.0005, 0.005)],
+        seed: STUDY_SEED,
+    };
+    let pts = beam_study(&setup, &hover(&setup), &study).unwrap();
+    assert_eq!(pts.len(), 8);
+    let at = |sp: f64, l: usize, g: f64| {
+        pts.iter().find(|p| p.spin_rpm == sp && p.latency_pulses == l && p.gain == g).unwrap().fraction_full_duration
     };
     // A fixed beam (gain 0) loses the non-spinning craft; an immediate
     // follower keeps it; two pulses of latency lose it again; spin saves it.
@@ -329,6 +354,22 @@ fn beam_positioning_with_latency_and_spin() {
     assert_eq!(at(0.0, 0, 1.0), 1.0);
     assert_eq!(at(0.0, 2, 1.0), 0.0);
     assert_eq!(at(2000.0, 2, 1.0), 1.0);
+}
+
+#[test]
+fn beam_command_writes_its_table_and_figure() {
+    let d = tempfile::tempdir().unwrap();
+    let (csv, svg) = (p(d.path(), "b.csv"), p(d.path(), "b.svg"));
+    let args = ["--gain", "0:1:2", "--latency", "0,2", "--spin-rpm", "0", "--duration-s", "1"];
+    let f = fixture();
+    let mut all = vec!["beam", f.as_str()];
+    all.extend(args);
+    all.extend(["--out", s(&csv), "--plot", s(&svg)]);
+    run_ok(&all);
+    let t = read_table(&csv).unwrap();
+    assert_eq!(t.n_rows(), 4);
+    assert_eq!(t.i64("latency_pulses").unwrap(), [0, 0, 2, 2]);
+    assert!(t.f64("fraction_full_duration").is_some());
     assert_svg(&svg, &["beam positioning, no spin", "latency 2 pulses"]);
 }
 

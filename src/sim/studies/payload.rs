@@ -212,6 +212,25 @@ pub fn input_covariance(setup: &StudySetup) -> Option<[[f64; 5]; 5]> {
     Some(c)
 }
 
+/// [`input_covariance`], or, where the file has none and `rel_stderr` > 0,
+/// an ASSUMED one: each slope with 1σ = `rel_stderr`·|slope|, uncorrelated,
+/// c0 exact (an illustration, to be stated beside the result). The flag says
+/// whether it was assumed.
+pub fn covariance_or_assumed(setup: &StudySetup, rel_stderr: f64) -> (Option<[[f64; 5]; 5]>, bool) {
+    if let Some(c) = input_covariance(setup) {
+        return (Some(c), false);
+    }
+    if rel_stderr.is_nan() || rel_stderr <= 0.0 {
+        return (None, false);
+    }
+    let x = setup.slopes.to_array();
+    let mut c = [[0.0; 5]; 5];
+    for i in 0..4 {
+        c[i][i] = (rel_stderr * x[i]).powi(2);
+    }
+    (Some(c), true)
+}
+
 /// The study's validated constants: the bare craft and the pendulum c0.
 struct Prepared {
     craft: AxialBody,
