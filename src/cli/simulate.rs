@@ -8,7 +8,7 @@ use super::args::{AxialInertia, BeamRadius, StudyFlight, parse_list};
 
 use fitcoupling::io::table_file::write_table;
 use fitcoupling::plot::{Chart, Figure, Mark, color, write_figure, xy};
-use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions, reason};
+use fitcoupling::sim::studies::pulsed::{PulsedMap, PulsedMapOptions};
 use fitcoupling::sim::{FixedBeam, QuasiOptions, QuasiParams, QuasiTrajectory, solve_linear, solve_nonlinear};
 use fitcoupling::table::{ColumnData, Table};
 
@@ -223,7 +223,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                     tr.r_m.push(g.r_x_m);
                     tr.theta_rad.push(g.theta_x_rad);
                 }
-                (flight.summary.duration_s, reason(flight.summary.reason).as_str())
+                (flight.summary.duration_s, flight.summary.reason.as_str())
             }
             (None, Mode::QuasiNonlinear) => {
                 let traj = solve_nonlinear(&params, r0, th0, &qopts)?;

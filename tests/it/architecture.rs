@@ -549,12 +549,7 @@ fn only_plot_writes_svg() {
 /// Type names still used for two different things (docs/conventions.md,
 /// "One name per concept"): debts, each with its places. A name that becomes
 /// unique must leave this list.
-const KNOWN_SHARED_NAMES: &[&str] = &[
-    // sim::pulsed (why a pulsed flight ended) and sim::studies (the same
-    // with the quasi-continuous model's `tilted`): one enum would reorder
-    // the study tables' and legends' reasons.
-    "DropReason",
-];
+const KNOWN_SHARED_NAMES: &[&str] = &[];
 
 /// One name per concept: a `pub struct`, `enum`, `type` or `trait` name is
 /// defined once in `src/` (outside the CLI's per-command `Args`), so that an

@@ -51,33 +51,41 @@ pub use control::{ActuatorLimits, DesignedBeam, Limited, MeasurementNoise};
 pub use record::{Flight, Frame, PulseRecord, PulseState, frames_table, pulses_table};
 pub use run::{LANES, PulsedSim, flight_summary};
 
-/// Why a pulsed flight ended.
+/// Why a flight ended, in the pulsed simulator and in the studies' quasi-continuous model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DropReason {
-    /// The centre of mass went below z = 0.
-    Ground,
-    /// c_m_z·P stayed below the weight m·g for the configured time.
-    LowThrust,
+    /// Still flying when the simulated duration ran out.
+    Duration,
     /// The offset from the beam axis exceeded the beam radius.
     OffBeam,
-    /// The duration limit was reached.
-    Duration,
+    /// The inclination exceeded its limit (the quasi-continuous model only).
+    Tilted,
+    /// The centre of mass went below z = 0 (pulsed).
+    Ground,
+    /// c_m_z·P stayed below the weight m·g for the configured time (pulsed).
+    LowThrust,
 }
 
 impl DropReason {
+    /// All reasons, in a fixed order (for tables, summaries and legends).
+    pub const ALL: [DropReason; 5] =
+        [DropReason::Duration, DropReason::OffBeam, DropReason::Tilted, DropReason::Ground, DropReason::LowThrust];
+
     pub fn as_str(&self) -> &'static str {
         match self {
+            DropReason::Duration => "duration",
+            DropReason::OffBeam => "off-beam",
+            DropReason::Tilted => "tilted",
             DropReason::Ground => "ground",
             DropReason::LowThrust => "low-thrust",
-            DropReason::OffBeam => "off-beam",
-            DropReason::Duration => "duration",
         }
     }
 
-    /// All reasons, in a fixed order (for tables and legends).
-    pub const ALL: [DropReason; 4] =
-        [DropReason::Ground, DropReason::LowThrust, DropReason::OffBeam, DropReason::Duration];
+    /// The reason named by [`DropReason::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == s)
+    }
 }
 
 impl std::fmt::Display for DropReason {

@@ -10,7 +10,7 @@
 
 use serde::Serialize;
 
-use super::pulsed::{PulsedMap, PulsedMapOptions, reason};
+use super::pulsed::{PulsedMap, PulsedMapOptions};
 use super::quasi::QuasiLinear;
 use super::{DropLimits, DropReason, StudiesError, StudySetup, linear_fit};
 use crate::stability::FlightMatrix;
@@ -153,7 +153,7 @@ pub fn alignment_study(
                 .map(|&x| {
                     let (r0, th0) = if sweep == Sweep::Offset { (x, 0.0) } else { (0.0, x) };
                     let s = pm.summary(r0, th0, 0)?;
-                    Ok(AlignmentPoint { sweep, x0: x, t_drop_s: s.duration_s, reason: reason(s.reason) })
+                    Ok(AlignmentPoint { sweep, x0: x, t_drop_s: s.duration_s, reason: s.reason })
                 })
                 .collect()
         };

@@ -21,7 +21,7 @@
 
 use serde::Serialize;
 
-use super::pulsed::{PulsedMap, PulsedMapOptions, reason, rpm_to_rad_per_s};
+use super::pulsed::{PulsedMap, PulsedMapOptions, rpm_to_rad_per_s};
 use super::{DropReason, StudiesError, StudySetup};
 use crate::sim::{
     ActuatorLimits, BeamControl, BeamFeedback, DesignedBeam, FlightOutcome, Limited, MeasurementNoise, RigidState,
@@ -241,8 +241,7 @@ fn point(c: Controller, rpm: f64, lat: usize, gain: f64, f: &[Flown], radius: f6
         gain,
         mean_duration_s: f.iter().map(|x| x.summary.duration_s).sum::<f64>() / n,
         min_duration_s: f.iter().map(|x| x.summary.duration_s).fold(f64::INFINITY, f64::min),
-        fraction_full_duration: f.iter().filter(|x| reason(x.summary.reason) == DropReason::Duration).count() as f64
-            / n,
+        fraction_full_duration: f.iter().filter(|x| x.summary.reason == DropReason::Duration).count() as f64 / n,
         rms_offset_m: (f.iter().map(|x| x.sum_r2).sum::<f64>() / pulses).sqrt(),
         max_offset_m: f.iter().map(|x| x.max_r).fold(0.0, f64::max),
         rms_tilt_rad: (f.iter().map(|x| x.sum_theta2).sum::<f64>() / pulses).sqrt(),

@@ -9,7 +9,7 @@
 //! so without spin the angular instability of the hover craft remains; with
 //! spin holding the angle, following the craft removes the lateral question.
 
-use super::pulsed::{PulsedMap, PulsedMapOptions, reason};
+use super::pulsed::{PulsedMap, PulsedMapOptions};
 use super::{DropReason, StudiesError, StudySetup};
 
 /// One (gain, latency, spin) of the study.
@@ -58,7 +58,7 @@ pub fn beam_study(
                     let s = pm.summary_with_feedback(r0, th0, seed, gain, lat, study.noise_m)?;
                     sum += s.duration_s;
                     min = min.min(s.duration_s);
-                    if reason(s.reason) == DropReason::Duration {
+                    if s.reason == DropReason::Duration {
                         full += 1;
                     }
                 }

@@ -29,6 +29,8 @@ use crate::coupling::{AxialField, CouplingModel};
 use crate::stability::{self, Drive, PlaneSlopes};
 use crate::units::G0_M_S2;
 
+pub use crate::sim::DropReason;
+
 /// Default beam radius for drop-off when a file has no widths, m.
 pub const DEFAULT_BEAM_RADIUS_M: f64 = 0.02;
 /// Default inclination limit for drop-off in the quasi mode, rad (≈ 20°).
@@ -74,46 +76,6 @@ pub struct DropLimits {
 impl Default for DropLimits {
     fn default() -> Self {
         DropLimits { r_max_m: DEFAULT_BEAM_RADIUS_M, theta_max_rad: DEFAULT_THETA_MAX_RAD }
-    }
-}
-
-/// Why a flight ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DropReason {
-    /// Still flying when the simulated duration ran out.
-    Duration,
-    /// The offset left the beam radius.
-    OffBeam,
-    /// The inclination exceeded its limit (quasi mode).
-    Tilted,
-    /// The craft hit the ground (pulsed mode).
-    Ground,
-    /// The axial thrust fell below the weight (pulsed mode).
-    LowThrust,
-}
-
-impl DropReason {
-    pub const ALL: [DropReason; 5] =
-        [DropReason::Duration, DropReason::OffBeam, DropReason::Tilted, DropReason::Ground, DropReason::LowThrust];
-
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            DropReason::Duration => "duration",
-            DropReason::OffBeam => "off-beam",
-            DropReason::Tilted => "tilted",
-            DropReason::Ground => "ground",
-            DropReason::LowThrust => "low-thrust",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|r| r.as_str() == s)
-    }
-}
-
-impl std::fmt::Display for DropReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
     }
 }
 

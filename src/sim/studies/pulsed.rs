@@ -8,8 +8,8 @@
 //! power of Fig. 6 (5 kW against the hover's 2.75 kW) the craft lifts off.
 
 use super::map::{Cell, CellResult};
-use super::{DropReason, StudiesError, StudySetup, positive};
-use crate::sim::{BeamFeedback, DropReason as SimDrop, FlightOutcome, Launch, PulsedConfig, PulsedSim};
+use super::{StudiesError, StudySetup, positive};
+use crate::sim::{BeamFeedback, FlightOutcome, Launch, PulsedConfig, PulsedSim};
 
 /// Revolutions per minute → rad/s.
 pub fn rpm_to_rad_per_s(rpm: f64) -> f64 {
@@ -76,16 +76,6 @@ impl PulsedMapOptions {
 pub struct PulsedMap {
     pub sim: PulsedSim,
     pub opts: PulsedMapOptions,
-}
-
-/// Map the simulator's drop-off reason to the studies' one.
-pub fn reason(r: SimDrop) -> DropReason {
-    match r {
-        SimDrop::Ground => DropReason::Ground,
-        SimDrop::LowThrust => DropReason::LowThrust,
-        SimDrop::OffBeam => DropReason::OffBeam,
-        SimDrop::Duration => DropReason::Duration,
-    }
 }
 
 impl PulsedMap {
@@ -162,7 +152,7 @@ fn cell_result(s: &FlightOutcome) -> CellResult {
         duration_s: s.duration_s,
         max_altitude_m: s.max_altitude_m,
         pulses: u32::try_from(s.n_pulses).unwrap_or(u32::MAX),
-        reason: reason(s.reason),
+        reason: s.reason,
         quasi_duration_s: f64::NAN,
     }
 }

@@ -10,7 +10,7 @@
 //! diverges when it is positive. The study reports, per spin rate, the
 //! flight durations and the largest inclination and offset reached.
 
-use super::pulsed::{PulsedMap, PulsedMapOptions, reason};
+use super::pulsed::{PulsedMap, PulsedMapOptions};
 use super::{DropReason, StudiesError, StudySetup};
 use crate::sim::FixedBeam;
 
@@ -49,7 +49,7 @@ pub fn spin_study(
             let launch = pm.launch(r0, th0, super::map::cell_seed(seed, i as u64));
             let flight = pm.sim.simulate(&launch, &mut FixedBeam([0.0, 0.0]), None)?;
             durs.push(flight.summary.duration_s);
-            if reason(flight.summary.reason) == DropReason::Duration {
+            if flight.summary.reason == DropReason::Duration {
                 full += 1;
             }
             for p in &flight.pulses {
