@@ -21,7 +21,7 @@ use super::figures::{self, flight_pulses, flights};
 use super::fit_text::render_report;
 use super::stability_text::render_table;
 use super::{RenderOptions, Rendered, ReportError, ReportInput};
-use crate::fit::coupling_fit::FieldReport;
+use crate::fit::coupling_fit::{FieldReport, rows_of};
 use crate::fit::joint::JointSection;
 use crate::plot::Figure;
 pub use crate::plot::svg::esc;
@@ -526,7 +526,7 @@ fn field_html(
     }
     let _ = writeln!(o, "</table>");
     if opts.figures {
-        match inp.field_data.iter().find(|d| d.field.column() == f) {
+        match rows_of(inp.field_data, f) {
             Some(data) => {
                 for fig in figures::field_figures(r, data) {
                     figure_html(o, &fig, figs);

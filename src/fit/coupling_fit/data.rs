@@ -33,6 +33,11 @@ pub struct FieldData {
     pub exclusions: Exclusions,
 }
 
+/// The rows of field `field` (a coefficient column name) among `data`.
+pub fn rows_of<'a>(data: &'a [FieldData], field: &str) -> Option<&'a FieldData> {
+    data.iter().find(|d| d.field.column() == field)
+}
+
 fn all_fields() -> String {
     ModelKind::ALL.iter().flat_map(|m| m.fields().iter().map(|f| f.column())).collect::<Vec<_>>().join(", ")
 }

@@ -48,7 +48,7 @@ pub mod solve;
 use rayon::prelude::*;
 
 pub(crate) use convert::{paper_unit, si_unit};
-pub use data::{Exclusions, FieldData, field_data, field_data_of};
+pub use data::{Exclusions, FieldData, field_data, field_data_of, rows_of};
 pub use error::CouplingFitError;
 pub use options::{CouplingFitOptions, Estimator, Selection, SigmaChoice};
 pub use report::{

@@ -137,7 +137,7 @@ pub struct TableFit {
 impl TableFit {
     /// The rows field `field` (a coefficient column name) was fitted to.
     pub fn data_of(&self, field: &str) -> Option<&FieldData> {
-        self.data.iter().find(|d| d.field.column() == field)
+        super::data::rows_of(&self.data, field)
     }
 
     /// The `fitcoupling-coefficients/1` file of these fits.

@@ -150,6 +150,17 @@ fn pulses() -> Vec<MeasuredPulse> {
 /// No flight labels.
 static NO_LABELS: BTreeMap<u32, String> = BTreeMap::new();
 
+/// The replay of these inputs along the fixtures' beam, without flight labels.
+fn replay<'a>(
+    poses: &'a [Pose],
+    pulses: &'a [MeasuredPulse],
+    craft: &'a Craft,
+    markers: &'a [TriangulatedMarker],
+    coefficients: Option<&'a CoefficientFile>,
+) -> Replay<'a> {
+    Replay { poses, pulses, flight_labels: &NO_LABELS, craft, beam: beam(), markers, coefficients }
+}
+
 fn truth() -> CoefficientFile {
     serde_json::from_str(TRUTH).unwrap()
 }
@@ -183,15 +194,7 @@ fn every_topic_is_written_with_its_schema() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
     let coeffs = truth();
-    let r = Replay {
-        poses: &p,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: beam(),
-        markers: &m,
-        coefficients: Some(&coeffs),
-    };
+    let r = replay(&p, &t, &c, &m, Some(&coeffs));
     let got = read_back(&r);
     let counts: BTreeMap<&str, (&str, usize)> =
         got.iter().map(|(k, (s, v))| (k.as_str(), (s.as_str(), v.len()))).collect();
@@ -229,15 +232,7 @@ fn every_topic_is_written_with_its_schema() {
 fn pose_state_is_the_pose_in_the_beam_frame() {
     let (p, c, t) = (poses(), craft(), pulses());
     let b = beam();
-    let r = Replay {
-        poses: &p,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: b,
-        markers: &[],
-        coefficients: None,
-    };
+    let r = replay(&p, &t, &c, &[], None);
     let got = read_back(&r);
     let (schema, msgs) = &got[TOPIC_POSE_STATE];
     assert_eq!(schema, "fitcoupling.PoseState");
@@ -315,15 +310,7 @@ fn base64_matches_the_rfc_vectors() {
 fn markers_are_the_triangulated_points_with_their_residuals() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
-    let r = Replay {
-        poses: &p,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: beam(),
-        markers: &m,
-        coefficients: None,
-    };
+    let r = replay(&p, &t, &c, &m, None);
     let got = read_back(&r);
     let names: Vec<&String> = c.markers_m.keys().collect();
     let com = Vector3::from(c.com_m);
@@ -401,15 +388,7 @@ fn predicted_impulse_is_the_truth_model_at_the_pulse_state() {
     let (p, c, t) = (poses(), craft(), pulses());
     let coeffs = truth();
     let b = beam();
-    let r = Replay {
-        poses: &p,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: b,
-        markers: &[],
-        coefficients: Some(&coeffs),
-    };
+    let r = replay(&p, &t, &c, &[], Some(&coeffs));
     let got = read_back(&r);
     let msgs = &got[TOPIC_PULSES].1;
     let param = |f: &Value, k: &str| f["params"][k].as_f64().unwrap();
@@ -516,15 +495,7 @@ fn the_layout_plots_fields_that_exist() {
     let (p, c, t) = (poses(), craft(), pulses());
     let m = markers(&p, &c);
     let coeffs = truth();
-    let r = Replay {
-        poses: &p,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: beam(),
-        markers: &m,
-        coefficients: Some(&coeffs),
-    };
+    let r = replay(&p, &t, &c, &m, Some(&coeffs));
     let got = read_back(&r);
     let layout: Value = serde_json::from_str(LAYOUT).unwrap();
     let panels = layout["configById"].as_object().unwrap();
@@ -576,14 +547,6 @@ fn non_finite_poses_are_named() {
     let (p, c, t) = (poses(), craft(), pulses());
     let mut bad = p.clone();
     bad[2].com_m.x = f64::NAN;
-    let r = Replay {
-        poses: &bad,
-        pulses: &t,
-        flight_labels: &NO_LABELS,
-        craft: &c,
-        beam: beam(),
-        markers: &[],
-        coefficients: None,
-    };
+    let r = replay(&bad, &t, &c, &[], None);
     assert!(matches!(replay_messages(&r), Err(FoxgloveError::NotFinite { flight: 1, frame: 2, .. })));
 }
